@@ -1,0 +1,46 @@
+"""The ``breakdem`` command line.
+
+Each subcommand lives in its own module and registers itself here through
+``SUBCOMMANDS``: a name mapped to ``"module:function"``, where the function
+takes an ``argparse`` sub-parser and adds its arguments, and sets
+``func=handler`` with ``parser.set_defaults``.  Modules are imported lazily
+so that ``breakdem model`` never imports Taichi.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# name -> (module:add_arguments function, one-line help)
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "model": ("breakdem.cli_model:add_arguments",
+              "tabulate the breakage model (probability, t10, Eq. 23 product) for a material"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from breakdem import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="breakdem",
+        description="DEM particle-breakage simulator with the Tavares (UFRJ) breakage model.")
+    parser.add_argument("--version", action="version", version=f"breakdem {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name, (target, help_text) in SUBCOMMANDS.items():
+        module_name, func_name = target.split(":")
+        add_arguments = getattr(importlib.import_module(module_name), func_name)
+        add_arguments(sub.add_parser(name, help=help_text, description=help_text))
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,7 @@
+"""Taichi kernels of breakdem (installed as ``breakdem.kernels``).
+
+Each ``@ti.func`` implements one physical law and has a numpy twin of the
+same name elsewhere in :mod:`breakdem`, against which it is tested.  Taichi
+must be initialised through :func:`breakdem.backend.init` before any field in
+this package is created.
+"""
