@@ -1,0 +1,111 @@
+"""CSV tables appended row by row, safe against interruption.
+
+Each append writes whole lines in one ``write`` call, then flushes and
+fsyncs, so after a crash the file holds every row appended before it; a
+line cut off by a kill mid-write has no final newline and is removed when
+the table is reopened (:meth:`CsvTable.open`).  A resumed run also drops
+rows later than the checkpoint it restarts from.
+
+Tables of a run (column names carry units):
+
+- ``striker.csv``: time_s, position_z_m, velocity_z_m_s, force_z_N
+- ``energy.csv``: time_s and one column per energy term [J]
+- ``size_distribution.csv``: time_s, then the cumulative mass fraction
+  passing each sieve (``passing_<size>_mm``)
+- ``breakage_events.csv``: the breakage event log (columns in EVENT_COLUMNS)
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import pathlib
+
+EVENT_COLUMNS = ("time_s", "particle_id", "parent_id", "generation", "diameter_m",
+                 "specific_energy_J_kg", "fracture_energy_J_kg", "outcome", "t10",
+                 "progeny_count", "fines_mass_kg")
+STRIKER_COLUMNS = ("time_s", "position_z_m", "velocity_z_m_s", "force_z_N")
+
+
+class CsvTable:
+    """A CSV file with a fixed header, appended in whole lines."""
+
+    def __init__(self, path, columns):
+        self.path = pathlib.Path(path)
+        self.columns = tuple(columns)
+
+    @classmethod
+    def open(cls, path, columns, resume_time: float | None = None) -> "CsvTable":
+        """Create the table, or reopen it: drop a cut-off last line and, when resuming, later rows."""
+        table = cls(path, columns)
+        if not table.path.is_file() or resume_time is None:
+            table.path.parent.mkdir(parents=True, exist_ok=True)
+            table._write_all([])
+            return table
+        text = table.path.read_text(encoding="utf-8")
+        if not text.endswith("\n"):
+            text = text[: text.rfind("\n") + 1]   # a line cut by an interruption
+        rows = list(csv.reader(io.StringIO(text)))
+        header, body = (rows[0], rows[1:]) if rows else (list(columns), [])
+        if tuple(header) != table.columns:
+            raise ValueError(f"{table.path}: columns {header} differ from {list(columns)}")
+        kept = [r for r in body if float(r[0]) <= resume_time]
+        table._write_all(kept)
+        return table
+
+    def _write_all(self, rows) -> None:
+        from breakdem.output.atomic import write_text_atomic
+
+        buffer = io.StringIO()
+        writer = csv.writer(buffer, lineterminator="\n")
+        writer.writerow(self.columns)
+        writer.writerows(rows)
+        write_text_atomic(self.path, buffer.getvalue())
+
+    def append(self, rows) -> None:
+        """Append rows (sequences in column order, or dicts by column name)."""
+        buffer = io.StringIO()
+        writer = csv.writer(buffer, lineterminator="\n")
+        for row in rows:
+            if isinstance(row, dict):
+                missing = set(self.columns) - set(row)
+                if missing:
+                    raise KeyError(f"{self.path.name}: row lacks {sorted(missing)}")
+                row = [row[c] for c in self.columns]
+            if len(row) != len(self.columns):
+                raise ValueError(f"{self.path.name}: row has {len(row)} values, "
+                                 f"expected {len(self.columns)}")
+            writer.writerow([repr(v) if isinstance(v, float) else v for v in row])
+        text = buffer.getvalue()
+        if not text:
+            return
+        with open(self.path, "a", encoding="utf-8") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+
+
+def sieve_columns(sieves_m) -> tuple[str, ...]:
+    """Column names of the size-distribution table for sieves given in m."""
+    return ("time_s",) + tuple(f"passing_{s * 1e3:.6g}_mm" for s in sieves_m)
+
+
+def passing_fractions(diameters_m, masses_kg, sieves_m, fines=None) -> list[float]:
+    """Cumulative mass fraction passing each sieve.
+
+    A sphere passes a sieve when its diameter is smaller than the aperture.
+    ``fines`` is an optional (diameters, masses) pair of unresolved fine
+    fragments (kept as mass, never lost), counted with the particles.
+    """
+    import numpy as np
+
+    d = np.asarray(diameters_m, float)
+    m = np.asarray(masses_kg, float)
+    if fines is not None:
+        d = np.concatenate([d, np.asarray(fines[0], float)])
+        m = np.concatenate([m, np.asarray(fines[1], float)])
+    total = m.sum()
+    if total <= 0.0:
+        return [float("nan")] * len(sieves_m)
+    return [float(m[d < s].sum() / total) for s in sieves_m]

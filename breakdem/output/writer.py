@@ -1,0 +1,106 @@
+"""The output folder of a run: VTK series with their ``.pvd``, CSV tables, ``run.json``.
+
+Layout of ``DIR``::
+
+    run.json                  scene, seed, backend, precision, versions, references
+    particles.pvd             time series of particles/particles_NNNNNN.vtu
+    walls.pvd                 time series of walls/walls_NNNNNN.vtu (planes, boxes, anvil, meshes, target)
+    striker.pvd               time series of striker/striker_NNNNNN.vtu (when there is a striker)
+    striker.csv, energy.csv, size_distribution.csv, breakage_events.csv
+    checkpoints/              written by the runner
+
+:class:`RunOutput` takes plain numpy data (the dicts of
+``Simulation.particles()`` and surfaces from :mod:`breakdem.output.vtk`),
+so it is tested without Taichi.
+"""
+
+from __future__ import annotations
+
+import pathlib
+
+from breakdem.output import tables, vtk
+from breakdem.output.pvd import PvdCollection
+from breakdem.output.run_info import write_run_json
+
+
+class RunOutput:
+    """Writes the output of one run into ``directory``.
+
+    ``resume_time``: reopen an interrupted run's folder, keeping everything
+    up to that simulated time and dropping what came later.
+    """
+
+    def __init__(self, directory, *, sieves_m=(), resume_time: float | None = None,
+                 vtk_enabled: bool = True):
+        self.directory = pathlib.Path(directory)
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self.vtk_enabled = vtk_enabled
+        self.resume_time = resume_time
+        self.sieves_m = tuple(sieves_m)
+        self._series: dict[str, PvdCollection] = {}
+        self._tables: dict[str, tables.CsvTable] = {}
+        if resume_time is None:
+            for stale in self.directory.glob("*.pvd"):
+                stale.unlink()   # a fresh run in a used folder starts new series
+        self.snapshot_count = 0
+
+    # -- VTK -----------------------------------------------------------------
+    def _collection(self, series: str) -> PvdCollection:
+        if series not in self._series:
+            collection = PvdCollection(self.directory / f"{series}.pvd")
+            if self.resume_time is not None:
+                collection.truncate_after(self.resume_time)
+            self._series[series] = collection
+        return self._series[series]
+
+    def _write_series(self, series: str, time: float, mesh) -> pathlib.Path:
+        collection = self._collection(series)
+        path = self.directory / series / f"{series}_{len(collection.entries):06d}.vtu"
+        vtk.write_vtu(path, mesh)
+        collection.add(time, path)
+        return path
+
+    def snapshot(self, time: float, particles: dict, surfaces: dict | None = None) -> None:
+        """Write one snapshot: the particles and each surface series (``{"walls": [Surface]}``)."""
+        if not self.vtk_enabled:
+            return
+        self._write_series("particles", time, vtk.particle_mesh(particles))
+        for series, items in (surfaces or {}).items():
+            if items:
+                self._write_series(series, time, vtk.surfaces_mesh(items))
+        self.snapshot_count += 1
+
+    # -- tables --------------------------------------------------------------
+    def _table(self, name: str, columns) -> tables.CsvTable:
+        if name not in self._tables:
+            self._tables[name] = tables.CsvTable.open(self.directory / f"{name}.csv", columns,
+                                                      resume_time=self.resume_time)
+        return self._tables[name]
+
+    def record_striker(self, time: float, position_z: float, velocity_z: float, force_z: float) -> None:
+        self._table("striker", tables.STRIKER_COLUMNS).append(
+            [[time, float(position_z), float(velocity_z), float(force_z)]])
+
+    def record_energy(self, time: float, energy: dict) -> None:
+        """One row of energies [J]; the columns are fixed by the first row (``<name>_J``)."""
+        names = sorted(energy)
+        table = self._table("energy", ("time_s",) + tuple(f"{n}_J" for n in names))
+        table.append([[time] + [float(energy.get(c[:-2], float("nan"))) for c in table.columns[1:]]])
+
+    def record_size_distribution(self, time: float, diameters_m, masses_kg, fines=None) -> None:
+        """One row of the product size distribution (cumulative mass fraction passing each sieve)."""
+        if not self.sieves_m:
+            return
+        table = self._table("size_distribution", tables.sieve_columns(self.sieves_m))
+        table.append([[time] + tables.passing_fractions(diameters_m, masses_kg, self.sieves_m, fines)])
+
+    def record_events(self, rows) -> None:
+        """Append breakage events (dicts with the keys of tables.EVENT_COLUMNS)."""
+        self._table("breakage_events", tables.EVENT_COLUMNS).append(rows)
+
+    def ensure_tables(self) -> None:
+        """Create the event log even when no event happened (an empty log is a result too)."""
+        self._table("breakage_events", tables.EVENT_COLUMNS)
+
+    def write_run_json(self, record: dict) -> None:
+        write_run_json(self.directory / "run.json", record)
