@@ -63,6 +63,8 @@ class DimensionlessImpact(NamedTuple):
     restitution: float      # e = −x'(end) = rebound / approach normal speed
     contact_time: float     # τ at separation (clipped: when the force reaches 0)
     max_overlap: float      # max x
+    repulsive_impulse: float   # ∫ max(f, 0) dτ, in units of m* v0 (f: the contact force)
+    attractive_impulse: float  # ∫ max(−f, 0) dτ ≥ 0; 0 when clipped. Net impulse = 1 + e
 
 
 def _check_beta(beta):
@@ -86,17 +88,18 @@ def solve_dimensionless_impact(beta: float, clipped: bool) -> DimensionlessImpac
     beta = _check_beta(beta)
     damping = _SQRT5 * abs(beta)
     if not clipped and beta <= -1.0:
-        return DimensionlessImpact(0.0, math.inf, math.nan)
+        return DimensionlessImpact(0.0, math.inf, math.nan, math.nan, math.nan)
 
     def contact_force(overlap, rate):
         x = max(overlap, 0.0)  # the solver may step a hair past x = 0
         return x ** 1.5 + damping * x ** 0.25 * rate
 
     def rhs(_tau, y):
+        # y = (x, x', repulsive impulse, attractive impulse)
         force = contact_force(y[0], y[1])
         if clipped:
             force = max(force, 0.0)
-        return [y[1], -force]
+        return [y[1], -force, max(force, 0.0), max(-force, 0.0)]
 
     def separation(_tau, y):
         return y[0]
@@ -111,7 +114,7 @@ def solve_dimensionless_impact(beta: float, clipped: bool) -> DimensionlessImpac
     force_released.direction = -1
 
     events = [separation, force_released] if clipped else [separation]
-    solution = solve_ivp(rhs, (0.0, _TAU_MAX), [0.0, 1.0], method="DOP853",
+    solution = solve_ivp(rhs, (0.0, _TAU_MAX), [0.0, 1.0, 0.0, 0.0], method="DOP853",
                          rtol=_RTOL, atol=_ATOL, events=events, dense_output=True)
     if solution.status != 1:
         raise RuntimeError(f"the contact did not end within tau = {_TAU_MAX} "
@@ -120,7 +123,8 @@ def solve_dimensionless_impact(beta: float, clipped: bool) -> DimensionlessImpac
     rebound = -float(solution.y[1, -1])
     # the maximum overlap is where x' = 0; read it off the dense solution
     tau_max = brentq(lambda t: solution.sol(t)[1], 0.0, tau_end, xtol=1e-14)
-    return DimensionlessImpact(rebound, tau_end, float(solution.sol(tau_max)[0]))
+    return DimensionlessImpact(rebound, tau_end, float(solution.sol(tau_max)[0]),
+                               float(solution.y[2, -1]), float(solution.y[3, -1]))
 
 
 def restitution_for_damping(beta, clipped: bool) -> float:
