@@ -70,6 +70,63 @@ def viscous_damping_coefficient(beta, stiffness, m_eff):
     return -_DAMPING_FACTOR * beta * np.sqrt(stiffness * m_eff)
 
 
+def tangential_force_with_history(history, tangential_velocity, normal, dt,
+                                  tangential_stiffness, tangential_damping, friction, normal_force):
+    """Mindlin tangential force with an elastic history and a Coulomb limit; returns ``(F_t, ξ_new)``.
+
+    ``history`` ξ [m] (…, 3), the accumulated tangential displacement of
+    the previous step; ``tangential_velocity`` v_t [m/s] (…, 3), the
+    velocity of i's contact point relative to j's, in the tangent plane;
+    ``normal`` e_n (…, 3), unit, from j to i; ``dt`` [s];
+    ``tangential_stiffness`` k_t = S_t [N/m]; ``tangential_damping`` γ_t
+    [N s/m]; ``friction`` μ; ``normal_force`` F_n [N], signed total.
+    SPEC §2 / LIGGGHTS ``tangential_model_history.h``:
+
+    1. ξ ← ξ + v_t dt, then ξ ← ξ − (ξ·e_n) e_n (projected, not rescaled);
+    2. F_t = −k_t ξ;
+    3. if |F_t| > μ|F_n|: F_t ← F_t μ|F_n|/|F_t| and ξ ← −F_t/k_t, with no
+       damping in that step; otherwise F_t ← F_t − γ_t v_t.
+
+    The Coulomb test is on the spring force alone (as in LIGGGHTS), so in
+    the else branch the damped force may exceed μ|F_n|.
+    """
+    history = np.asarray(history, dtype=float)
+    tangential_velocity = np.asarray(tangential_velocity, dtype=float)
+    normal = np.asarray(normal, dtype=float)
+    stiffness = np.asarray(tangential_stiffness, dtype=float)[..., None]
+    damping = np.asarray(tangential_damping, dtype=float)[..., None]
+    dt = np.asarray(dt, dtype=float)[..., None]
+    xi = history + tangential_velocity * dt
+    xi = xi - np.sum(xi * normal, axis=-1, keepdims=True) * normal
+    force = -stiffness * xi
+    magnitude = np.linalg.norm(force, axis=-1, keepdims=True)
+    limit = np.asarray(friction, dtype=float)[..., None] * np.abs(np.asarray(normal_force, dtype=float))[..., None]
+    sliding = magnitude > limit
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scaled = force * (limit / magnitude)
+        sliding_history = -scaled / stiffness
+    force = np.where(sliding, scaled, force - damping * tangential_velocity)
+    xi = np.where(sliding, sliding_history, xi)
+    return force, xi
+
+
+def rolling_resistance_torque(rolling_friction, R_eff, normal_force, relative_angular_velocity):
+    """Constant directional rolling-resistance torque on i [N m] (…, 3).
+
+    M_r = −μ_r R* |F_n| ω_rel/|ω_rel| with ω_rel = ω_i − ω_j [rad/s]:
+    model "type A" of Ai, Chen, Rotter & Ooi (2011), Powder Technol. 206,
+    269–282, Eq. 11.  Zero when μ_r = 0 or ω_rel = 0.
+    """
+    omega = np.asarray(relative_angular_velocity, dtype=float)
+    spin = np.linalg.norm(omega, axis=-1, keepdims=True)
+    coefficient = (np.asarray(rolling_friction, dtype=float) * np.asarray(R_eff, dtype=float)
+                   * np.abs(np.asarray(normal_force, dtype=float)))[..., None]
+    active = (coefficient > 0.0) & (spin > 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        torque = -coefficient / spin * omega
+    return np.where(active, torque, 0.0)
+
+
 # --------------------------------------------------------------------------
 # host-side pair mixing
 # --------------------------------------------------------------------------

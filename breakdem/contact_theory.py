@@ -224,14 +224,6 @@ def _sphere_plane_contact(overlap, velocity, angular_velocity, history, normal, 
         normal_force = max(normal_force, 0.0)
     contact_radius = radius - 0.5 * overlap
     slip_velocity = velocity - normal_speed * normal + np.cross(normal, contact_radius * angular_velocity)
-    history = history + slip_velocity * dt
-    history = history - (history @ normal) * normal
-    tangential_force = -tangential_stiffness * history
-    coulomb_limit = friction * abs(normal_force)
-    magnitude = float(np.linalg.norm(tangential_force))
-    if magnitude > coulomb_limit:
-        tangential_force = tangential_force * (coulomb_limit / magnitude)
-        history = -tangential_force / tangential_stiffness
-    else:
-        tangential_force = tangential_force - tangential_damping * slip_velocity
+    tangential_force, history = contact_laws.tangential_force_with_history(
+        history, slip_velocity, normal, dt, tangential_stiffness, tangential_damping, friction, normal_force)
     return float(normal_force), tangential_force, history

@@ -275,3 +275,98 @@ def test_verlet_reference_converges_to_hertz_and_restitution():
                                                   beta=restitution.damping_beta_for_restitution(e, clipped=True))
         assert clipped.velocity[2] / v0 == pytest.approx(e, rel=1e-2)
         assert clipped.min_normal_force == 0.0
+
+
+# --------------------------------------------------------------------------
+# 3. the @ti.func laws against their numpy twins on random input
+# --------------------------------------------------------------------------
+
+def _kernel_tolerance():
+    import os
+    # f64: the two sides evaluate the same expressions, differing only in operation order
+    # (a few ulp); f32 runs are checked at single-precision round-off
+    return 1e-12 if os.environ.get("BREAKDEM_TEST_PRECISION", "f64") == "f64" else 2e-5
+
+
+def _random_contacts(n, seed):
+    rng = np.random.default_rng(seed)
+    log_uniform = lambda low, high: np.exp(rng.uniform(np.log(low), np.log(high), n))
+    normal = rng.normal(size=(n, 3))
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    return dict(
+        Y=log_uniform(1e6, 1e12), G=log_uniform(1e5, 5e11), R=log_uniform(1e-5, 1.0),
+        overlap=log_uniform(1e-10, 1e-3), beta=rng.uniform(-0.9, 0.0, n), m=log_uniform(1e-12, 10.0),
+        history=rng.normal(scale=1e-6, size=(n, 3)), velocity=rng.normal(size=(n, 3)), normal=normal,
+        dt=log_uniform(1e-7, 1e-4), k_t=log_uniform(1e2, 1e8), gamma_t=log_uniform(1e-6, 1e1),
+        friction=rng.uniform(0.0, 1.0, n), normal_force=rng.normal(scale=30.0, size=n),
+        rolling_friction=np.where(rng.random(n) < 0.2, 0.0, rng.uniform(0.0, 0.1, n)),
+        omega=np.where(rng.random((n, 1)) < 0.2, 0.0, rng.normal(size=(n, 3))),
+    )
+
+
+@pytest.mark.taichi
+def test_kernel_laws_match_numpy_twins(ti_arch):
+    import taichi as ti
+
+    from breakdem.kernels import contact_laws as kl
+
+    n = 4096
+    c = _random_contacts(n, seed=7)
+    nd = ti.types.ndarray()
+
+    @ti.kernel
+    def evaluate(Y: nd, G: nd, R: nd, overlap: nd, beta: nd, m: nd, history: nd, velocity: nd, normal: nd,
+                 dt: nd, k_t: nd, gamma_t: nd, friction: nd, normal_force: nd, rolling_friction: nd,
+                 omega: nd, scalars: nd, tangential: nd, new_history: nd, rolling: nd):
+        for k in range(Y.shape[0]):
+            scalars[k, 0] = kl.hertz_normal_force(Y[k], R[k], overlap[k])
+            scalars[k, 1] = kl.hertz_normal_stiffness(Y[k], R[k], overlap[k])
+            scalars[k, 2] = kl.mindlin_tangential_stiffness(G[k], R[k], overlap[k])
+            scalars[k, 3] = kl.viscous_damping_coefficient(beta[k], scalars[k, 1], m[k])
+            h = ti.Vector([history[k, 0], history[k, 1], history[k, 2]])
+            v = ti.Vector([velocity[k, 0], velocity[k, 1], velocity[k, 2]])
+            e = ti.Vector([normal[k, 0], normal[k, 1], normal[k, 2]])
+            w = ti.Vector([omega[k, 0], omega[k, 1], omega[k, 2]])
+            force, xi = kl.tangential_force_with_history(h, v, e, dt[k], k_t[k], gamma_t[k], friction[k],
+                                                         normal_force[k])
+            torque = kl.rolling_resistance_torque(rolling_friction[k], R[k], normal_force[k], w)
+            for d in ti.static(range(3)):
+                tangential[k, d] = force[d]
+                new_history[k, d] = xi[d]
+                rolling[k, d] = torque[d]
+
+    outputs = dict(scalars=np.zeros((n, 4)), tangential=np.zeros((n, 3)), new_history=np.zeros((n, 3)),
+                   rolling=np.zeros((n, 3)))
+    evaluate(*(np.ascontiguousarray(c[key]) for key in
+               ("Y", "G", "R", "overlap", "beta", "m", "history", "velocity", "normal", "dt", "k_t", "gamma_t",
+                "friction", "normal_force", "rolling_friction", "omega")), *outputs.values())
+
+    rtol = _kernel_tolerance()
+    stiffness = cl.hertz_normal_stiffness(c["Y"], c["R"], c["overlap"])
+    np.testing.assert_allclose(outputs["scalars"][:, 0], cl.hertz_normal_force(c["Y"], c["R"], c["overlap"]), rtol=rtol)
+    np.testing.assert_allclose(outputs["scalars"][:, 1], stiffness, rtol=rtol)
+    np.testing.assert_allclose(outputs["scalars"][:, 2], cl.mindlin_tangential_stiffness(c["G"], c["R"], c["overlap"]),
+                               rtol=rtol)
+    np.testing.assert_allclose(outputs["scalars"][:, 3], cl.viscous_damping_coefficient(c["beta"], stiffness, c["m"]),
+                               rtol=rtol)
+
+    force, xi = cl.tangential_force_with_history(c["history"], c["velocity"], c["normal"], c["dt"], c["k_t"],
+                                                 c["gamma_t"], c["friction"], c["normal_force"])
+    # both branches (Coulomb-limited and elastic-damped) must be exercised by the random input
+    sliding = np.linalg.norm(c["k_t"][:, None] * (c["history"] + c["velocity"] * c["dt"][:, None]), axis=1) \
+        > c["friction"] * np.abs(c["normal_force"])
+    assert 0.1 < sliding.mean() < 0.9
+    _assert_vectors_close(outputs["tangential"], force, rtol)
+    _assert_vectors_close(outputs["new_history"], xi, rtol)
+    torque = cl.rolling_resistance_torque(c["rolling_friction"], c["R"], c["normal_force"], c["omega"])
+    assert np.any(np.all(torque == 0, axis=1)) and np.any(np.any(torque != 0, axis=1))
+    _assert_vectors_close(outputs["rolling"], torque, rtol)
+
+
+def _assert_vectors_close(actual, expected, rtol):
+    # components can cancel, so each vector is compared against its own length
+    error = np.linalg.norm(actual - expected, axis=1)
+    size = np.linalg.norm(expected, axis=1)
+    worst = int(np.argmax(error - rtol * size))
+    assert np.all(error <= rtol * size), (
+        f"vector {worst}: kernel {actual[worst]} vs numpy {expected[worst]} (rtol {rtol})")
