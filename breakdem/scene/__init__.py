@@ -1,0 +1,16 @@
+"""Scene files: the TOML format (:mod:`.schema`), validation, and the Scene tree in SI units.
+
+>>> from breakdem.scene import load_scene
+>>> scene = load_scene("scenes/drop_weight_single.toml", overrides=["stop.duration_s=1e-3"])
+
+A bad file raises :class:`SceneError`, whose ``problems`` list every
+mistake with the file, the key path and what was expected.  Nothing here
+imports Taichi.
+"""
+
+from breakdem.scene.errors import SceneError, SceneProblem
+from breakdem.scene.loading import apply_overrides, load_scene, scene_from_dict, validate_file
+from breakdem.scene.model import Scene
+
+__all__ = ["Scene", "SceneError", "SceneProblem", "apply_overrides", "load_scene",
+           "scene_from_dict", "validate_file"]

@@ -1,0 +1,260 @@
+"""Scene files: the bundled scenes load, bad scenes are refused with the key path and what was
+expected (all problems at once), overrides, SI conversion, the generated format reference."""
+
+import copy
+import dataclasses
+import pathlib
+import subprocess
+import sys
+import tomllib
+
+import numpy as np
+import pytest
+
+from breakdem.scene import SceneError, apply_overrides, load_scene, schema, validate_file
+from breakdem.scene import model as scene_model
+from breakdem.scene import reference
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SCENES = sorted((ROOT / "scenes").glob("*.toml"))
+BASE = ROOT / "scenes" / "drop_weight_single.toml"
+
+
+def _base():
+    return tomllib.loads(BASE.read_text())
+
+
+def _write(tmp_path, raw, name="scene.toml"):
+    """Write a scene dict as TOML (tests build scenes as dicts; tomllib cannot write)."""
+    path = tmp_path / name
+    path.write_text(_dumps(raw))
+    return path
+
+
+def _toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, float) and v == float("inf"):
+        return "inf"
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + " }"
+    return repr(v)
+
+
+def _dumps(raw):
+    lines = []
+    for name, value in raw.items():
+        if isinstance(value, list) and value and all(isinstance(e, dict) for e in value):
+            for entry in value:
+                lines.append(f"[[{name}]]")
+                lines += [f"{k} = {_toml_value(v)}" for k, v in entry.items()]
+        elif isinstance(value, dict):
+            lines.append(f"[{name}]")
+            lines += [f"{k} = {_toml_value(v)}" for k, v in value.items()]
+        else:
+            lines.insert(0, f"{name} = {_toml_value(value)}")
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize("path", SCENES, ids=[p.stem for p in SCENES])
+def test_bundled_scene_is_valid_in_both_forms(path):
+    assert validate_file(path) == []
+    scene = load_scene(path)
+    small = load_scene(path, small=True)
+    assert scene.name == path.stem == small.name
+    assert scene.raw.get("small", {}).get("set"), "every bundled scene has a small (CI) form"
+
+
+def test_dumps_round_trips_the_base_scene():
+    assert tomllib.loads(_dumps(_base())) == _base()
+
+
+# (description, mutation of the base scene dict, expected key path, text the message must contain)
+def _set(path, value):
+    def mutate(raw):
+        node = raw
+        for step in path[:-1]:
+            node = node[step]
+        node[path[-1]] = value
+    return mutate
+
+
+def _delete(path):
+    def mutate(raw):
+        node = raw
+        for step in path[:-1]:
+            node = node[step]
+        del node[path[-1]]
+    return mutate
+
+
+def _mesh(file):
+    def mutate(raw):
+        raw["geometry"].append({"kind": "mesh", "material": "steel", "file": file})
+    return mutate
+
+
+BAD_SCENES = [
+    ("typo in a key", lambda r: r["particles"][0].update(radius_mm=0.01),
+     "particles[0].radius_mm", "did you mean 'radius_m'"),
+    ("unknown table", lambda r: r.update(stopp={"duration_s": 1.0}), "stopp", "did you mean 'stop'"),
+    ("wrong type", _set(["particles", 0, "radius_m"], "big"), "particles[0].radius_m",
+     "expected a number"),
+    ("missing required value", _delete(["particles", 0, "position_m"]), "particles[0].position_m",
+     "missing required value: a list of 3 numbers [m]"),
+    ("negative radius", _set(["particles", 0, "radius_m"], -0.01), "particles[0].radius_m",
+     "expected a number > 0 [m], got -0.01"),
+    ("Poisson ratio out of range", _set(["materials", 1, "poisson_ratio"], 0.7),
+     "materials[1].poisson_ratio", "<= 0.5"),
+    ("restitution above 1", _set(["contact_model", "restitution"], 1.5),
+     "contact_model.restitution", "<= 1"),
+    ("choice typo", _set(["simulation", "backend"], "gpuu"), "simulation.backend",
+     "did you mean 'gpu'"),
+    ("vector of wrong length", _set(["particles", 0, "position_m"], [0.0, 0.0]),
+     "particles[0].position_m", "expected a list of 3 finite numbers"),
+    ("undefined material", _set(["particles", 0, "material"], "granulit"), "particles[0].material",
+     "did you mean 'granulite'"),
+    ("library row that does not exist", _set(["materials", 0, "table"], "Pedra Sul granit"),
+     "materials[0].table", "unknown material 'Pedra Sul granit'"),
+    ("mesh file missing", _mesh("nowhere.stl"), "geometry[2].file", "does not exist"),
+    ("mesh file unreadable", _mesh("garbage.stl"), "geometry[2].file", "cannot be read by meshio"),
+    ("material file missing", _set(["materials", 1, "file"], "steel.toml"), "materials[1].file",
+     "does not exist"),
+    ("striker given two ways", lambda r: r["geometry"][1].update(drop_height_m=0.1), "geometry[1]",
+     "exactly one of drop_height_m, impact_energy_J_kg"),
+    ("unknown kind", _set(["particles", 0, "kind"], "singel"), "particles[0].kind",
+     "did you mean 'single'"),
+    ("no stop condition", _set(["stop"], {"until_rest": False}), "stop",
+     "at least one of duration_s, until_rest, until_striker_rebound"),
+    ("missing required table", _delete(["stop"]), "stop", "missing required [stop] table"),
+    ("rigid particle material", _set(["materials", 0, "young_modulus_Pa"], float("inf")),
+     "particles[0].material", "only walls may be rigid"),
+    ("unknown breakage parameter", _set(["materials", 0, "breakage"], {"sigmaa": 0.8}),
+     "materials[0].breakage.sigmaa", "did you mean 'sigma'"),
+    ("duplicate material", lambda r: r["materials"].append(dict(r["materials"][1])),
+     "materials[2].name", "defined twice"),
+    ("domain upside down", _set(["domain"], {"lower_m": [0, 0, 1], "upper_m": [1, 1, 0]}),
+     "domain.upper_m", "greater than lower_m"),
+    ("bed fractions not summing to 1", lambda r: r["particles"].append(
+        {"kind": "bed", "material": "granulite", "sieves_mm": [6.3, 5.6, 4.75],
+         "mass_fractions": [0.5, 0.4], "count": 3, "region_lower_m": [0, 0, 0],
+         "region_upper_m": [0.1, 0.1, 0.1]}), "particles[1].mass_fractions", "summing to 1"),
+    ("sieves not coarsest first", _set(["output", "sieves_mm"], [1.0, 2.0]), "output.sieves_mm",
+     "strictly decreasing"),
+    ("integer expected", _set(["simulation", "seed"], 1.5), "simulation.seed", "expected an integer"),
+]
+
+
+@pytest.mark.parametrize("description, mutate, path, text", BAD_SCENES,
+                         ids=[c[0].replace(" ", "_") for c in BAD_SCENES])
+def test_bad_scene_is_refused_with_path_and_expectation(tmp_path, description, mutate, path, text):
+    (tmp_path / "garbage.stl").write_bytes(b"\x00\x01 this is not a mesh \xff" * 10)
+    raw = _base()
+    mutate(raw)
+    scene_file = _write(tmp_path, raw, "bad.toml")
+    with pytest.raises(SceneError) as info:
+        load_scene(scene_file)
+    messages = [str(p) for p in info.value.problems]
+    assert any(p.file == "bad.toml" and p.path == path and text in p.message
+               for p in info.value.problems), messages
+    assert f"bad.toml: {path}: " in str(info.value)   # "file: key path: what was expected"
+
+
+def test_at_least_a_dozen_kinds_of_mistake():
+    assert len({c[0] for c in BAD_SCENES}) >= 12
+
+
+def test_all_problems_are_reported_at_once(tmp_path):
+    raw = _base()
+    raw["particles"][0]["radius_m"] = -1.0
+    raw["particles"][0]["colour"] = "red"
+    raw["simulation"]["precision"] = "f16"
+    raw["geometry"][1]["mass_kg"] = "heavy"
+    raw["stop"]["max_duration_s"] = 0.0
+    with pytest.raises(SceneError) as info:
+        load_scene(_write(tmp_path, raw))
+    assert sorted(p.path for p in info.value.problems) == [
+        "geometry[1].mass_kg", "particles[0].colour", "particles[0].radius_m",
+        "simulation.precision", "stop.max_duration_s"]
+
+
+def test_not_toml_and_missing_file(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[scene\nname = 1\n")
+    with pytest.raises(SceneError, match="not valid TOML"):
+        load_scene(bad)
+    with pytest.raises(SceneError, match="does not exist"):
+        load_scene(tmp_path / "none.toml")
+
+
+def test_si_conversion_and_defaults():
+    scene = load_scene(ROOT / "scenes" / "drop_weight_bed.toml")
+    bed = scene.particles[0]
+    assert isinstance(bed, scene_model.Bed)
+    assert bed.sieves == pytest.approx((6.3e-3, 5.6e-3, 4.75e-3), rel=1e-15)   # mm -> m
+    assert scene.breakage.min_resolved_size == pytest.approx(1e-3)
+    assert scene.simulation.backend == "cpu" and scene.simulation.precision == "f64"   # defaults
+    assert scene.output.sieves[0] == pytest.approx(8e-3)
+    assert scene.contact("steel", "granulite") == (0.6, 0.4, 0.05)   # pair, rolling from defaults
+    assert scene.contact("granulite", "granulite") == (0.5, 0.5, 0.05)
+    assert scene.materials["granulite"].model.density == 2700.0   # the scene overrides the row
+    assert "scene file" in scene.materials["granulite"].model.provenance("density")
+    target = load_scene(ROOT / "scenes" / "projectile_target.toml").target()
+    assert target.normal == (0.0, 0.0, 1.0)
+    assert load_scene(ROOT / "scenes" / "projectile_target.toml").materials["steel"].young_modulus \
+        == float("inf")
+
+
+def test_overrides_and_small_form():
+    scene = load_scene(BASE, overrides=["particles[0].radius_m=0.01", "stop.duration_s = 1e-3",
+                                        'simulation.backend="gpu"'])
+    assert scene.particles[0].radius == 0.01
+    assert scene.stop.duration == 1e-3
+    assert scene.simulation.backend == "gpu"
+    assert load_scene(BASE, small=True).stop.max_duration == 3e-4
+    with pytest.raises(SceneError, match="no such entry"):
+        apply_overrides(_base(), ["particles[5].radius_m=1"])
+    with pytest.raises(SceneError, match="expected a number > 0"):
+        load_scene(BASE, overrides=["particles[0].radius_m=-1"])
+
+
+def test_every_schema_key_is_a_scene_attribute():
+    for name, cls in scene_model.TABLE_CLASSES.items():
+        assert {k.attr for k in schema.TABLES_BY_NAME[name].keys} == scene_model.dataclass_attrs(cls)
+    for group, classes in ((schema.PARTICLES, scene_model.PARTICLE_CLASSES),
+                           (schema.GEOMETRY, scene_model.GEOMETRY_CLASSES)):
+        assert set(group.kinds) == set(classes)
+        for kind, cls in classes.items():
+            assert {k.attr for k in group.keys_for(kind)} == scene_model.dataclass_attrs(cls)
+    assert {k.attr for k in schema.MATERIALS.keys} | {"source", "model"} == \
+        scene_model.dataclass_attrs(scene_model.MaterialSpec)
+
+
+def test_every_key_has_units_in_its_name_or_is_dimensionless():
+    unit_suffix = {"m": "_m", "mm": "_mm", "m/s": "_m_s", "rad/s": "_rad_s", "m/s²": "_m_s2",
+                   "s": "_s", "kg": "_kg", "kg/m³": "_kg_m3", "Pa": "_Pa", "J/kg": "_J_kg"}
+    for spec in schema.TABLES:
+        keys = list(spec.keys) + [k for _, ks in spec.kinds.values() for k in ks]
+        for key in keys:
+            if key.unit:
+                assert key.name.endswith(unit_suffix[key.unit]), key.name
+
+
+def test_readme_format_reference_is_generated_from_the_schema():
+    readme = (ROOT / "scenes" / "README.md").read_text()
+    assert reference.splice(readme) == readme, \
+        "scenes/README.md is out of date: python -m breakdem.scene.reference scenes/README.md"
+    for spec in schema.TABLES:
+        for key in list(spec.keys) + [k for _, ks in spec.kinds.values() for k in ks]:
+            assert f"`{key.name}`" in readme
+
+
+def test_loading_a_scene_does_not_import_taichi():
+    code = ("import sys; from breakdem.scene import load_scene, validate_file; "
+            f"load_scene({str(BASE)!r}); assert validate_file({str(BASE)!r}) == []; "
+            "assert 'taichi' not in sys.modules, 'taichi imported'")
+    subprocess.run([sys.executable, "-c", code], check=True)
