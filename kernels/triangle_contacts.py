@@ -1,0 +1,266 @@
+"""Point–triangle and sphere–triangle geometry in Taichi, and the mesh contact rule.
+
+Twins of :mod:`breakdem.triangle_geometry` (same names, arguments and
+arithmetic; feature codes in that module's table) and of
+:func:`breakdem.mesh.accepts_contact` (the local-minimum rule that gives one
+contact per shared edge or vertex; :mod:`breakdem.mesh` explains it).
+
+:class:`TriangleMeshFields` holds one or more :class:`breakdem.mesh.TriangleMesh`
+in Taichi fields, concatenated (triangle, edge and vertex ids are global),
+with a body index per triangle so that an engine can move each mesh and sum
+the contact forces onto its body.
+"""
+
+
+import numpy as np
+import taichi as ti
+
+FACE = 0
+VERTEX_A, VERTEX_B, VERTEX_C = 1, 2, 3
+EDGE_AB, EDGE_BC, EDGE_CA = 4, 5, 6
+KIND_FACE, KIND_EDGE, KIND_VERTEX = 0, 1, 2
+
+
+@ti.func
+def closest_point_on_triangle(p, a, b, c):
+    """Closest point q of triangle (a, b, c) to p [m] and its Voronoi region code.
+
+    Ericson, *Real-Time Collision Detection* (2005), §5.1.5,
+    ``ClosestPtPointTriangle``; written with one exit so that Taichi
+    compiles it as straight-line code.
+    """
+    ab = b - a
+    ac = c - a
+    ap = p - a
+    d1 = ab.dot(ap)
+    d2 = ac.dot(ap)
+    q = a
+    region = VERTEX_A
+    done = False
+    if d1 <= 0.0 and d2 <= 0.0:
+        done = True
+    bp = p - b
+    d3 = ab.dot(bp)
+    d4 = ac.dot(bp)
+    if not done and d3 >= 0.0 and d4 <= d3:
+        q = b
+        region = VERTEX_B
+        done = True
+    vc = d1 * d4 - d3 * d2
+    if not done and vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        v = d1 / (d1 - d3)
+        q = a + v * ab
+        region = EDGE_AB
+        done = True
+    cp = p - c
+    d5 = ab.dot(cp)
+    d6 = ac.dot(cp)
+    if not done and d6 >= 0.0 and d5 <= d6:
+        q = c
+        region = VERTEX_C
+        done = True
+    vb = d5 * d2 - d1 * d6
+    if not done and vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        w = d2 / (d2 - d6)
+        q = a + w * ac
+        region = EDGE_CA
+        done = True
+    va = d3 * d6 - d5 * d4
+    if not done and va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        q = b + w * (c - b)
+        region = EDGE_BC
+        done = True
+    if not done:
+        denom = 1.0 / (va + vb + vc)
+        v = vb * denom
+        w = vc * denom
+        q = a + ab * v + ac * w
+        region = FACE
+    return q, region
+
+
+@ti.func
+def point_segment_distance(q, a, b):
+    """Distance [m] from point q to the segment ab."""
+    ab = b - a
+    t = (q - a).dot(ab) / ab.dot(ab)
+    t = ti.min(ti.max(t, 0.0), 1.0)
+    return (q - (a + t * ab)).norm()
+
+
+@ti.func
+def triangle_feature(q, a, b, c, tolerance):
+    """Feature code of a point q of triangle (a, b, c), snapped with ``tolerance`` [m].
+
+    Vertex within ``tolerance`` (nearest wins), else edge within
+    ``tolerance`` (nearest wins), else face.
+    """
+    feature = FACE
+    da = (q - a).norm()
+    db = (q - b).norm()
+    dc = (q - c).norm()
+    dmin = ti.min(da, db, dc)
+    if dmin <= tolerance:
+        feature = VERTEX_C
+        if da == dmin:
+            feature = VERTEX_A
+        elif db == dmin:
+            feature = VERTEX_B
+    else:
+        eab = point_segment_distance(q, a, b)
+        ebc = point_segment_distance(q, b, c)
+        eca = point_segment_distance(q, c, a)
+        emin = ti.min(eab, ebc, eca)
+        if emin <= tolerance:
+            feature = EDGE_CA
+            if eab == emin:
+                feature = EDGE_AB
+            elif ebc == emin:
+                feature = EDGE_BC
+    return feature
+
+
+@ti.func
+def sphere_triangle_contact(center, radius, a, b, c, face_normal, tolerance):
+    """Overlap δ = radius − |center − q| [m], unit normal (triangle → centre), q, feature.
+
+    Two-sided; where |center − q| ≤ ``tolerance`` the ``face_normal`` is used.
+    """
+    q, region = closest_point_on_triangle(center, a, b, c)
+    offset = center - q
+    distance = offset.norm()
+    normal = face_normal
+    if distance > tolerance:
+        normal = offset / distance
+    feature = triangle_feature(q, a, b, c, tolerance)
+    return radius - distance, normal, q, feature
+
+
+@ti.data_oriented
+class TriangleMeshFields:
+    """Triangle meshes in Taichi fields, concatenated, with the contact rule.
+
+    Fields (T triangles in all): ``corners`` (T, 3) vec3 [m] current corner
+    positions a, b, c; ``reference_corners`` the same at load time (a body
+    moves its mesh by a translation of these); ``normals`` (T,) vec3;
+    ``triangle_vertex`` and ``triangle_edge`` (T, 3) global vertex and edge
+    ids; ``tolerance`` (T,) [m] feature tolerance of the triangle's mesh;
+    ``body`` (T,) the index of the body each triangle belongs to (given per
+    mesh); CSR lists ``edge_offsets``/``edge_triangles`` and
+    ``vertex_offsets``/``vertex_triangles``.
+    """
+
+    def __init__(self, meshes, bodies=None):
+        meshes = list(meshes)
+        if not meshes:
+            raise ValueError("TriangleMeshFields: at least one mesh is needed")
+        bodies = list(range(len(meshes))) if bodies is None else list(bodies)
+        corners, normals, tri_vertex, tri_edge, tolerance, body = [], [], [], [], [], []
+        edge_off, edge_tris, vert_off, vert_tris = [np.zeros(1, np.int64)], [], [np.zeros(1, np.int64)], []
+        t0 = v0 = e0 = 0
+        for mesh, b in zip(meshes, bodies):
+            corners.append(mesh.triangle_vertices)
+            normals.append(mesh.normals)
+            tri_vertex.append(mesh.triangles + v0)
+            tri_edge.append(mesh.triangle_edges + e0)
+            tolerance.append(np.full(mesh.num_triangles, mesh.feature_tolerance))
+            body.append(np.full(mesh.num_triangles, b))
+            edge_off.append(mesh.edge_triangle_offsets[1:] + edge_off[-1][-1])
+            edge_tris.append(mesh.edge_triangle_indices + t0)
+            vert_off.append(mesh.vertex_triangle_offsets[1:] + vert_off[-1][-1])
+            vert_tris.append(mesh.vertex_triangle_indices + t0)
+            t0 += mesh.num_triangles
+            v0 += mesh.num_vertices
+            e0 += mesh.edges.shape[0]
+        self.num_triangles = t0
+        self.triangle_offsets = np.cumsum([0] + [m.num_triangles for m in meshes])
+        host = dict(corners=np.concatenate(corners), normals=np.concatenate(normals),
+                    triangle_vertex=np.concatenate(tri_vertex).astype(np.int32),
+                    triangle_edge=np.concatenate(tri_edge).astype(np.int32),
+                    tolerance=np.concatenate(tolerance), body=np.concatenate(body).astype(np.int32),
+                    edge_offsets=np.concatenate(edge_off).astype(np.int32),
+                    edge_triangles=np.concatenate(edge_tris).astype(np.int32),
+                    vertex_offsets=np.concatenate(vert_off).astype(np.int32),
+                    vertex_triangles=np.concatenate(vert_tris).astype(np.int32))
+        self.host = host
+        T = t0
+        self.corners = ti.Vector.field(3, float, shape=(T, 3))
+        self.reference_corners = ti.Vector.field(3, float, shape=(T, 3))
+        self.normals = ti.Vector.field(3, float, shape=T)
+        self.triangle_vertex = ti.field(ti.i32, shape=(T, 3))
+        self.triangle_edge = ti.field(ti.i32, shape=(T, 3))
+        self.tolerance = ti.field(float, shape=T)
+        self.body = ti.field(ti.i32, shape=T)
+        self.edge_offsets = ti.field(ti.i32, shape=host["edge_offsets"].size)
+        self.edge_triangles = ti.field(ti.i32, shape=host["edge_triangles"].size)
+        self.vertex_offsets = ti.field(ti.i32, shape=host["vertex_offsets"].size)
+        self.vertex_triangles = ti.field(ti.i32, shape=host["vertex_triangles"].size)
+        self.corners.from_numpy(host["corners"])
+        self.reference_corners.from_numpy(host["corners"])
+        for name in ("normals", "triangle_vertex", "triangle_edge", "tolerance", "body", "edge_offsets",
+                     "edge_triangles", "vertex_offsets", "vertex_triangles"):
+            getattr(self, name).from_numpy(host[name])
+
+    @ti.func
+    def contact(self, center, radius, t):
+        """Sphere–triangle contact of triangle t: (overlap, normal, point, feature)."""
+        return sphere_triangle_contact(center, radius, self.corners[t, 0], self.corners[t, 1],
+                                       self.corners[t, 2], self.normals[t], self.tolerance[t])
+
+    @ti.func
+    def global_feature(self, t, feature):
+        """(kind, global id) of triangle t's local feature code."""
+        kind = KIND_FACE
+        ident = t
+        if feature >= EDGE_AB:
+            kind = KIND_EDGE
+            ident = self.triangle_edge[t, feature - EDGE_AB]
+        elif feature >= VERTEX_A:
+            kind = KIND_VERTEX
+            ident = self.triangle_vertex[t, feature - VERTEX_A]
+        return kind, ident
+
+    @ti.func
+    def snapped_feature_of(self, center, t):
+        """Global (kind, id) of the feature triangle t's closest point to ``center`` lies on."""
+        a = self.corners[t, 0]
+        b = self.corners[t, 1]
+        c = self.corners[t, 2]
+        q, region = closest_point_on_triangle(center, a, b, c)
+        return self.global_feature(t, triangle_feature(q, a, b, c, self.tolerance[t]))
+
+    @ti.func
+    def accepts_contact(self, center, t, feature):
+        """Local-minimum rule: face → yes; edge/vertex → every sharing triangle agrees, lowest owns it."""
+        kind, ident = self.global_feature(t, feature)
+        accepted = True
+        if kind != KIND_FACE:
+            start = 0
+            stop = 0
+            if kind == KIND_EDGE:
+                start = self.edge_offsets[ident]
+                stop = self.edge_offsets[ident + 1]
+            else:
+                start = self.vertex_offsets[ident]
+                stop = self.vertex_offsets[ident + 1]
+            owner = -1
+            for k in range(start, stop):
+                other = self.vertex_triangles[k]
+                if kind == KIND_EDGE:
+                    other = self.edge_triangles[k]
+                if owner < 0:
+                    owner = other
+                other_kind, other_ident = self.snapped_feature_of(center, other)
+                if other_kind != kind or other_ident != ident:
+                    accepted = False
+            if owner != t:
+                accepted = False
+        return accepted
+
+    @ti.kernel
+    def translate_body(self, body: ti.i32, offset: ti.types.vector(3, float)):
+        """Set the corners of ``body``'s triangles to reference + ``offset`` [m]."""
+        for t, k in self.corners:
+            if self.body[t] == body:
+                self.corners[t, k] = self.reference_corners[t, k] + offset
