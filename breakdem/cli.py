@@ -17,6 +17,10 @@ import sys
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "model": ("breakdem.cli_model:add_arguments",
               "tabulate the breakage model (probability, t10, Eq. 23 product) for a material"),
+    "run": ("breakdem.cli_run:add_run_arguments",
+            "run a scene file headless, writing VTK/.pvd, CSV tables and run.json"),
+    "validate": ("breakdem.cli_run:add_validate_arguments",
+                 "check a scene file without running it"),
 }
 
 

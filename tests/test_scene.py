@@ -258,3 +258,32 @@ def test_loading_a_scene_does_not_import_taichi():
             f"load_scene({str(BASE)!r}); assert validate_file({str(BASE)!r}) == []; "
             "assert 'taichi' not in sys.modules, 'taichi imported'")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def _validate_cli(argv, capsys):
+    import argparse
+
+    from breakdem import cli_run
+
+    parser = argparse.ArgumentParser()
+    cli_run.add_validate_arguments(parser)
+    args = parser.parse_args(argv)
+    code = args.func(args)
+    return code, capsys.readouterr()
+
+
+def test_validate_command_exit_status_and_messages(tmp_path, capsys):
+    code, out = _validate_cli([str(BASE)], capsys)
+    assert code == 0 and "OK" in out.out and "1 particles" in out.out
+    raw = _base()
+    raw["particles"][0]["radius_m"] = -1.0
+    raw["simulation"]["backend"] = "cuda"
+    code, out = _validate_cli([str(_write(tmp_path, raw, "bad.toml"))], capsys)
+    assert code == 2
+    assert "2 problems in the scene file" in out.err
+    assert "bad.toml: particles[0].radius_m: expected a number > 0 [m], got -1.0" in out.err
+    assert "bad.toml: simulation.backend: expected one of 'cpu', 'gpu', 'auto', got 'cuda'" in out.err
+    # a region too small for its particles is found by validate too (placement is checked)
+    code, out = _validate_cli([str(ROOT / "scenes" / "projectile_target.toml"), "--set",
+                               "particles[0].count=900"], capsys)
+    assert code == 2 and "enlarge the region" in out.err
