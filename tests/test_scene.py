@@ -121,7 +121,7 @@ BAD_SCENES = [
     ("library row that does not exist", _set(["materials", 0, "table"], "Pedra Sul granit"),
      "materials[0].table", "unknown material 'Pedra Sul granit'"),
     ("mesh file missing", _mesh("nowhere.stl"), "geometry[2].file", "does not exist"),
-    ("mesh file unreadable", _mesh("garbage.stl"), "geometry[2].file", "cannot be read by meshio"),
+    ("mesh file unreadable", _mesh("garbage.stl"), "geometry[2].file", "mesh file cannot be used"),
     ("material file missing", _set(["materials", 1, "file"], "steel.toml"), "materials[1].file",
      "does not exist"),
     ("striker given two ways", lambda r: r["geometry"][1].update(drop_height_m=0.1), "geometry[1]",

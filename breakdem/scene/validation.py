@@ -284,7 +284,8 @@ def check_references(filled: dict, file: str, scene_dir: pathlib.Path) -> list[S
 
     for i, entry in enumerate(filled.get("geometry", [])):
         if entry and entry.get("kind") == "mesh" and isinstance(entry.get("file"), str):
-            problem = _mesh_problem(scene_dir / entry["file"])
+            scale = entry.get("scale") if isinstance(entry.get("scale"), (int, float)) else 1.0
+            problem = _mesh_problem(scene_dir / entry["file"], scale)
             if problem:
                 out.add(f"geometry[{i}].file", problem)
         if entry and isinstance(entry.get("material"), str) and entry["material"] in resolved:
@@ -300,17 +301,14 @@ def check_references(filled: dict, file: str, scene_dir: pathlib.Path) -> list[S
     return out.problems
 
 
-def _mesh_problem(path: pathlib.Path) -> str | None:
-    """Why ``path`` is not a readable triangle surface, or None."""
+def _mesh_problem(path: pathlib.Path, scale: float = 1.0) -> str | None:
+    """Why ``path`` is not a usable triangle surface (breakdem.mesh.load_mesh), or None."""
+    from breakdem import mesh
+
     if not path.is_file():
         return f"mesh file {str(path)!r} does not exist"
     try:
-        import meshio
-
-        mesh = meshio.read(path)
-    except Exception as exc:  # meshio raises many types for unreadable files
-        return f"mesh file {str(path)!r} cannot be read by meshio: {exc}"
-    if not any(block.type == "triangle" for block in mesh.cells):
-        return (f"mesh file {str(path)!r} cannot be read by meshio as a triangle surface "
-                f"(found cells {[b.type for b in mesh.cells]})")
+        mesh.load_mesh(path, scale=scale)
+    except mesh.MeshError as exc:
+        return f"mesh file cannot be used: {exc}"
     return None
