@@ -20,6 +20,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from scipy.integrate import solve_ivp
 from scipy.special import beta as beta_function
 
 from breakdem import contact_laws
@@ -106,6 +107,61 @@ def oblique_rebound_spin(incidence_angle, impact_speed, radius, friction, restit
     rolling = (1.0 - 1.0 / _ROLLING_FACTOR) * impact_speed * np.sin(theta) / radius
     result = np.where(np.tan(theta) > gross_sliding_threshold(friction, restitution), sliding, rolling)
     return result if result.ndim else float(result)
+
+
+def no_slip_contact_velocity_ratio(stiffness_ratio, beta=0.0):
+    """Contact-point tangential velocity ratio v_c'/v_c of a sphere on a plane in the no-slip limit θ → 0.
+
+    At near-normal incidence the tangential force never
+    reaches μ F_n and the contact point is a tangential oscillator of mass
+    m/3.5 on the Mindlin spring S_t = κ S_n (κ = ``stiffness_ratio`` =
+    S_t/S_n = 4 G*/Y*), switched on and off by the Hertz normal impact
+    (Maw, Barber & Fawcett 1976, the Ψ1 → 0 end of their curves).  With
+    the damping of the law (ratio β on both springs), in the units of
+    ``breakdem.restitution`` (u the contact-point displacement over
+    v_c δ0/v0):
+
+        x'' = −x^(3/2) − √5|β| x^(1/4) x',
+        u'' = −3.5 (3/2 κ x^(1/2) u + 2√(5/6)|β| √(3/2 κ) x^(1/4) u'),
+
+    from x = u = 0, x' = u' = 1 to separation; returns u'(end).  The
+    tangential restitution of the centre is then 1 − (1 − ratio)/3.5.
+    A rigid rolling exit would be 0; values near +1 mean the spring gave
+    the slip back almost fully, negative values a reversal.
+    """
+    kappa = float(stiffness_ratio)
+    beta = float(beta)
+    if not kappa > 0.0:
+        raise ValueError(f"stiffness_ratio must be > 0, got {stiffness_ratio}")
+    if not beta <= 0.0:
+        raise ValueError(f"damping ratio beta must be <= 0, got {beta}")
+    normal_damping = math.sqrt(5.0) * abs(beta)
+    tangential_damping = 2.0 * math.sqrt(5.0 / 6.0) * abs(beta) * math.sqrt(1.5 * kappa)
+
+    def rhs(_tau, y):
+        x = max(y[0], 0.0)
+        return [y[1], -x ** 1.5 - normal_damping * x ** 0.25 * y[1],
+                y[3], -_ROLLING_FACTOR * (1.5 * kappa * math.sqrt(x) * y[2] + tangential_damping * x ** 0.25 * y[3])]
+
+    def separation(_tau, y):
+        return y[0]
+
+    separation.terminal = True
+    separation.direction = -1
+    solution = solve_ivp(rhs, (0.0, 100.0), [0.0, 1.0, 0.0, 1.0], method="DOP853", rtol=1e-11, atol=1e-13,
+                         events=separation)
+    if solution.status != 1:
+        raise RuntimeError(f"no separation (beta = {beta})")
+    return float(solution.y[3, -1])
+
+
+def tangential_restitution_from_contact_ratio(contact_velocity_ratio):
+    """Centre tangential restitution v_t'/v_t = 1 − (1 − v_c'/v_c)/3.5 of a solid sphere without initial spin.
+
+    Angular momentum about the contact point is conserved (the contact
+    force acts there), so I Δω = R m Δv_t and Δv_c = 3.5 Δv_t.
+    """
+    return 1.0 - (1.0 - np.asarray(contact_velocity_ratio, dtype=float)) / _ROLLING_FACTOR
 
 
 def spin_slip_ratio(normal_speed, radius, initial_spin, friction, restitution):

@@ -277,6 +277,53 @@ def test_verlet_reference_converges_to_hertz_and_restitution():
         assert clipped.min_normal_force == 0.0
 
 
+def test_rigid_body_oblique_lines_are_continuous_at_the_sliding_threshold():
+    # at tan θ* = 3.5 μ(1+e) the sliding line meets the rolling one: e_t = 5/7, ω R = 5/7 v sin θ
+    mu, e, v, R = 0.092, 0.98, 3.9, 2.5e-3
+    theta_star = math.atan(ct.gross_sliding_threshold(mu, e))
+    assert math.degrees(theta_star) == pytest.approx(32.52, abs=0.01)     # Chung & Ooi test 4
+    above, below = theta_star * (1 + 1e-9), theta_star * (1 - 1e-9)
+    for f in (lambda t: ct.oblique_tangential_restitution(t, mu, e),
+              lambda t: ct.oblique_rebound_spin(t, v, R, mu, e)):
+        assert f(above) == pytest.approx(f(below), rel=1e-7)
+    assert ct.oblique_tangential_restitution(below, mu, e) == pytest.approx(5 / 7, rel=1e-12)
+    # test 6 abscissa: 3.5·0.4·1.5·0.2/(0.1 ω0) = 4.2/ω0, line 1 − X, 0 once sticking
+    assert ct.spin_slip_ratio(0.2, 0.1, 21.0, 0.4, 0.5) == pytest.approx(0.2, rel=1e-14)
+    np.testing.assert_allclose(ct.spin_tangential_restitution([0.2, 0.999, 1.0, 24.0]), [0.8, 0.001, 0.0, 0.0],
+                               atol=1e-14)
+
+
+def test_no_slip_limit_matches_the_step_by_step_law():
+    # e = 1 and μ = 10: the contact never slips (k_t ξ < μ F_n throughout except at the very
+    # ends), so the step-by-step law at θ = 1° must give the no-slip oscillator of
+    # contact_theory.  1 %: dt (t_c/200) and the lever arm c = R − δ/2 vs R in the law
+    # (δ_max/R = 6e-3 for the Al alloy, which comes out 0.53 % low; Al oxide 0.16 %)
+    for E, nu, rho in ((3.8e11, 0.23, 4000.0), (7.0e10, 0.33, 2700.0)):
+        R, v, theta = 2.5e-3, 3.9, math.radians(1.0)
+        Y = cl.effective_youngs_modulus(E, nu, math.inf, 0.25)
+        G = cl.effective_shear_modulus(E, nu, math.inf, 0.25)
+        m = 4 / 3 * math.pi * R ** 3 * rho
+        impact = ct.simulate_sphere_plane_impact(R, rho, E, nu, 1.0, 10.0, (v * math.sin(theta), 0, -v * math.cos(theta)),
+                                                 dt=ct.hertz_contact_time(Y, R, m, v) / 200)
+        ratio = (impact.velocity[0] - R * impact.angular_velocity[1]) / (v * math.sin(theta))
+        assert ratio == pytest.approx(ct.no_slip_contact_velocity_ratio(4 * G / Y), rel=1e-2)
+    # without tangential stiffness variation (κ → 0) the contact point keeps its slip
+    assert ct.no_slip_contact_velocity_ratio(1e-12) == pytest.approx(1.0, abs=1e-9)
+    # damping lowers the returned slip
+    assert ct.no_slip_contact_velocity_ratio(0.8, -0.2) < ct.no_slip_contact_velocity_ratio(0.8)
+
+
+def test_verlet_reference_gross_sliding_matches_rigid_body_lines():
+    # Chung & Ooi test 4, Al oxide, 60°: sliding throughout, the rigid-body lines are exact for
+    # Coulomb friction; e = 0.98 leaves a tiny attractive tail (8e-5 of the impulse)
+    E, nu, rho, R, v, mu, e = 3.8e11, 0.23, 4000.0, 2.5e-3, 3.9, 0.092, 0.98
+    theta = math.radians(60.0)
+    impact = ct.simulate_sphere_plane_impact(R, rho, E, nu, e, mu, (v * math.sin(theta), 0, -v * math.cos(theta)))
+    assert impact.velocity[0] / (v * math.sin(theta)) == pytest.approx(
+        ct.oblique_tangential_restitution(theta, mu, e), abs=5e-4)
+    assert impact.angular_velocity[1] == pytest.approx(ct.oblique_rebound_spin(theta, v, R, mu, e), rel=3e-3)
+
+
 # --------------------------------------------------------------------------
 # 3. the @ti.func laws against their numpy twins on random input
 # --------------------------------------------------------------------------
