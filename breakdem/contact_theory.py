@@ -219,8 +219,9 @@ def simulate_sphere_plane_impact(radius, density, young_modulus, poisson_ratio, 
     angular_velocity = np.array(angular_velocity, dtype=float)
     mass = 4.0 / 3.0 * math.pi * radius ** 3 * density
     inertia = _INERTIA_FACTOR * mass * radius ** 2
-    Y_eff = contact_laws.effective_youngs_modulus(young_modulus, poisson_ratio, plane_young_modulus, plane_poisson_ratio)
-    G_eff = contact_laws.effective_shear_modulus(young_modulus, poisson_ratio, plane_young_modulus, plane_poisson_ratio)
+    pair = (young_modulus, poisson_ratio, plane_young_modulus, plane_poisson_ratio)
+    Y_eff = contact_laws.effective_youngs_modulus(*pair)
+    G_eff = contact_laws.effective_shear_modulus(*pair)
     R_eff, m_eff = radius, mass   # a fixed plane: infinite radius and mass
     if beta is None:
         beta = contact_laws.damping_beta_from_restitution(restitution)

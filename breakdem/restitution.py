@@ -28,9 +28,16 @@ Two variants of the end of the contact (``clipped``):
   unloading the bodies fly apart with the velocity they have then.  The
   rebound is higher than the LIGGGHTS β intends: e = 0.2 → 0.325 (+62 %),
   0.5 → 0.550 (+10 %), 0.8 → 0.808, 0.98 → 0.98008.  Thornton, Cummins &
-  Cleary (2013, Powder Technol. 233, 30–46) discuss this; here the
-  relation is instead inverted numerically
-  (``damping_beta_for_restitution(e, clipped=True)``).
+  Cleary (2013, Powder Technol. 233, 30–46) discuss this and fit a
+  correction; here the relation is inverted numerically
+  (``damping_beta_for_restitution(e, clipped=True)``), which agrees with
+  their fit within 0.1 % for e ≤ 0.9.
+
+Both are statements about the continuous equation.  Velocity Verlet with
+N = t_c/dt steps per contact adds an error of the rebound below 0.86/N
+relative (measured with ``contact_theory.simulate_sphere_plane_impact``
+for N = 20…260, largest at low e, where the unclipped force is attractive
+near separation): about 4 % at N = 20 (dt ≈ 0.2 T_R), under 1 % at N = 100.
 
 The equation is integrated with scipy's ``solve_ivp`` (DOP853, rtol 1e-11)
 to the separation event; ``damping_beta_for_restitution`` root-finds on it
@@ -166,8 +173,10 @@ def damping_beta_for_restitution(e, clipped: bool):
     law (attraction allowed at the end of the contact); there the result
     equals ``damping_beta_from_restitution(e)`` to ~1e-9.  ``clipped``
     True is the law with the normal force clipped at zero; β is then more
-    negative (e = 0.2: −0.731 instead of −0.456; e = 0.5: −0.255 instead of −0.215).  Numerical inversion of
-    ``restitution_for_damping`` (brentq), cached.
+    negative (e = 0.2: −0.731 instead of −0.456; e = 0.5: −0.255 instead
+    of −0.215), within 0.1 % of the fit of Thornton et al. (2013) for
+    e ≤ 0.9.  Numerical inversion of ``restitution_for_damping`` (brentq),
+    cached.
     """
     e_array = np.asarray(e, dtype=float)
     if np.any(~((e_array > 0.0) & (e_array <= 1.0))):

@@ -68,8 +68,8 @@ def test_stiffness_is_the_derivative_of_the_force():
     np.testing.assert_allclose(cl.hertz_normal_stiffness(Y, R, overlap), derivative, rtol=1e-8)
     # Mindlin/Hertz stiffness ratio 4 G*/Y* (Johnson Eq. 7.40 over 4.22)
     G = 0.4e11
-    np.testing.assert_allclose(cl.mindlin_tangential_stiffness(G, R, overlap) / cl.hertz_normal_stiffness(Y, R, overlap),
-                               4 * G / Y, rtol=1e-15)
+    ratio = cl.mindlin_tangential_stiffness(G, R, overlap) / cl.hertz_normal_stiffness(Y, R, overlap)
+    np.testing.assert_allclose(ratio, 4 * G / Y, rtol=1e-15)
 
 
 def test_damping_coefficient_and_beta():
@@ -303,7 +303,8 @@ def test_no_slip_limit_matches_the_step_by_step_law():
         Y = cl.effective_youngs_modulus(E, nu, math.inf, 0.25)
         G = cl.effective_shear_modulus(E, nu, math.inf, 0.25)
         m = 4 / 3 * math.pi * R ** 3 * rho
-        impact = ct.simulate_sphere_plane_impact(R, rho, E, nu, 1.0, 10.0, (v * math.sin(theta), 0, -v * math.cos(theta)),
+        velocity = (v * math.sin(theta), 0, -v * math.cos(theta))
+        impact = ct.simulate_sphere_plane_impact(R, rho, E, nu, 1.0, 10.0, velocity,
                                                  dt=ct.hertz_contact_time(Y, R, m, v) / 200)
         ratio = (impact.velocity[0] - R * impact.angular_velocity[1]) / (v * math.sin(theta))
         assert ratio == pytest.approx(ct.no_slip_contact_velocity_ratio(4 * G / Y), rel=1e-2)
