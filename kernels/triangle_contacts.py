@@ -141,9 +141,9 @@ def sphere_triangle_contact(center, radius, a, b, c, face_normal, tolerance):
 class TriangleMeshFields:
     """Triangle meshes in Taichi fields, concatenated, with the contact rule.
 
-    Fields (T triangles in all): ``corners`` (T, 3) vec3 [m] current corner
-    positions a, b, c; ``reference_corners`` the same at load time (a body
-    moves its mesh by a translation of these); ``normals`` (T,) vec3;
+    Fields (T triangles in all): ``corners`` (T, 3) vec3 [m] corners a, b, c
+    in the mesh's own frame (a body that moves by a translation d is handled
+    by querying with centre − d: the corners never change); ``normals`` (T,) vec3;
     ``triangle_vertex`` and ``triangle_edge`` (T, 3) global vertex and edge
     ids; ``tolerance`` (T,) [m] feature tolerance of the triangle's mesh;
     ``body`` (T,) the index of the body each triangle belongs to (given per
@@ -186,7 +186,6 @@ class TriangleMeshFields:
         self.host = host
         T = t0
         self.corners = ti.Vector.field(3, float, shape=(T, 3))
-        self.reference_corners = ti.Vector.field(3, float, shape=(T, 3))
         self.normals = ti.Vector.field(3, float, shape=T)
         self.triangle_vertex = ti.field(ti.i32, shape=(T, 3))
         self.triangle_edge = ti.field(ti.i32, shape=(T, 3))
@@ -197,7 +196,6 @@ class TriangleMeshFields:
         self.vertex_offsets = ti.field(ti.i32, shape=host["vertex_offsets"].size)
         self.vertex_triangles = ti.field(ti.i32, shape=host["vertex_triangles"].size)
         self.corners.from_numpy(host["corners"])
-        self.reference_corners.from_numpy(host["corners"])
         for name in ("normals", "triangle_vertex", "triangle_edge", "tolerance", "body", "edge_offsets",
                      "edge_triangles", "vertex_offsets", "vertex_triangles"):
             getattr(self, name).from_numpy(host[name])
@@ -257,10 +255,3 @@ class TriangleMeshFields:
             if owner != t:
                 accepted = False
         return accepted
-
-    @ti.kernel
-    def translate_body(self, body: ti.i32, offset: ti.types.vector(3, float)):
-        """Set the corners of ``body``'s triangles to reference + ``offset`` [m]."""
-        for t, k in self.corners:
-            if self.body[t] == body:
-                self.corners[t, k] = self.reference_corners[t, k] + offset

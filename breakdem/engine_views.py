@@ -1,0 +1,130 @@
+"""Host-side (numpy) views of the engine state: particles, contacts, energies.
+
+These copy the device fields once and compute in numpy, in a fixed order,
+so they are deterministic and cost nothing while the engine steps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _live(sim):
+    P = sim.P
+    n = P.n_live[None]
+    alive = P.alive.to_numpy()[:n] == 1
+    return n, alive
+
+
+def particle_arrays(sim):
+    """Live particles (see ``Simulation.particles``)."""
+    P = sim.P
+    n, alive = _live(sim)
+    out = {"id": P.id.to_numpy()[:n][alive].astype(np.int64),
+           "position": P.x.to_numpy()[sim._parity, :n][alive]}
+    for key, name in (("velocity", "v"), ("angular_velocity", "w"), ("radius", "radius"), ("mass", "mass"),
+                      ("material", "material"), ("force", "force"), ("torque", "torque"),
+                      ("normal_work_loading", "normal_work_loading"), ("fracture_energy", "fracture_energy"),
+                      ("damage", "damage"), ("generation", "generation"), ("parent_id", "parent_id"),
+                      ("family", "family")):
+        out[key] = getattr(P, name).to_numpy()[:n][alive]
+    return out
+
+
+def _wall_geometry(sim):
+    S = sim.S
+    nw = S.n_walls[None]
+    body = S.wall_body.to_numpy()[:nw]
+    point = S.plane_point.to_numpy()[:nw] + S.displacement.to_numpy()[body]
+    return nw, point, S.plane_normal.to_numpy()[:nw], S.wall_material.to_numpy()[:nw]
+
+
+def contact_arrays(sim):
+    """Active contacts of the last step, each pair once.
+
+    Keys: i, j (index into the arrays of ``particles()``; a wall is
+    j = −1 − wall index), overlap [m], normal (unit, from j to i),
+    normal_force [N] (signed), tangential_force [N] (vec3, on i), work [J]
+    (normal loading work of the contact since it formed), tangential_history ξ [m],
+    normal_work_loading_i, normal_work_loading_j [J] (its split by the
+    compliance shares).
+    """
+    P, G, L, H = sim.P, sim.G, sim.L, sim.H
+    n = P.n_live[None]
+    x = P.x.to_numpy()[sim._parity, :n]
+    r = P.radius.to_numpy()[:n]
+    mat = P.material.to_numpy()[:n]
+    start = G.row_start.to_numpy()[: n + 1]
+    total = int(start[-1])
+    i = np.repeat(np.arange(n), np.diff(start))
+    j = L.partner.to_numpy()[:total]
+    keep = i < j
+    d = x[i] - x[j]
+    dist = np.linalg.norm(d, axis=1)
+    overlap = r[i] + r[j] - dist
+    keep &= overlap > 0.0
+    share = sim._host_tables["energy_share"]
+    slots = np.nonzero(keep)[0]
+    i, j = i[slots], j[slots]
+    work = L.work.to_numpy()[slots]
+    parts = {"i": i, "j": j, "overlap": overlap[slots], "normal": d[slots] / dist[slots, None],
+             "normal_force": L.normal_force_prev.to_numpy()[slots],
+             "tangential_force": L.tangential_force.to_numpy()[slots], "work": work,
+             "tangential_history": L.xi.to_numpy()[slots],
+             "normal_work_loading_i": share[mat[i], mat[j]] * work,
+             "normal_work_loading_j": share[mat[j], mat[i]] * work}
+    nw, point, normal, wmat = _wall_geometry(sim)
+    if nw:
+        dist_w = np.einsum("wid,wd->wi", x[None, :, :] - point[:, None, :], normal)
+        overlap_w = r[None, :] - dist_w
+        w_idx, p_idx = np.nonzero((overlap_w > 0.0) & (dist_w > 0.0))
+        work_w = H.work.to_numpy()[w_idx, p_idx]
+        wall_parts = {"i": p_idx, "j": -1 - w_idx, "overlap": overlap_w[w_idx, p_idx], "normal": normal[w_idx],
+                      "normal_force": H.normal_force_prev.to_numpy()[w_idx, p_idx],
+                      "tangential_force": H.tangential_force.to_numpy()[w_idx, p_idx], "work": work_w,
+                      "tangential_history": H.xi.to_numpy()[w_idx, p_idx],
+                      "normal_work_loading_i": share[mat[p_idx], wmat[w_idx]] * work_w,
+                      "normal_work_loading_j": share[wmat[w_idx], mat[p_idx]] * work_w}
+        parts = {k: np.concatenate([parts[k], wall_parts[k]]) for k in parts}
+    parts["i"] = parts["i"].astype(np.int64)
+    parts["j"] = parts["j"].astype(np.int64)
+    return parts
+
+
+def energies(sim):
+    """Kinetic, gravitational and elastic energies [J] of the current state."""
+    P = sim.P
+    n, alive = _live(sim)
+    m = P.mass.to_numpy()[:n]
+    inertia = P.inertia.to_numpy()[:n]
+    v = P.v.to_numpy()[:n]
+    w = P.w.to_numpy()[:n]
+    x = P.x.to_numpy()[sim._parity, :n]
+    out = {"kinetic_translational": float(np.sum((0.5 * m * np.sum(v * v, axis=1))[alive])),
+           "kinetic_rotational": float(np.sum((0.5 * inertia * np.sum(w * w, axis=1))[alive])),
+           "gravitational_potential": float(np.sum((-m * (x @ sim.gravity))[alive]))}
+    elastic_n = elastic_t = 0.0
+    if not sim._dirty and n:
+        c = contact_arrays(sim)
+        Y = sim._host_tables["youngs_modulus_eff"]
+        Gs = sim._host_tables["shear_modulus_eff"]
+        r = P.radius.to_numpy()[:n]
+        mat = P.material.to_numpy()[:n]
+        is_wall = c["j"] < 0
+        _, _, _, wmat = _wall_geometry(sim)
+        mj = np.where(is_wall, wmat[np.where(is_wall, -1 - c["j"], 0)], mat[np.where(is_wall, 0, c["j"])])
+        rj = np.where(is_wall, np.inf, r[np.where(is_wall, 0, c["j"])])
+        ri = r[c["i"]]
+        R = np.where(is_wall, ri, ri * np.where(is_wall, 1.0, rj) / (ri + np.where(is_wall, 1.0, rj)))
+        y = Y[mat[c["i"]], mj]
+        delta = c["overlap"]
+        elastic_n = float(np.sum(8.0 / 15.0 * y * np.sqrt(R) * delta ** 2.5))
+        kt = 8.0 * Gs[mat[c["i"]], mj] * np.sqrt(R * delta)
+        # the elastic part of F_t is −k_t ξ: the spring stores ½ k_t |ξ|²
+        xi = c["tangential_history"]
+        elastic_t = float(np.sum(0.5 * kt * np.sum(xi * xi, axis=1)))
+    out["elastic_normal"] = elastic_n
+    out["elastic_tangential"] = elastic_t
+    out["total"] = sum(out.values())
+    return out
+

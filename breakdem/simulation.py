@@ -1,0 +1,685 @@
+"""The DEM engine: spheres, walls and Hertz–Mindlin contacts, stepped by Taichi kernels.
+
+:class:`Simulation` owns the state containers of :mod:`breakdem.kernels` and
+is the one place that knows the order of the kernels:
+
+- ``step(n)``: ``begin_step`` (kick + drift), then n times
+  ``compute_forces_and_advance`` (forces, kick, and the next kick + drift
+  fused into one launch), rebuilding the Verlet list between launches when
+  the drift flagged it; stability flags are read every ``check_interval``
+  steps and at the end.
+- a *set-up* (before the first step and after particles were added or
+  removed): contact tables, time step, grid levels, a rebuild and the
+  initial force evaluation.
+
+Contact law: LIGGGHTS ``hertz tangential history`` (SPEC §2, see
+:mod:`breakdem.kernels.contact_laws`); rolling resistance of Ai et al.
+(2011) type A when a pair has ``rolling_friction`` > 0.
+
+Bodies: ``add_body(kinematics="fixed"|"prescribed"|"rigid", ...)`` returns a
+body handle; ``add_plane``/``add_box`` attach surfaces to a body (a new one
+if ``body`` is None, with the kinematics given there).
+
+Particle order: the arrays of ``particles()`` are in the engine's slot
+order (it changes at neighbour rebuilds); ``id`` is the stable identity, and
+``contacts()`` indexes into the arrays of a ``particles()`` call made at the
+same time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from breakdem import backend
+from breakdem import contact_laws as laws
+from breakdem.timestep import check_time_step, rayleigh_time
+
+MAX_MATERIALS = 32
+MAX_LEVELS = 8
+
+
+class SimulationUnstable(RuntimeError):
+    """The run left the range where the integration is valid (see message for what to change)."""
+
+
+class CapacityError(RuntimeError):
+    """A buffer was too small and could not be grown automatically."""
+
+
+@dataclass(frozen=True)
+class Body:
+    """Handle of a wall body (returned by ``add_body``)."""
+    index: int
+
+
+@dataclass(frozen=True)
+class Wall:
+    """Handle of one surface (``add_plane``); ``body`` is the body it moves with."""
+    index: int
+    body: Body
+
+
+@dataclass(frozen=True)
+class Box:
+    """Handle of the six planes of ``add_box`` (all on one body)."""
+    walls: tuple
+    body: Body
+
+
+@dataclass
+class _Material:
+    name: str
+    density: float
+    young_modulus: float
+    poisson_ratio: float
+
+
+@dataclass
+class _BodyInfo:
+    kind: str
+    mass: float
+    reference: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+def _vec3(value, name):
+    a = np.asarray(value, dtype=float).reshape(-1)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be 3 finite numbers, got {value!r}")
+    return a
+
+
+class Simulation:
+    """A DEM simulation of spheres and wall bodies.
+
+    Parameters: ``arch`` (cpu, gpu, vulkan, cuda, auto), ``precision``
+    (f64 default; f32 see README), ``gravity`` [m/s²], ``capacity`` initial
+    particle capacity (grows on demand), ``dt`` time step [s] or None for
+    ``dt_safety`` × the smallest Rayleigh time, ``seed`` (recorded; the
+    engine itself draws no random numbers), ``skin`` Verlet skin [m]
+    (default 0.2 × smallest radius at the set-up), ``max_overlap_fraction``
+    instability threshold δ/r (default 0.1: Hertz theory assumes δ ≪ r, and
+    a well-resolved run stays below a few per cent, so 10 % means dt too large
+    or particles created overlapping), ``max_dt_fraction`` refusal limit
+    for a user dt in Rayleigh times (0.3), ``domain`` optional
+    ((lower), (upper)) box a particle must not leave, ``normal_force_clip``
+    clip attractive normal forces, ``check_interval`` steps between
+    stability checks.
+    """
+
+    def __init__(self, arch="cpu", precision="f64", gravity=(0.0, 0.0, -9.81), capacity=1000, dt=None,
+                 dt_safety=0.2, seed=0, *, skin=None, max_overlap_fraction=0.1, max_dt_fraction=0.3,
+                 domain=None, normal_force_clip=False, check_interval=1000, list_capacity_per_particle=16,
+                 max_walls=8):
+        self._ti = backend.init(arch, precision)
+        from breakdem.kernels.bodies import WallSet
+        from breakdem.kernels.contact_table import ContactTable
+        from breakdem.kernels.run_control import RunControl
+
+        if not (capacity >= 1):
+            raise ValueError(f"capacity must be >= 1, got {capacity!r}")
+        if not (0.0 < dt_safety <= max_dt_fraction):
+            raise ValueError(f"dt_safety must lie in (0, max_dt_fraction = {max_dt_fraction}], got {dt_safety!r}")
+        if not (0.0 < max_overlap_fraction < 1.0):
+            raise ValueError(f"max_overlap_fraction must lie in (0, 1), got {max_overlap_fraction!r}")
+        self.arch, self.precision, self.seed = arch, precision, seed
+        self.gravity = _vec3(gravity, "gravity")
+        self.dt_safety = float(dt_safety)
+        self.max_dt_fraction = float(max_dt_fraction)
+        self._user_dt = None if dt is None else float(dt)
+        self.dt = self._user_dt
+        self.skin = None if skin is None else float(skin)
+        self.check_interval = int(check_interval)
+        self.normal_force_clip = bool(normal_force_clip)
+        self._list_per_particle = int(list_capacity_per_particle)
+        self.time = 0.0
+        self.step_count = 0
+        self.rebuild_count = 0
+        self._materials: list[_Material] = []
+        self._pairs: dict[tuple[int, int], tuple[float, float, float]] = {}
+        self._bodies: list[_BodyInfo] = []
+        self._wall_materials: list[int] = []
+        self._box_bounds: list[tuple[np.ndarray, np.ndarray]] = []
+        self._parity = 0
+        self._dirty = True
+        self._retired = []  # containers replaced by bigger ones (kept alive: kernels cache on them)
+
+        self.C = RunControl()
+        self.T = ContactTable(MAX_MATERIALS)
+        self.S = WallSet(max_walls, 16)
+        self.C.gravity[None] = self.gravity.tolist()
+        self.C.max_overlap_fraction[None] = float(max_overlap_fraction)
+        self.C.clip_normal_force[None] = int(self.normal_force_clip)
+        self.domain = None
+        if domain is not None:
+            lower, upper = _vec3(domain[0], "domain lower"), _vec3(domain[1], "domain upper")
+            if not np.all(upper > lower):
+                raise ValueError(f"domain upper {upper} must exceed lower {lower} on every axis")
+            self.domain = (lower, upper)
+            self.C.use_domain[None] = 1
+            self.C.domain_lower[None] = lower.tolist()
+            self.C.domain_upper[None] = upper.tolist()
+        self._allocate_particle_buffers(int(capacity), None)
+
+    # ------------------------------------------------------------------
+    # buffers
+    # ------------------------------------------------------------------
+    def _allocate_particle_buffers(self, capacity, old):
+        """(Re-)create the capacity-sized containers; copy ``old`` (P, G, L, H) into them if given."""
+        from breakdem.kernels.field_group import copy_into
+        from breakdem.kernels.neighbors import NeighborGrid, NeighborSlots
+        from breakdem.kernels.particles import ParticleState
+        from breakdem.kernels.wall_contacts import WallContactHistory
+
+        table = 1 << max(10, int(math.ceil(math.log2(2 * capacity))))
+        P = ParticleState(capacity)
+        G = NeighborGrid(capacity, table, MAX_LEVELS)
+        H = WallContactHistory(capacity, self.S.max_walls)
+        if old is None:
+            L = NeighborSlots(max(1024, self._list_per_particle * capacity))
+        else:
+            oP, oG, oL, oH = old
+            copy_into(oP, P, oP.state_names)
+            for name in ("n_live", "next_id", "overflow"):
+                getattr(P, name)[None] = getattr(oP, name)[None]
+            copy_into(oG, G, ("row_start", "old_row_start", "own_count", "reverse_count"))
+            for name in ("old_n_live", "built_n_live", "total_entries"):
+                getattr(G, name)[None] = getattr(oG, name)[None]
+            copy_into(oH, H, ("xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force"))
+            L = oL
+            self._retired.extend([oP, oG, oH])
+            for container in (oP, oG, oH):
+                container.group.destroy()
+        self.P, self.G, self.L, self.H = P, G, L, H
+        self.capacity = capacity
+
+    def _grow_particles(self, needed):
+        new_capacity = max(2 * self.capacity, int(needed))
+        self._allocate_particle_buffers(new_capacity, (self.P, self.G, self.L, self.H))
+
+    def _grow_list(self, needed):
+        from breakdem.kernels.field_group import copy_into
+        from breakdem.kernels.neighbors import NeighborSlots
+
+        old = self.L
+        new = NeighborSlots(int(needed * 1.3) + 1024)
+        copy_into(old, new, NeighborSlots.old_names)
+        self.L = new
+        self._retired.append(old)
+        old.group.destroy()
+
+    def _grow_walls(self):
+        from breakdem.kernels.bodies import WallSet
+        from breakdem.kernels.field_group import copy_into
+        from breakdem.kernels.wall_contacts import WallContactHistory
+
+        oS, oH = self.S, self.H
+        S = WallSet(2 * oS.max_walls, oS.max_bodies)
+        for name in WallSet.names:
+            a, b = getattr(oS, name).to_numpy(), getattr(S, name).to_numpy()
+            b[: a.shape[0]] = a
+            getattr(S, name).from_numpy(b)
+        S.n_walls[None], S.n_bodies[None] = oS.n_walls[None], oS.n_bodies[None]
+        H = WallContactHistory(self.capacity, S.max_walls)
+        for name in ("xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force"):
+            a, b = getattr(oH, name).to_numpy(), getattr(H, name).to_numpy()
+            b[: a.shape[0], : a.shape[1]] = a
+            getattr(H, name).from_numpy(b)
+        self._retired.extend([oS, oH])
+        oS.group.destroy()
+        oH.group.destroy()
+        self.S, self.H = S, H
+
+    def reserve(self, count):
+        """Make room for ``count`` more particles (call before a kernel inserts fragments)."""
+        needed = self.num_particles + int(count)
+        if needed > self.capacity:
+            self._grow_particles(needed)
+
+    def mark_particles_changed(self):
+        """Tell the engine a kernel inserted or removed particles: the next step starts with a set-up."""
+        self._dirty = True
+
+    # ------------------------------------------------------------------
+    # materials and contact parameters
+    # ------------------------------------------------------------------
+    def add_material(self, name, density, young_modulus, poisson_ratio):
+        """Register a material [kg/m³, Pa, -]; returns its integer id (E = inf: a rigid wall)."""
+        if len(self._materials) >= MAX_MATERIALS:
+            raise ValueError(f"at most {MAX_MATERIALS} materials are supported")
+        if not (density > 0.0 and math.isfinite(density)):
+            raise ValueError(f"material {name!r}: density must be > 0 kg/m3, got {density!r}")
+        if not (young_modulus > 0.0):
+            raise ValueError(f"material {name!r}: young_modulus must be > 0 Pa (inf: rigid), got {young_modulus!r}")
+        if not (-1.0 < poisson_ratio < 0.5):
+            raise ValueError(f"material {name!r}: poisson_ratio must lie in (-1, 0.5), got {poisson_ratio!r}")
+        self._materials.append(_Material(str(name), float(density), float(young_modulus), float(poisson_ratio)))
+        self._dirty = True
+        return len(self._materials) - 1
+
+    def set_contact(self, material_a, material_b, restitution, friction=0.0, rolling_friction=0.0):
+        """Contact parameters of a material pair (symmetric): restitution e ∈ (0, 1], μ ≥ 0, μ_r ≥ 0."""
+        for m in (material_a, material_b):
+            self._check_material(m)
+        if not (0.0 < restitution <= 1.0):
+            raise ValueError(f"restitution must lie in (0, 1], got {restitution!r}")
+        if not (friction >= 0.0):
+            raise ValueError(f"friction must be >= 0, got {friction!r}")
+        if not (rolling_friction >= 0.0):
+            raise ValueError(f"rolling_friction must be >= 0, got {rolling_friction!r}")
+        value = (float(restitution), float(friction), float(rolling_friction))
+        self._pairs[(material_a, material_b)] = value
+        self._pairs[(material_b, material_a)] = value
+        self._dirty = True
+
+    def _check_material(self, m):
+        if not (isinstance(m, (int, np.integer)) and 0 <= m < len(self._materials)):
+            raise ValueError(f"material must be an id returned by add_material (0..{len(self._materials) - 1}), got {m!r}")
+
+    def _write_contact_table(self, used_pairs):
+        n = MAX_MATERIALS
+        tables = {name: np.zeros((n, n)) for name in ("youngs_modulus_eff", "shear_modulus_eff", "damping_beta",
+                                                      "friction", "rolling_friction", "energy_share")}
+        for (a, b) in used_pairs:
+            if (a, b) not in self._pairs:
+                raise ValueError(f"no contact parameters for materials {self._materials[a].name!r} and "
+                                 f"{self._materials[b].name!r}: call sim.set_contact({a}, {b}, restitution=...)")
+            ma, mb = self._materials[a], self._materials[b]
+            e, mu, mu_r = self._pairs[(a, b)]
+            tables["youngs_modulus_eff"][a, b] = laws.effective_youngs_modulus(ma.young_modulus, ma.poisson_ratio,
+                                                                               mb.young_modulus, mb.poisson_ratio)
+            tables["shear_modulus_eff"][a, b] = laws.effective_shear_modulus(ma.young_modulus, ma.poisson_ratio,
+                                                                             mb.young_modulus, mb.poisson_ratio)
+            if self.normal_force_clip:
+                tables["damping_beta"][a, b] = laws.damping_beta_for_restitution(e, clipped=True)
+            else:
+                tables["damping_beta"][a, b] = laws.damping_beta_from_restitution(e)
+            tables["friction"][a, b] = mu
+            tables["rolling_friction"][a, b] = mu_r
+            tables["energy_share"][a, b] = laws.energy_share(ma.young_modulus, ma.poisson_ratio,
+                                                             mb.young_modulus, mb.poisson_ratio)
+        for name, values in tables.items():
+            getattr(self.T, name).from_numpy(values)
+        self._host_tables = tables
+
+    # ------------------------------------------------------------------
+    # particles
+    # ------------------------------------------------------------------
+    def add_particles(self, position, radius, material, velocity=None, angular_velocity=None):
+        """Add spheres: position (N,3) [m], radius (N,) [m], material id or (N,) ids; returns their ids."""
+        position = np.atleast_2d(np.asarray(position, dtype=float))
+        n_new = position.shape[0]
+        if position.shape != (n_new, 3) or not np.all(np.isfinite(position)):
+            raise ValueError(f"position must be a finite (N, 3) array in m, got shape {position.shape}")
+        radius = np.broadcast_to(np.asarray(radius, dtype=float), (n_new,)).copy()
+        if not np.all((radius > 0.0) & np.isfinite(radius)):
+            raise ValueError("radius must be finite and > 0 m for every particle")
+        material = np.broadcast_to(np.asarray(material), (n_new,)).astype(np.int64)
+        for m in np.unique(material):
+            self._check_material(int(m))
+        if any(math.isinf(self._materials[int(m)].young_modulus) for m in np.unique(material)):
+            raise ValueError("particles need a finite young_modulus (inf is for walls)")
+        velocity = np.zeros((n_new, 3)) if velocity is None else np.asarray(velocity, float).reshape(n_new, 3)
+        angular_velocity = (np.zeros((n_new, 3)) if angular_velocity is None
+                            else np.asarray(angular_velocity, float).reshape(n_new, 3))
+        n = self.P.n_live[None]
+        if n + n_new > self.capacity:
+            self._grow_particles(n + n_new)
+        density = np.array([m.density for m in self._materials])[material]
+        mass = 4.0 / 3.0 * math.pi * radius ** 3 * density
+        first_id = self.P.next_id[None]
+        ids = np.arange(first_id, first_id + n_new, dtype=np.int64)
+        P = self.P
+        values = {"id": ids, "alive": 1, "material": material, "radius": radius, "mass": mass,
+                  "inertia": 0.4 * mass * radius ** 2, "v": velocity, "w": angular_velocity, "force": 0.0,
+                  "torque": 0.0, "normal_work_loading": 0.0, "fracture_energy": 0.0, "damage": 0.0,
+                  "generation": 0, "parent_id": -1, "family": 0, "x_build": position}
+        for name, value in values.items():
+            f = getattr(P, name)
+            a = f.to_numpy()
+            a[n:n + n_new] = value
+            f.from_numpy(a)
+        for name in ("x", "vh", "wh"):
+            f = getattr(P, name)
+            a = f.to_numpy()
+            a[:, n:n + n_new] = {"x": position, "vh": velocity, "wh": angular_velocity}[name]
+            f.from_numpy(a)
+        for name in ("xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force"):
+            f = getattr(self.H, name)
+            a = f.to_numpy()
+            a[:, n:n + n_new] = 0.0
+            f.from_numpy(a)
+        P.n_live[None] = n + n_new
+        P.next_id[None] = first_id + n_new
+        self._dirty = True
+        return ids
+
+    def remove_particles(self, ids):
+        """Remove the particles with these ids (they vanish at the next set-up; ids are never reused)."""
+        ids = np.asarray(ids, dtype=np.int64).reshape(-1)
+        n = self.P.n_live[None]
+        live_ids = self.P.id.to_numpy()[:n]
+        alive = self.P.alive.to_numpy()
+        known = np.isin(ids, live_ids[alive[:n] == 1])
+        if not np.all(known):
+            raise ValueError(f"remove_particles: no live particle with id(s) {ids[~known][:10].tolist()}")
+        alive[:n][np.isin(live_ids, ids)] = 0
+        self.P.alive.from_numpy(alive)
+        self._dirty = True
+
+    @property
+    def num_particles(self):
+        """Number of live particles."""
+        n = self.P.n_live[None]
+        if self._dirty:
+            return int(np.count_nonzero(self.P.alive.to_numpy()[:n]))
+        return int(n)
+
+    # ------------------------------------------------------------------
+    # bodies and walls
+    # ------------------------------------------------------------------
+    def add_body(self, kinematics="fixed", velocity=(0.0, 0.0, 0.0), mass=None, free_axes=(1, 1, 1)):
+        """A wall body: ``fixed``, ``prescribed`` (constant ``velocity`` [m/s]) or ``rigid`` (``mass`` [kg],
+        moving under gravity and contact forces along ``free_axes``, e.g. (0, 0, 1) for a guided drop weight)."""
+        from breakdem.kernels.bodies import KINEMATICS, RIGID
+
+        if kinematics not in KINEMATICS:
+            raise ValueError(f"kinematics must be one of {sorted(KINEMATICS)}, got {kinematics!r}")
+        velocity = _vec3(velocity, "velocity")
+        if kinematics == "fixed" and np.any(velocity != 0.0):
+            raise ValueError("a fixed body has zero velocity; use kinematics='prescribed'")
+        kind = KINEMATICS[kinematics]
+        if kind == RIGID:
+            if mass is None or not (mass > 0.0 and math.isfinite(mass)):
+                raise ValueError(f"a rigid body needs a finite mass > 0 kg, got {mass!r}")
+        else:
+            mass = math.inf
+        free = np.asarray(free_axes, dtype=float).reshape(3)
+        b = self.S.n_bodies[None]
+        if b >= self.S.max_bodies:
+            raise ValueError(f"at most {self.S.max_bodies} bodies are supported")
+        self.S.body_kind[b] = kind
+        self.S.body_mass[b] = mass if math.isfinite(mass) else 1.0
+        self.S.body_free_axes[b] = free.tolist()
+        self.S.velocity[b] = velocity.tolist()
+        self.S.velocity_half[b] = velocity.tolist()
+        self.S.displacement[b] = [0.0, 0.0, 0.0]
+        self.S.n_bodies[None] = b + 1
+        self._bodies.append(_BodyInfo(kinematics, float(mass)))
+        self._dirty = True
+        return Body(b)
+
+    def _body_for(self, body, kinematics, velocity, mass, free_axes):
+        if body is not None:
+            return body if isinstance(body, Body) else body.body
+        if kinematics is None:
+            kinematics = "fixed" if velocity is None or not np.any(np.asarray(velocity) != 0.0) else "prescribed"
+        return self.add_body(kinematics, (0.0, 0.0, 0.0) if velocity is None else velocity, mass,
+                             (1, 1, 1) if free_axes is None else free_axes)
+
+    def add_plane(self, point, normal, material, velocity=None, body=None, kinematics=None, mass=None,
+                  free_axes=None):
+        """An infinite plane through ``point`` [m] with unit ``normal`` into the domain; returns a Wall.
+
+        It belongs to ``body`` if given, else to a new body of ``kinematics``
+        (default: fixed, or prescribed if a non-zero ``velocity`` is given).
+        """
+        from breakdem.kernels.bodies import PLANE
+
+        self._check_material(material)
+        point = _vec3(point, "point")
+        normal = _vec3(normal, "normal")
+        length = np.linalg.norm(normal)
+        if length == 0.0:
+            raise ValueError("normal must be a non-zero vector")
+        normal = normal / length
+        handle = self._body_for(body, kinematics, velocity, mass, free_axes)
+        w = self.S.n_walls[None]
+        if w >= self.S.max_walls:
+            self._grow_walls()
+        self.S.wall_kind[w] = PLANE
+        self.S.wall_body[w] = handle.index
+        self.S.wall_material[w] = int(material)
+        self.S.plane_point[w] = point.tolist()
+        self.S.plane_normal[w] = normal.tolist()
+        self.S.n_walls[None] = w + 1
+        self._wall_materials.append(int(material))
+        if not np.any(self._bodies[handle.index].reference):
+            self._bodies[handle.index].reference = point.copy()
+        self._dirty = True
+        return Wall(w, handle)
+
+    def add_box(self, lower, upper, material, velocity=None, body=None, kinematics=None, mass=None,
+                free_axes=None):
+        """Six inward-facing planes bounding [lower, upper] [m], on one body; returns a Box."""
+        lower, upper = _vec3(lower, "lower"), _vec3(upper, "upper")
+        if not np.all(upper > lower):
+            raise ValueError(f"add_box: upper {upper} must exceed lower {lower} on every axis")
+        handle = self._body_for(body, kinematics, velocity, mass, free_axes)
+        walls = []
+        for axis in range(3):
+            n = np.zeros(3)
+            n[axis] = 1.0
+            walls.append(self.add_plane(lower, n, material, body=handle))
+            walls.append(self.add_plane(upper, -n, material, body=handle))
+        self._bodies[handle.index].reference = lower.copy()
+        self._box_bounds.append((lower, upper))
+        return Box(tuple(walls), handle)
+
+    def body(self, handle):
+        """State of a body: position (reference point + displacement) [m], displacement, velocity [m/s],
+        force [N] (sum of the contact forces the particles exert on it), mass [kg], kinematics."""
+        b = handle.index if isinstance(handle, Body) else handle.body.index
+        self._sum_body_forces()
+        displacement = np.array(self.S.displacement[b].to_numpy())
+        return {"position": self._bodies[b].reference + displacement, "displacement": displacement,
+                "velocity": np.array(self.S.velocity[b].to_numpy()), "force": np.array(self.S.force[b].to_numpy()),
+                "mass": self._bodies[b].mass, "kinematics": self._bodies[b].kind}
+
+    def _sum_body_forces(self):
+        from breakdem.kernels.wall_contacts import sum_body_forces
+
+        sum_body_forces(self.P, self.S, self.H)
+
+    # ------------------------------------------------------------------
+    # set-up: tables, time step, grid, first forces
+    # ------------------------------------------------------------------
+    def _host_particles(self):
+        n = self.P.n_live[None]
+        alive = self.P.alive.to_numpy()[:n] == 1
+        return (self.P.radius.to_numpy()[:n][alive], self.P.material.to_numpy()[:n][alive],
+                self.P.x.to_numpy()[self._parity, :n][alive])
+
+    def _set_up(self):
+        from breakdem.kernels import bodies as kb
+        from breakdem.kernels import integrate, step
+
+        radius, material, position = self._host_particles()
+        used = sorted(set(material.tolist()))
+        pairs = {(a, b) for a in used for b in used} | {(a, w) for a in used for w in self._wall_materials} \
+            | {(w, a) for a in used for w in self._wall_materials}
+        self._write_contact_table(pairs)
+        self._set_time_step(radius, material)
+        if radius.size:
+            self._configure_grid(radius, position)
+        integrate.set_half_step_velocities(self.P, self._parity)
+        kb.set_half_step_velocities_of_bodies(self.S)
+        self._rebuild()
+        step.compute_forces_and_advance(self.P, self.G, self.L, self.S, self.H, self.T, self.C, self._parity,
+                                        self.step_count, step.SETUP, self._has_rigid_bodies())
+        self._dirty = False
+
+    def _has_rigid_bodies(self):
+        return any(b.kind == "rigid" for b in self._bodies)
+
+    def _set_time_step(self, radius, material):
+        if radius.size == 0:
+            if self.dt is None:
+                raise ValueError("dt is None and there are no particles to derive it from; add particles or give dt")
+            return
+        limit, what = math.inf, ""
+        for m in np.unique(material):
+            mat = self._materials[int(m)]
+            r = radius[material == m].min()
+            t = float(rayleigh_time(r, mat.density, mat.young_modulus, mat.poisson_ratio))
+            if t < limit:
+                limit, what = t, f"the smallest particle of material {mat.name!r} (radius {r:.6g} m)"
+        self.rayleigh_time = limit
+        if self._user_dt is None:
+            self.dt = self.dt_safety * limit
+        else:
+            check_time_step(self._user_dt, limit, self.max_dt_fraction, what)
+            self.dt = self._user_dt
+        self.C.dt[None] = self.dt
+
+    def _configure_grid(self, radius, position):
+        r_max, r_min = float(radius.max()), float(radius.min())
+        skin = self.skin if self.skin is not None else 0.2 * r_min
+        if not (skin > 0.0):
+            raise ValueError(f"skin must be > 0 m, got {skin!r}")
+        n_levels = int(min(MAX_LEVELS, max(1, math.floor(math.log2(r_max / r_min)) + 1)))
+        reference = r_max * (1.0 + 1e-12)
+        lower, upper = position.min(axis=0), position.max(axis=0)
+        for lo, up in self._box_bounds + ([self.domain] if self.domain is not None else []):
+            lower, upper = np.minimum(lower, lo), np.maximum(upper, up)
+        G = self.G
+        budget, base = G.table_size, 0
+        for level in range(n_levels):
+            h = (2.0 * reference / 2.0 ** level + skin) * (1.0 + 1e-9)
+            origin = lower - h
+            dims = np.ceil((upper - lower + 2.0 * h) / h).astype(np.int64) + 1
+            cells = int(np.prod(dims))
+            linear = base + cells <= budget
+            G.cell_size[level] = h
+            G.origin[level] = origin.tolist()
+            G.dims[level] = [int(min(d, 2 ** 30)) for d in dims]
+            G.linear[level] = int(linear)
+            G.base[level] = base
+            if linear:
+                base += cells
+        G.n_levels[None] = n_levels
+        G.reference_radius[None] = reference
+        G.skin[None] = skin
+        self.C.half_skin_squared[None] = (0.5 * skin) ** 2
+        self._n_levels = n_levels
+        self.skin_in_use = skin
+
+    def _rebuild(self):
+        from breakdem.kernels import neighbors as nb
+        from breakdem.kernels.wall_contacts import sort_wall_history
+
+        P, G, parity = self.P, self.G, self._parity
+        nb.snapshot_history(P, G, self.L)
+        nb.bin_particles_by_bucket(P, G, parity)
+        n_before = P.n_live[None]
+        nb.sort_particles_by_bucket(P, G, parity)
+        sort_wall_history(self.H, G, n_before)
+        total = nb.count_neighbors(P, G, self.L, parity)
+        if total > self.L.list_capacity:
+            self._grow_list(total)
+        nb.fill_neighbors(P, G, self.L, parity, int(self._n_levels > 1))
+        nb.carry_over_history(P, G, self.L, parity)
+        self.C.rebuild_needed[None] = 0
+        self.rebuild_count += 1
+
+    # ------------------------------------------------------------------
+    # stepping
+    # ------------------------------------------------------------------
+    def step(self, n=1):
+        """Advance ``n`` time steps (kernel launches only; flags read every ``check_interval`` steps)."""
+        from breakdem.kernels import step as ks
+
+        n = int(n)
+        if n < 1:
+            return
+        if self._dirty:
+            self._set_up()
+        P, G, S, H, T, C = self.P, self.G, self.S, self.H, self.T, self.C
+        rigid = self._has_rigid_bodies()
+        first = self.step_count + 1
+        ks.begin_step(P, S, C, self._parity, first)
+        self._parity ^= 1
+        for k in range(n):
+            if C.rebuild_needed[None]:
+                self._rebuild()
+            last = k == n - 1
+            ks.compute_forces_and_advance(P, G, self.L, S, H, T, C, self._parity, first + k,
+                                          ks.FINISH if last else ks.CONTINUE, rigid)
+            if not last:
+                self._parity ^= 1
+            if (k + 1) % self.check_interval == 0 and not last:
+                self._raise_on_events(first + k)
+        self.step_count += n
+        self.time += n * self.dt
+        self._raise_on_events(self.step_count)
+
+    def run(self, duration):
+        """Advance by ``duration`` seconds of simulated time (rounded to whole steps)."""
+        if self._dirty:
+            self._set_up()
+        self.step(max(1, int(round(float(duration) / self.dt))))
+
+    def _raise_on_events(self, step_now):
+        from breakdem.kernels.run_control import NO_EVENT
+
+        C = self.C
+        if self.P.overflow[None]:
+            raise CapacityError(
+                f"a kernel tried to insert a particle with no free slot (capacity {self.capacity}); call "
+                f"sim.reserve(count) before inserting, or construct Simulation(capacity=...) larger")
+        checks = [
+            ("nonfinite", "a position or velocity became NaN or infinite",
+             "reduce dt (or dt_safety), check material constants and initial velocities"),
+            ("overlap", f"an overlap exceeded max_overlap_fraction = {C.max_overlap_fraction[None]:g} of the "
+                        "smaller radius",
+             "reduce dt (or dt_safety), lower impact velocities, or avoid creating overlapping particles"),
+            ("outside", "a particle left the declared domain",
+             "check the walls and dt, or enlarge Simulation(domain=...)"),
+        ]
+        for event, what, advice in checks:
+            step_at = getattr(C, event + "_step")[None]
+            if step_at != NO_EVENT:
+                particle = getattr(C, event + "_id")[None]
+                t = self.time + (step_at - self.step_count) * self.dt if step_at <= step_now else self.time
+                raise SimulationUnstable(
+                    f"unstable run: {what} (particle id {particle}, first at step {step_at}, t = {t:.6g} s, "
+                    f"dt = {self.dt:.6g} s); {advice}")
+
+    # ------------------------------------------------------------------
+    # read-out
+    # ------------------------------------------------------------------
+    def particles(self):
+        """Live particles as numpy arrays (engine slot order; ``id`` is stable). SI units.
+
+        Keys: id, position, velocity, angular_velocity, radius, mass, material,
+        force (sum of contact forces, N), torque, normal_work_loading (J),
+        fracture_energy, damage, generation, parent_id, family.
+        """
+        from breakdem.engine_views import particle_arrays
+
+        return particle_arrays(self)
+
+    def reset_normal_work_loading(self, ids=None):
+        """Set ``normal_work_loading`` to 0 (of the given ids, or of all particles)."""
+        a = self.P.normal_work_loading.to_numpy()
+        if ids is None:
+            a[:] = 0.0
+        else:
+            n = self.P.n_live[None]
+            a[:n][np.isin(self.P.id.to_numpy()[:n], np.asarray(ids))] = 0.0
+        self.P.normal_work_loading.from_numpy(a)
+
+    def contacts(self):
+        """Active contacts (overlap > 0), pairs once: see :func:`breakdem.engine_views.contact_arrays`."""
+        from breakdem.engine_views import contact_arrays
+
+        return contact_arrays(self)
+
+    def energy(self):
+        """Energies [J]: kinetic_translational, kinetic_rotational, gravitational_potential,
+        elastic_normal, elastic_tangential, total."""
+        from breakdem.engine_views import energies
+
+        return energies(self)

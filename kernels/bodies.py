@@ -1,0 +1,96 @@
+"""Wall bodies and their surfaces (infinite planes now; meshes and spheres plug in later).
+
+A *body* carries kinematics and a force accumulator; its *surfaces* are
+attached to it and move with its displacement ``displacement`` (pure
+translation: rotation of bodies is not modelled yet).
+
+Kinematics (``kind``):
+
+- ``FIXED``: never moves;
+- ``PRESCRIBED``: moves with the constant velocity ``velocity``;
+- ``RIGID``: mass ``mass``, moves under gravity and the sum of the contact
+  forces the particles exert on it (velocity Verlet, like the particles),
+  only along the axes where ``free_axes`` is 1 (e.g. (0, 0, 1): a drop weight
+  guided along z).
+
+Surfaces are kept per kind in small tables (planes: ``plane_point`` in the
+body frame, i.e. the point when the displacement is zero, and the unit
+``plane_normal`` pointing into the domain).  A wall index w (0 ≤ w <
+``n_walls``) numbers every surface of every kind; ``wall_kind`` tells which
+table it lives in, so a triangle-mesh or sphere surface is a new kind, a new
+contact function in :mod:`wall_contacts` and a new table here, while the
+per-(particle, wall) history, the force reduction onto the bodies and the
+body integration stay as they are.
+"""
+
+import taichi as ti
+
+from .field_group import FieldGroup, real_type
+
+FIXED, PRESCRIBED, RIGID = 0, 1, 2
+KINEMATICS = {"fixed": FIXED, "prescribed": PRESCRIBED, "rigid": RIGID}
+PLANE = 0
+
+
+@ti.data_oriented
+class WallSet:
+    def __init__(self, max_walls: int, max_bodies: int):
+        self.max_walls = int(max_walls)
+        self.max_bodies = int(max_bodies)
+        real = real_type()
+        g = self.group = FieldGroup()
+        W, B = self.max_walls, self.max_bodies
+        g.scalar(self, "wall_kind", ti.i32, W)
+        g.scalar(self, "wall_body", ti.i32, W)
+        g.scalar(self, "wall_material", ti.i32, W)
+        g.vector(self, "plane_point", real, W)
+        g.vector(self, "plane_normal", real, W)
+        g.scalar(self, "body_kind", ti.i32, B)
+        g.scalar(self, "body_mass", real, B)
+        g.vector(self, "body_free_axes", real, B)
+        g.vector(self, "displacement", real, B)
+        g.vector(self, "velocity", real, B)        # full step
+        g.vector(self, "velocity_half", real, B)   # half step: what the contacts see
+        g.vector(self, "force", real, B)           # sum of the contact forces on the body [N]
+        g.scalar(self, "n_walls", ti.i32, ())
+        g.scalar(self, "n_bodies", ti.i32, ())
+        g.finalize()
+
+    names = ("wall_kind", "wall_body", "wall_material", "plane_point", "plane_normal", "body_kind",
+             "body_mass", "body_free_axes", "displacement", "velocity", "velocity_half", "force")
+
+
+@ti.func
+def body_acceleration(S: ti.template(), C: ti.template(), b):
+    """a = (F/M + g) on the free axes of a rigid body [m/s²]."""
+    return (S.force[b] / S.body_mass[b] + C.gravity[None]) * S.body_free_axes[b]
+
+
+@ti.func
+def advance_bodies_to_half_step(S: ti.template(), C: ti.template(), enabled):
+    """Kick (half step) and drift every moving body, if ``enabled`` (serial: a handful of bodies)."""
+    dt = C.dt[None]
+    ti.loop_config(serialize=True)
+    for b in range(S.n_bodies[None] * enabled):
+        if S.body_kind[b] == RIGID:
+            S.velocity_half[b] = S.velocity[b] + 0.5 * dt * body_acceleration(S, C, b)
+        else:
+            S.velocity_half[b] = S.velocity[b]
+        if S.body_kind[b] != FIXED:
+            S.displacement[b] += dt * S.velocity_half[b]
+
+
+@ti.func
+def finish_bodies_kick(S: ti.template(), C: ti.template(), enabled):
+    """Second half kick of the rigid bodies with the new contact forces, if ``enabled``."""
+    dt = C.dt[None]
+    ti.loop_config(serialize=True)
+    for b in range(S.n_bodies[None] * enabled):
+        if S.body_kind[b] == RIGID:
+            S.velocity[b] = S.velocity_half[b] + 0.5 * dt * body_acceleration(S, C, b)
+
+
+@ti.kernel
+def set_half_step_velocities_of_bodies(S: ti.template()):
+    for b in range(S.n_bodies[None]):
+        S.velocity_half[b] = S.velocity[b]

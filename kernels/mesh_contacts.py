@@ -1,0 +1,161 @@
+"""Particle–triangle-mesh contacts: broad phase and the contact slots of a mesh wall.
+
+A mesh attached to a body is registered in the engine's wall table as K
+consecutive walls of kind ``MESH`` ("contact slots", K =
+``contacts_per_particle``, default 3).  Slot k of a mesh gives, for particle
+i, the k-th contact of i with that mesh accepted by the local-minimum rule
+(one contact per shared edge or vertex, :mod:`breakdem.mesh`), in ascending
+order of the owning triangle.  Everything downstream of the geometry is the
+engine's plane code unchanged: the same contact law
+(:func:`contact_response`), the per-(wall, particle) tangential history and
+loading work, and the deterministic sum of the forces onto the body.
+
+History: the tangential spring ξ lives per (particle, slot).  Over a flat or
+convex patch a particle has one contact, always in slot 0, so its history
+survives rolling from one triangle onto the next (face → edge → face).  In a
+concave region with several contacts the slots are assigned in triangle
+order, so history can swap between the contacts of one particle when that
+order changes (a known limitation; more contacts than K set ``overflow``).
+
+Broad phase: one uniform grid per mesh in the mesh's own frame (a body only
+translates, so the grid is built once on the host, :class:`MeshWalls.prepare`);
+a triangle is listed in every cell its bounding box, grown by the largest
+particle radius ``reach``, overlaps, so the cell of a particle centre lists
+every triangle it can touch.  It is separate from the particle cell grid
+(whose cells follow the particle sizes, not the triangles).
+"""
+
+import numpy as np
+import taichi as ti
+
+from .triangle_contacts import TriangleMeshFields
+
+MESH = 1  # wall kind (``bodies.PLANE`` = 0)
+MAX_GRID_CELLS = 1 << 21  # per mesh; the cell size grows to respect it
+
+
+@ti.data_oriented
+class MeshWalls:
+    """All meshes of a simulation: triangles, topology, broad-phase grids, wall slots.
+
+    ``meshes`` list of :class:`breakdem.mesh.TriangleMesh`; ``first_walls``
+    the engine wall index of each mesh's slot 0; ``slots`` K per mesh.
+    An empty list gives a placeholder (kernels compile, no mesh is tested).
+    """
+
+    def __init__(self, meshes=(), first_walls=(), slots=()):
+        self.meshes = list(meshes)
+        self.first_walls = list(first_walls)
+        self.slots = list(slots)
+        self.num_meshes = len(self.meshes)
+        n = max(1, self.num_meshes)
+        if self.num_meshes:
+            self.triangles = TriangleMeshFields(self.meshes)
+        else:
+            self.triangles = None
+        self.mesh_first_wall = ti.field(ti.i32, shape=n)
+        self.mesh_slots = ti.field(ti.i32, shape=n)
+        self.grid_origin = ti.Vector.field(3, float, shape=n)
+        self.grid_cell = ti.field(float, shape=n)
+        self.grid_dims = ti.Vector.field(3, ti.i32, shape=n)
+        self.grid_base = ti.field(ti.i32, shape=n)
+        self.n_meshes = ti.field(ti.i32, shape=())
+        self.overflow = ti.field(ti.i32, shape=())
+        self.n_meshes[None] = self.num_meshes
+        for m in range(self.num_meshes):
+            self.mesh_first_wall[m] = int(self.first_walls[m])
+            self.mesh_slots[m] = int(self.slots[m])
+        self.cell_start = None
+        self.cell_triangles = None
+        self.reach = None
+
+    def prepare(self, reach):
+        """Build the broad-phase grids for particles of radius ≤ ``reach`` [m] (host, once per set-up)."""
+        reach = float(reach)
+        if self.reach is not None and reach <= self.reach:
+            return
+        self.reach = reach
+        starts, entries, base = [np.zeros(1, np.int64)], [], 0
+        offsets = self.triangles.triangle_offsets if self.num_meshes else [0]
+        for m, mesh in enumerate(self.meshes):
+            corners = mesh.triangle_vertices
+            low = corners.min(axis=1) - reach
+            high = corners.max(axis=1) + reach
+            origin = low.min(axis=0)
+            extent = high.max(axis=0) - origin
+            mean_edge = float(np.mean(np.linalg.norm(corners[:, 1] - corners[:, 0], axis=1)))
+            cell = max(2.0 * reach, mean_edge, 1e-12)
+            while np.prod(np.floor(extent / cell) + 1) > MAX_GRID_CELLS:
+                cell *= 1.5
+            dims = (np.floor(extent / cell) + 1).astype(np.int64)
+            lo_cell = np.clip(np.floor((low - origin) / cell).astype(np.int64), 0, dims - 1)
+            hi_cell = np.clip(np.floor((high - origin) / cell).astype(np.int64), 0, dims - 1)
+            cell_ids, tri_ids = [], []
+            for t in range(mesh.num_triangles):
+                ranges = [np.arange(lo_cell[t, k], hi_cell[t, k] + 1) for k in range(3)]
+                ix, iy, iz = np.meshgrid(*ranges, indexing="ij")
+                linear = (ix * dims[1] + iy) * dims[2] + iz
+                cell_ids.append(linear.ravel())
+                tri_ids.append(np.full(linear.size, t + offsets[m]))
+            cell_ids = np.concatenate(cell_ids)
+            tri_ids = np.concatenate(tri_ids)
+            order = np.lexsort((tri_ids, cell_ids))  # ascending triangles within a cell
+            counts = np.bincount(cell_ids, minlength=int(np.prod(dims)))
+            starts.append(np.cumsum(counts) + starts[-1][-1])
+            entries.append(tri_ids[order])
+            self.grid_origin[m] = origin.tolist()
+            self.grid_cell[m] = cell
+            self.grid_dims[m] = dims.tolist()
+            self.grid_base[m] = base
+            base += int(np.prod(dims))
+        start = np.concatenate(starts).astype(np.int32)
+        entry = np.concatenate(entries).astype(np.int32) if entries else np.zeros(1, np.int32)
+        self.cell_start = ti.field(ti.i32, shape=start.size)
+        self.cell_triangles = ti.field(ti.i32, shape=max(1, entry.size))
+        self.cell_start.from_numpy(start)
+        self.cell_triangles.from_numpy(entry if entry.size else np.zeros(1, np.int32))
+
+    @ti.func
+    def slot_of_wall(self, w):
+        """(mesh, slot) of engine wall w (−1, −1 if w is no mesh slot)."""
+        mesh = -1
+        slot = -1
+        for m in range(self.n_meshes[None]):
+            first = self.mesh_first_wall[m]
+            if w >= first and w < first + self.mesh_slots[m]:
+                mesh = m
+                slot = w - first
+        return mesh, slot
+
+    @ti.func
+    def slot_contact(self, w, center, radius):
+        """Contact of slot wall w with a sphere at ``center`` (mesh frame) [m] of ``radius`` [m].
+
+        Returns ``(overlap, normal)``: the k-th accepted contact (k the slot
+        of w) of the sphere with w's mesh, δ > 0 and the unit normal mesh →
+        sphere; δ = 0 if there is none.  Sets ``overflow`` when the sphere
+        has more accepted contacts with the mesh than the mesh has slots.
+        """
+        overlap = 0.0
+        normal = ti.Vector([0.0, 0.0, 1.0])
+        m, slot = self.slot_of_wall(w)
+        if ti.static(self.num_meshes > 0):
+            if m >= 0:
+                h = self.grid_cell[m]
+                dims = self.grid_dims[m]
+                cell = ti.floor((center - self.grid_origin[m]) / h, ti.i32)
+                if (cell >= 0).all() and (cell < dims).all():
+                    linear = self.grid_base[m] + (cell[0] * dims[1] + cell[1]) * dims[2] + cell[2]
+                    found = 0
+                    for k in range(self.cell_start[linear], self.cell_start[linear + 1]):
+                        t = self.cell_triangles[k]
+                        o, n, q, feature = self.triangles.contact(center, radius, t)
+                        if o > 0.0:
+                            if self.triangles.accepts_contact(center, t, feature):
+                                if found == slot:
+                                    overlap = o
+                                    normal = n
+                                found += 1
+                    if found > self.mesh_slots[m]:
+                        self.overflow[None] = 1
+        return overlap, normal

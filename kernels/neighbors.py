@@ -1,0 +1,325 @@
+"""Verlet neighbour list built from a multi-level cell grid (O(N) for polydisperse packings).
+
+**List.** Every particle i has a row of candidate partners j with
+|x_i − x_j| < r_i + r_j + skin (a *full* list: the pair appears in both
+rows, so forces are gathered per particle without atomics, see
+:mod:`pair_contacts`).  Rows are stored CSR-style (``row_start``), and the
+contact history (tangential displacement ξ, previous overlap and normal
+force, loading work) lives in flat arrays indexed by list slot.  The list
+stays valid until some particle has moved more than skin/2 from where it was
+at the build (the standard criterion), checked every step by the drift.
+
+**Grid and polydispersity.** A single grid sized by the largest particle
+degenerates when fragments are 10–100× smaller (hundreds of small particles
+per cell).  Particles are therefore binned into *levels* by radius:
+level ℓ holds r ∈ (r_ref/2^(ℓ+1), r_ref/2^ℓ] (the last level everything
+smaller), and has its own cell size h_ℓ = 2 r_ref/2^ℓ + skin.  A particle
+of level ℓ_i searches the 27 cells around it in its own level and in every
+*coarser* level ℓ ≤ ℓ_i: since r_i ≤ r_ref/2^ℓ, the reach r_i + r_j + skin
+never exceeds h_ℓ, so 27 cells suffice.  A pair of one level is found from
+both sides; a pair across levels only by its smaller particle, and a serial,
+deterministic pass copies it into the bigger particle's row.  Each particle
+visits at most 27 × (number of levels) cells, whatever the size ratio, so
+the search stays O(N).
+
+**Buckets.** Cells map to buckets of one table of size T (a power of two,
+≥ 2 × capacity): a level whose grid fits gets consecutive buckets (a dense
+grid, particles outside it are clamped to its boundary cells); finer levels
+are hashed.  Bucket collisions only add candidates (distance and level are
+checked), never lose one; hashed levels skip a bucket already visited.
+Particles are sorted by bucket at every rebuild (count, prefix sum, serial
+scatter: deterministic), which also moves removed particles to the end.
+
+**History carry-over.** Before a rebuild the list is copied to ``old_*``;
+each new slot (i, j) then looks for the partner id of j in the old row of
+i's previous slot.  All integer counts, no float atomics.
+"""
+
+import taichi as ti
+
+from .field_group import FieldGroup, real_type
+
+HISTORY_FIELDS = ("xi", "delta_prev", "normal_force_prev", "work")
+
+
+@ti.data_oriented
+class NeighborGrid:
+    """Per-particle row bookkeeping, grid levels and the bucket table."""
+
+    def __init__(self, capacity: int, table_size: int, max_levels: int = 8):
+        self.capacity = int(capacity)
+        self.table_size = int(table_size)
+        self.max_levels = int(max_levels)
+        real = real_type()
+        g = self.group = FieldGroup()
+        cap = self.capacity
+        g.scalar(self, "row_start", ti.i32, cap + 1)
+        g.scalar(self, "old_row_start", ti.i32, cap + 1)
+        g.scalar(self, "own_count", ti.i32, cap)
+        g.scalar(self, "reverse_count", ti.i32, cap)
+        g.scalar(self, "reverse_cursor", ti.i32, cap)
+        g.scalar(self, "order", ti.i32, cap)
+        g.scalar(self, "bucket_count", ti.i32, self.table_size + 1)
+        g.scalar(self, "bucket_start", ti.i32, self.table_size + 2)
+        g.scalar(self, "bucket_cursor", ti.i32, self.table_size + 1)
+        g.scalar(self, "cell_size", real, self.max_levels)
+        g.vector(self, "origin", real, self.max_levels)
+        g.vector(self, "dims", ti.i32, self.max_levels)
+        g.scalar(self, "linear", ti.i32, self.max_levels)
+        g.scalar(self, "base", ti.i32, self.max_levels)
+        g.scalar(self, "population", ti.i32, self.max_levels)
+        g.scalar(self, "n_levels", ti.i32, ())
+        g.scalar(self, "reference_radius", real, ())
+        g.scalar(self, "skin", real, ())
+        g.scalar(self, "old_n_live", ti.i32, ())
+        g.scalar(self, "built_n_live", ti.i32, ())  # live count when the list was built
+        g.scalar(self, "total_entries", ti.i32, ())
+        g.finalize()
+
+
+@ti.data_oriented
+class NeighborSlots:
+    """The list itself and the per-contact history, indexed by slot."""
+
+    def __init__(self, list_capacity: int):
+        self.list_capacity = int(list_capacity)
+        real = real_type()
+        g = self.group = FieldGroup()
+        n = self.list_capacity
+        g.scalar(self, "partner", ti.i32, n)
+        g.scalar(self, "partner_id", ti.i32, n)
+        g.vector(self, "xi", real, n)                 # tangential history ξ [m]
+        g.scalar(self, "delta_prev", real, n)         # overlap at the previous step [m]
+        g.scalar(self, "normal_force_prev", real, n)  # F_n at the previous step [N]
+        g.scalar(self, "work", real, n)               # normal loading work of the contact [J]
+        g.vector(self, "tangential_force", real, n)   # last F_t on the row's particle [N]
+        g.scalar(self, "old_partner_id", ti.i32, n)
+        g.vector(self, "old_xi", real, n)
+        g.scalar(self, "old_delta_prev", real, n)
+        g.scalar(self, "old_normal_force_prev", real, n)
+        g.scalar(self, "old_work", real, n)
+        g.finalize()
+
+    old_names = ("old_partner_id", "old_xi", "old_delta_prev", "old_normal_force_prev", "old_work")
+
+
+# ---------------------------------------------------------------------------
+# grid geometry (ti.func)
+# ---------------------------------------------------------------------------
+
+@ti.func
+def level_of_radius(G: ti.template(), radius) -> ti.i32:
+    """Grid level of a sphere: ℓ = ⌊log2(r_ref / r)⌋, clipped to the levels in use."""
+    ratio = G.reference_radius[None] / radius
+    level = ti.cast(ti.floor(ti.log(ratio) / ti.log(2.0)), ti.i32)
+    level = ti.max(0, ti.min(level, G.n_levels[None] - 1))
+    # guard against rounding: a member must not exceed its level's radius bound
+    if level > 0 and radius > G.reference_radius[None] / (2.0 ** level):
+        level -= 1
+    return level
+
+
+@ti.func
+def cell_of(G: ti.template(), level, position):
+    c = ti.floor((position - G.origin[level]) / G.cell_size[level])
+    return ti.cast(c, ti.i32)
+
+
+@ti.func
+def bucket_of_cell(G: ti.template(), level, cell):
+    """Bucket of a cell: consecutive numbering for a dense level, hash otherwise (−1: outside a dense grid)."""
+    bucket = -1
+    dims = G.dims[level]
+    if G.linear[level] == 1:
+        if 0 <= cell[0] < dims[0] and 0 <= cell[1] < dims[1] and 0 <= cell[2] < dims[2]:
+            bucket = G.base[level] + cell[0] + dims[0] * (cell[1] + dims[1] * cell[2])
+    else:
+        h = (ti.cast(cell[0], ti.u32) * ti.u32(73856093)) ^ (ti.cast(cell[1], ti.u32) * ti.u32(19349663)) \
+            ^ (ti.cast(cell[2], ti.u32) * ti.u32(83492791)) ^ (ti.cast(level, ti.u32) * ti.u32(2654435761))
+        bucket = ti.cast(h & ti.u32(G.table_size - 1), ti.i32)
+    return bucket
+
+
+@ti.func
+def home_bucket(G: ti.template(), level, position):
+    """Bucket a particle is filed under (dense levels clamp it into the grid)."""
+    cell = cell_of(G, level, position)
+    if G.linear[level] == 1:
+        dims = G.dims[level]
+        for d in ti.static(range(3)):
+            cell[d] = ti.max(0, ti.min(cell[d], dims[d] - 1))
+    return bucket_of_cell(G, level, cell)
+
+
+@ti.func
+def search_cell(G: ti.template(), level, position):
+    """Cell around which a particle searches in a level (clamped like its home cell)."""
+    cell = cell_of(G, level, position)
+    if G.linear[level] == 1:
+        dims = G.dims[level]
+        for d in ti.static(range(3)):
+            cell[d] = ti.max(0, ti.min(cell[d], dims[d] - 1))
+    return cell
+
+
+@ti.func
+def stencil_offset(k):
+    return ti.Vector([k % 3 - 1, (k // 3) % 3 - 1, k // 9 - 1])
+
+
+# ---------------------------------------------------------------------------
+# rebuild kernels (called by the host only when the list is stale)
+# ---------------------------------------------------------------------------
+
+@ti.kernel
+def snapshot_history(P: ti.template(), G: ti.template(), L: ti.template()):
+    """Copy the current list and history into ``old_*`` (read by the carry-over)."""
+    n = G.built_n_live[None]
+    G.old_n_live[None] = n
+    for i in range(n + 1):
+        G.old_row_start[i] = G.row_start[i]
+    for s in range(G.row_start[n]):
+        L.old_partner_id[s] = L.partner_id[s]
+        L.old_xi[s] = L.xi[s]
+        L.old_delta_prev[s] = L.delta_prev[s]
+        L.old_normal_force_prev[s] = L.normal_force_prev[s]
+        L.old_work[s] = L.work[s]
+
+
+@ti.kernel
+def bin_particles_by_bucket(P: ti.template(), G: ti.template(), parity: ti.i32):
+    """Write each particle's level and bucket (removed ones: bucket T) and count per bucket."""
+    n = P.n_live[None]
+    for b in range(G.table_size + 1):
+        G.bucket_count[b] = 0
+        G.bucket_cursor[b] = 0
+    for l in range(G.max_levels):
+        G.population[l] = 0
+    for i in range(n):
+        bucket = G.table_size
+        if P.alive[i] == 1:
+            level = level_of_radius(G, P.radius[i])
+            P.level[i] = level
+            bucket = home_bucket(G, level, P.x[parity, i])
+            ti.atomic_add(G.population[level], 1)
+        P.bucket[i] = bucket
+        ti.atomic_add(G.bucket_count[bucket], 1)
+    # prefix sum (serial: T is O(capacity), and this runs only at rebuilds)
+    G.bucket_start[0] = 0
+    ti.loop_config(serialize=True)
+    for b in range(G.table_size + 1):
+        G.bucket_start[b + 1] = G.bucket_start[b] + G.bucket_count[b]
+    # scatter in slot order: deterministic order inside a bucket
+    ti.loop_config(serialize=True)
+    for i in range(n):
+        b = P.bucket[i]
+        G.order[G.bucket_start[b] + G.bucket_cursor[b]] = i
+        G.bucket_cursor[b] += 1
+
+
+@ti.kernel
+def sort_particles_by_bucket(P: ti.template(), G: ti.template(), parity: ti.i32):
+    """Permute every per-particle field into bucket order; removed particles end up behind n_live."""
+    n = P.n_live[None]
+    for a in range(n):
+        old = G.order[a]
+        for src, tmp in ti.static(P.sorted_pairs):
+            tmp[a] = src[old]
+        for src, tmp in ti.static(P.sorted_parity_pairs):
+            tmp[a] = src[parity, old]
+    for a in range(n):
+        for dst, tmp in ti.static(P.sorted_pairs):
+            dst[a] = tmp[a]
+        for dst, tmp in ti.static(P.sorted_parity_pairs):
+            dst[parity, a] = tmp[a]
+        P.old_slot[a] = G.order[a]
+        P.alive[a] = ti.select(a < G.bucket_start[G.table_size], 1, 0)
+    P.n_live[None] = G.bucket_start[G.table_size]
+
+
+@ti.func
+def visit_candidates(P: ti.template(), G: ti.template(), L: ti.template(), parity, a, fill: ti.template()):
+    """Find a's partners in its own and coarser levels; count them (fill=False) or write them (fill=True)."""
+    xa = P.x[parity, a]
+    ra = P.radius[a]
+    la = P.level[a]
+    skin = G.skin[None]
+    found = 0
+    for level in range(la + 1):
+        if G.population[level] > 0:
+            centre = search_cell(G, level, xa)
+            for k in range(27):
+                bucket = bucket_of_cell(G, level, centre + stencil_offset(k))
+                if bucket >= 0 and G.linear[level] == 0:
+                    for k2 in range(k):  # a hashed level may map two cells to one bucket
+                        if bucket == bucket_of_cell(G, level, centre + stencil_offset(k2)):
+                            bucket = -1
+                if bucket >= 0:
+                    for q in range(G.bucket_start[bucket], G.bucket_start[bucket + 1]):
+                        if q != a and P.level[q] == level:
+                            d = xa - P.x[parity, q]
+                            reach = ra + P.radius[q] + skin
+                            if d.dot(d) < reach * reach:
+                                if ti.static(fill):
+                                    L.partner[G.row_start[a] + found] = q
+                                elif level < la:
+                                    ti.atomic_add(G.reverse_count[q], 1)
+                                found += 1
+    return found
+
+
+@ti.kernel
+def count_neighbors(P: ti.template(), G: ti.template(), L: ti.template(), parity: ti.i32) -> ti.i32:
+    """Row lengths (own finds + finds by smaller particles) and their prefix sum; returns the total."""
+    n = P.n_live[None]
+    for i in range(n):
+        G.reverse_count[i] = 0
+        G.reverse_cursor[i] = 0
+    for i in range(n):
+        G.own_count[i] = visit_candidates(P, G, L, parity, i, False)
+    G.row_start[0] = 0
+    ti.loop_config(serialize=True)
+    for i in range(n):
+        G.row_start[i + 1] = G.row_start[i] + G.own_count[i] + G.reverse_count[i]
+    G.total_entries[None] = G.row_start[n]
+    return G.row_start[n]
+
+
+@ti.kernel
+def fill_neighbors(P: ti.template(), G: ti.template(), L: ti.template(), parity: ti.i32, multilevel: ti.i32):
+    """Write the rows, then (serially, deterministic) copy cross-level pairs into the bigger particle's row."""
+    n = P.n_live[None]
+    for i in range(n):
+        visit_candidates(P, G, L, parity, i, True)
+    ti.loop_config(serialize=True)
+    for i in range(n * multilevel):
+        for s in range(G.row_start[i], G.row_start[i] + G.own_count[i]):
+            j = L.partner[s]
+            if P.level[j] < P.level[i]:
+                L.partner[G.row_start[j] + G.own_count[j] + G.reverse_cursor[j]] = i
+                G.reverse_cursor[j] += 1
+
+
+@ti.kernel
+def carry_over_history(P: ti.template(), G: ti.template(), L: ti.template(), parity: ti.i32):
+    """Give each new slot the history of the same (particle id, partner id) pair in the old list."""
+    n = P.n_live[None]
+    for a in range(n):
+        old = P.old_slot[a]
+        for s in range(G.row_start[a], G.row_start[a + 1]):
+            pid = P.id[L.partner[s]]
+            L.partner_id[s] = pid
+            L.xi[s] = ti.Vector([0.0, 0.0, 0.0])
+            L.delta_prev[s] = 0.0
+            L.normal_force_prev[s] = 0.0
+            L.work[s] = 0.0
+            L.tangential_force[s] = ti.Vector([0.0, 0.0, 0.0])
+            if old < G.old_n_live[None]:
+                for t in range(G.old_row_start[old], G.old_row_start[old + 1]):
+                    if L.old_partner_id[t] == pid:
+                        L.xi[s] = L.old_xi[t]
+                        L.delta_prev[s] = L.old_delta_prev[t]
+                        L.normal_force_prev[s] = L.old_normal_force_prev[t]
+                        L.work[s] = L.old_work[t]
+        P.x_build[a] = P.x[parity, a]
+    G.built_n_live[None] = n

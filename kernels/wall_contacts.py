@@ -1,0 +1,141 @@
+"""Particle–wall contacts: history per (wall, particle), reaction forces onto the bodies.
+
+The history arrays are indexed ``[w, i]`` (wall, particle slot) and follow
+the particles through the rebuild sort (:func:`sort_wall_history`).  The
+contact force of wall w on particle i is kept in ``force[w, i]`` so the
+force on each body is a deterministic sum (fixed chunks of particles, then
+the chunks in order) instead of float atomics.
+"""
+
+import taichi as ti
+
+from .bodies import PLANE
+from .contact_response import contact_response, loading_work_increment
+from .field_group import FieldGroup, real_type
+
+CHUNK = 256  # particles per partial sum of the body-force reduction
+
+HISTORY_NAMES = ("xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force")
+
+
+@ti.data_oriented
+class WallContactHistory:
+    def __init__(self, capacity: int, max_walls: int):
+        self.capacity = int(capacity)
+        self.max_walls = int(max_walls)
+        self.n_chunks = (self.capacity + CHUNK - 1) // CHUNK
+        real = real_type()
+        g = self.group = FieldGroup()
+        shape = (self.max_walls, self.capacity)
+        g.vector(self, "xi", real, shape)
+        g.scalar(self, "delta_prev", real, shape)
+        g.scalar(self, "normal_force_prev", real, shape)
+        g.scalar(self, "work", real, shape)
+        g.vector(self, "tangential_force", real, shape)
+        g.vector(self, "force", real, shape)          # total force of wall w on particle i [N]
+        g.vector(self, "scratch_vector", real, shape)
+        g.scalar(self, "scratch_real", real, shape)
+        g.vector(self, "partial", real, (self.max_walls, self.n_chunks))
+        g.finalize()
+        self.vector_fields = tuple(getattr(self, n) for n in self.vector_names)
+        self.real_fields = tuple(getattr(self, n) for n in self.real_names)
+
+    vector_names = ("xi", "tangential_force", "force")
+    real_names = ("delta_prev", "normal_force_prev", "work")
+
+
+@ti.func
+def wall_contact_forces(P: ti.template(), S: ti.template(), H: ti.template(), T: ti.template(),
+                        C: ti.template(), i, parity, update_history):
+    """Force and torque of all walls on particle i; returns them with max δ/r and i's loading work."""
+    xi = P.x[parity, i]
+    vi = P.vh[parity, i]
+    wi = P.wh[parity, i]
+    ri = P.radius[i]
+    mi = P.mass[i]
+    mat_i = P.material[i]
+    force = ti.Vector([0.0, 0.0, 0.0])
+    torque = ti.Vector([0.0, 0.0, 0.0])
+    max_ratio = 0.0
+    work_share = 0.0
+    for w in range(S.n_walls[None]):
+        b = S.wall_body[w]
+        overlap = 0.0
+        distance = 0.0
+        normal = ti.Vector([0.0, 0.0, 1.0])
+        if S.wall_kind[w] == PLANE:
+            normal = S.plane_normal[w]
+            distance = (xi - S.plane_point[w] - S.displacement[b]).dot(normal)
+            overlap = ri - distance
+        # a centre behind the surface is not a contact of this surface
+        if overlap > 0.0 and distance > 0.0:
+            mat_w = S.wall_material[w]
+            c_i = ri - 0.5 * overlap
+            fn, ft, hist, tq = contact_response(T, C, mat_i, mat_w, ri, mi, overlap, normal,
+                                                vi - S.velocity_half[b], normal.cross(c_i * wi), wi, c_i,
+                                                H.xi[w, i])
+            wall_force = fn * normal + ft
+            H.force[w, i] = wall_force
+            force += wall_force
+            torque += tq
+            max_ratio = ti.max(max_ratio, overlap / ri)
+            if update_history == 1:
+                dW = loading_work_increment(overlap, H.delta_prev[w, i], fn, H.normal_force_prev[w, i])
+                H.work[w, i] += dW
+                work_share += T.energy_share[mat_i, mat_w] * dW
+                H.xi[w, i] = hist
+                H.delta_prev[w, i] = overlap
+                H.normal_force_prev[w, i] = fn
+                H.tangential_force[w, i] = ft
+        elif H.delta_prev[w, i] != 0.0 or update_history == 0:
+            # the contact ended in this step (only then is there anything to reset)
+            H.force[w, i] = ti.Vector([0.0, 0.0, 0.0])
+            if update_history == 1:
+                H.xi[w, i] = ti.Vector([0.0, 0.0, 0.0])
+                H.delta_prev[w, i] = 0.0
+                H.normal_force_prev[w, i] = 0.0
+                H.work[w, i] = 0.0
+                H.tangential_force[w, i] = ti.Vector([0.0, 0.0, 0.0])
+    return force, torque, max_ratio, work_share
+
+
+@ti.func
+def sum_wall_forces_on_bodies(P: ti.template(), S: ti.template(), H: ti.template()):
+    """Body force = −Σ (wall forces on particles), in a fixed order (deterministic)."""
+    n = P.n_live[None]
+    nw = S.n_walls[None]
+    for c, w in ti.ndrange(H.n_chunks, H.max_walls):
+        total = ti.Vector([0.0, 0.0, 0.0])
+        if w < nw:
+            for i in range(c * CHUNK, ti.min(n, (c + 1) * CHUNK)):
+                total -= H.force[w, i]
+        H.partial[w, c] = total
+    ti.loop_config(serialize=True)
+    for b in range(S.n_bodies[None]):
+        total = ti.Vector([0.0, 0.0, 0.0])
+        for w in range(nw):
+            if S.wall_body[w] == b:
+                for c in range(H.n_chunks):
+                    total += H.partial[w, c]
+        S.force[b] = total
+
+
+@ti.kernel
+def sort_wall_history(H: ti.template(), G: ti.template(), n_before_sort: ti.i32):
+    """Apply the rebuild's permutation (``G.order``) to the per-(wall, particle) history."""
+    for f in ti.static(H.vector_fields):
+        for w, a in ti.ndrange(H.max_walls, n_before_sort):
+            H.scratch_vector[w, a] = f[w, G.order[a]]
+        for w, a in ti.ndrange(H.max_walls, n_before_sort):
+            f[w, a] = H.scratch_vector[w, a]
+    for f in ti.static(H.real_fields):
+        for w, a in ti.ndrange(H.max_walls, n_before_sort):
+            H.scratch_real[w, a] = f[w, G.order[a]]
+        for w, a in ti.ndrange(H.max_walls, n_before_sort):
+            f[w, a] = H.scratch_real[w, a]
+
+
+@ti.kernel
+def sum_body_forces(P: ti.template(), S: ti.template(), H: ti.template()):
+    """The force on every body from the last force evaluation (read-out)."""
+    sum_wall_forces_on_bodies(P, S, H)
