@@ -1,0 +1,223 @@
+"""Fragment centres inside the broken parent, and the sibling overlaps this creates.
+
+The choice: fragments keep the material density and overlap
+-----------------------------------------------------------
+A family that conserves mass at the parent's density has a total sphere
+volume of (1 − fines fraction) of the parent's volume, typically 70-95 %.
+Spheres of a polydisperse family pack to roughly 64-75 % at best, so they
+cannot fit inside the parent without overlapping each other.  The options:
+
+(a) keep the density, place the fragments inside the parent with overlaps as
+    small as possible, and have the engine neutralise the initial sibling
+    overlaps so that no elastic energy is released (chosen here);
+(b) place without overlap and lose mass (Apollonian-type packings, e.g.
+    Ciantia et al. 2015: mass not conserved, rejected by this project's
+    rule that fines are never lost), raise the fragment density (changes
+    the inertia and the contact stiffness per mass), or start the fragments
+    small and let them grow to full size over some steps (mass/volume not
+    conserved during growth, and growth pushes on neighbours).
+The published spherical implementation of this model (Tavares & Chagas 2021;
+Tavares et al. 2021 in Altair EDEM) replaces the parent instantaneously by a
+family of spheres prepared for a range of t10 and says it eliminates mass
+loss; its placement details are not public, so (a) is this project's own
+choice, not a copy of it.
+
+Placement (what :func:`place_fragments` does)
+---------------------------------------------
+Largest first.  Fragment k (radius r_k) may have its centre anywhere in the
+ball |c| ≤ R − margin − r_k, so it lies inside the parent (radius R) by at
+least ``margin`` (e.g. the parent's current overlap with a wall or a
+striker, so that fragments do not start deeper in it than the parent).
+Among ``candidates`` seeded random points of that ball (half on its
+surface, pushing big fragments outward) the one with the least
+Σ overlap² with the fragments already placed is taken (ties: the one
+farthest from the centre).  Then ``relaxation_iterations`` Jacobi sweeps
+move every overlapping pair apart along the line of centres (each by its
+share of the overlap in proportion to the other's mass), projecting back
+into the allowed balls; the sweep with the smallest Σ overlap² is kept.
+Finally the family is shifted towards the parent centre (by as much of its
+mass-weighted centre offset as containment allows).  The relaxation stops
+early when 20 sweeps lowered Σ overlap² by less than 0.1 %.  Cost: O(N²) per sweep
+(dense pair distances), fine for the few hundred fragments of a family
+prepared ahead (:mod:`breakdem.breakage.family_table`).
+
+What the engine must do (for the engine-integration work)
+----------------------------------------------------------
+1. Create the fragments at parent position + (rotation ·) offset, with the
+   radii and masses of the family (same density as the parent), velocities
+   from :func:`breakdem.breakage.kinematics.fragment_velocities`, and one
+   family label (e.g. the parent's id and a generation counter) per family.
+2. For every sibling pair returned by :func:`sibling_overlaps` store the
+   initial overlap δ0 > 0 with the pair (a sibling-contact record, keyed by
+   the two particle ids).  In the normal force of such a pair use the
+   effective overlap δ_eff = δ − δ0 instead of δ, where after each step
+   δ0 ← min(δ0, max(δ, 0)) (a ratchet): at creation δ_eff = 0, so the pair
+   exerts no force and releases no stored elastic energy; as the siblings
+   move apart δ0 follows δ down and the force stays zero; if they are
+   pressed together again they repel from the overlap they had reached, like
+   a fresh contact.  The tangential spring starts at zero.  When δ ≤ 0 the
+   record is deleted and the pair is an ordinary contact from then on.
+3. Siblings that are not in the list do not overlap and need nothing.
+   Overlaps of fragments with neighbours or walls are kept no deeper than
+   the parent's by passing the parent's deepest current overlap as
+   ``margin``.
+4. Fines (:attr:`FragmentSizes.fines_mass`) leave the DEM: add them to the
+   run's :class:`breakdem.breakage.fines.FinesAccumulator`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+DEFAULT_CANDIDATES = 48
+DEFAULT_RELAXATION_ITERATIONS = 50
+STALL_SWEEPS = 20        # relaxation stops when 20 sweeps …
+STALL_GAIN = 1e-3        # … lowered Σ overlap² by less than 0.1 %
+DEFAULT_SEED = 20221  # placement is seeded even when the caller gives no Generator
+
+
+def _radii_array(radii) -> np.ndarray:
+    try:
+        r = np.asarray(radii, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ValueError(f"radii must be an array of numbers, got {radii!r}") from None
+    if not np.all(np.isfinite(r)) or np.any(r <= 0.0):
+        raise ValueError("radii must be > 0 and finite")
+    return r
+
+
+def allowed_radius(radii, container_radius, margin=0.0) -> np.ndarray:
+    """Largest centre distance |c_k| that keeps fragment k inside R − margin [m]."""
+    r = _radii_array(radii)
+    R = float(container_radius)
+    if not (R > 0.0 and math.isfinite(R)):
+        raise ValueError(f"container_radius must be > 0 and finite, got {container_radius!r}")
+    margin = float(margin)
+    if not (margin >= 0.0 and math.isfinite(margin)):
+        raise ValueError(f"margin must be ≥ 0 and finite, got {margin!r}")
+    room = R - margin - r
+    if r.size and room.min() < -1e-12 * R:
+        raise ValueError(f"margin {margin!r} m leaves no room for the largest fragment "
+                         f"(radius {r.max()!r} m) inside the parent (radius {R!r} m); "
+                         f"the margin must be ≤ {R - r.max()!r} m")
+    return np.maximum(room, 0.0)
+
+
+def _project(positions, allowed):
+    """Pull every centre back into its ball |c| ≤ allowed."""
+    norm = np.linalg.norm(positions, axis=1)
+    outside = norm > allowed
+    if outside.any():
+        positions[outside] *= (allowed[outside] / norm[outside])[:, None]
+    return positions
+
+
+def _overlap_matrix(positions, radii):
+    difference = positions[:, None, :] - positions[None, :, :]
+    distance = np.linalg.norm(difference, axis=2)
+    overlap = radii[:, None] + radii[None, :] - distance
+    np.fill_diagonal(overlap, 0.0)
+    return difference, distance, np.maximum(overlap, 0.0)
+
+
+def overlap_energy(positions, radii) -> float:
+    """Σ over pairs of overlap² [m²], the quantity placement minimises."""
+    _, _, overlap = _overlap_matrix(np.asarray(positions, float), _radii_array(radii))
+    return 0.5 * float(np.sum(overlap ** 2))
+
+
+def place_fragments(radii, container_radius, *, margin=0.0, rng: np.random.Generator | None = None,
+                    candidates: int = DEFAULT_CANDIDATES,
+                    relaxation_iterations: int = DEFAULT_RELAXATION_ITERATIONS) -> np.ndarray:
+    """Centres [m] (shape (N, 3), relative to the parent centre) of fragments of ``radii`` [m].
+
+    Every fragment lies inside the parent of radius ``container_radius`` R by
+    at least ``margin``: |c_k| + r_k ≤ R − margin (to round-off).  Algorithm
+    and what the engine does with the remaining overlaps: module docstring.
+    ``rng`` seeds the candidate points (None: a fixed seed); same input and
+    seed → same positions.  Returned in the order of ``radii``.
+    """
+    r = _radii_array(radii)
+    allowed = allowed_radius(r, container_radius, margin)
+    if int(candidates) < 1:
+        raise ValueError(f"candidates must be ≥ 1, got {candidates!r}")
+    generator = np.random.default_rng(DEFAULT_SEED) if rng is None else rng
+    n = r.size
+    positions = np.zeros((n, 3))
+    if n == 0:
+        return positions
+    order = np.argsort(-r, kind="stable")
+    for placed, k in enumerate(order):
+        direction = generator.normal(size=(candidates, 3))
+        direction /= np.linalg.norm(direction, axis=1)[:, None]
+        radial = generator.random(candidates) ** (1.0 / 3.0)   # uniform in the ball …
+        radial[: candidates // 2] = 1.0                        # … and half on its surface
+        points = direction * (allowed[k] * radial)[:, None]
+        if placed == 0:
+            positions[k] = points[0]
+            continue
+        others = order[:placed]
+        distance = np.linalg.norm(points[:, None, :] - positions[others][None, :, :], axis=2)
+        overlap = np.maximum(r[k] + r[others][None, :] - distance, 0.0)
+        energy = np.sum(overlap ** 2, axis=1)
+        best = np.lexsort((-np.linalg.norm(points, axis=1), energy))[0]
+        positions[k] = points[best]
+    positions = _relax(positions, r, allowed, int(relaxation_iterations), generator)
+    return _centre(positions, r, allowed)
+
+
+def _relax(positions, radii, allowed, iterations, generator):
+    mass = radii ** 3
+    share = mass[None, :] / (mass[:, None] + mass[None, :])   # i moves by m_j/(m_i + m_j)
+    best = positions.copy()
+    best_energy = math.inf
+    history: list[float] = []
+    for _ in range(iterations + 1):
+        difference, distance, overlap = _overlap_matrix(positions, radii)
+        energy = 0.5 * float(np.sum(overlap ** 2))
+        if energy < best_energy:
+            best, best_energy = positions.copy(), energy
+        history.append(best_energy)
+        if energy == 0.0 or (len(history) > STALL_SWEEPS
+                             and best_energy > (1.0 - STALL_GAIN) * history[-1 - STALL_SWEEPS]):
+            break   # no overlap left, or the last sweeps gained less than STALL_GAIN
+        coincident = (distance == 0.0) & (overlap > 0.0)
+        if coincident.any():        # no line of centres: nudge one of them at random
+            i = np.flatnonzero(coincident.any(axis=1))[0]
+            positions[i] += generator.normal(size=3) * 1e-6 * radii[i]
+            continue
+        with np.errstate(invalid="ignore", divide="ignore"):
+            normal = np.where(distance[..., None] > 0.0, difference / distance[..., None], 0.0)
+        # Jacobi sweep, half the full correction: stable when a fragment has many overlaps
+        step = 0.5 * np.sum((share * overlap)[..., None] * normal, axis=1)
+        positions = _project(positions + step, allowed)
+    return best
+
+
+def _centre(positions, radii, allowed):
+    """Shift the family towards the parent centre, as far as containment allows."""
+    mass = radii ** 3
+    offset = (mass[:, None] * positions).sum(axis=0) / mass.sum()
+    for fraction in (1.0, 0.5, 0.25, 0.125):
+        shifted = positions - fraction * offset
+        if np.all(np.linalg.norm(shifted, axis=1) <= allowed):
+            return shifted
+    return positions
+
+
+def sibling_overlaps(positions, radii):
+    """Sibling pairs that overlap, and their overlaps: ``(pairs (P, 2) int, overlaps (P,) [m])``.
+
+    ``pairs[p] = (i, j)`` with i < j; overlap r_i + r_j − |c_i − c_j| > 0.
+    The engine stores these as the initial overlaps δ0 of the sibling
+    contacts (module docstring).
+    """
+    c = np.asarray(positions, dtype=float)
+    r = _radii_array(radii)
+    if c.shape != (r.size, 3):
+        raise ValueError(f"positions must have shape ({r.size}, 3), got {c.shape}")
+    _, _, overlap = _overlap_matrix(c, r)
+    i, j = np.nonzero(np.triu(overlap, k=1) > 0.0)
+    return np.stack([i, j], axis=1), overlap[i, j]

@@ -1,0 +1,356 @@
+"""Fragment sizes of one broken parent: whole spheres that reproduce B(x), plus fines.
+
+A parent of diameter d [m] and mass m [kg] breaks into progeny whose
+cumulative mass distribution is B(x), the mass fraction finer than x = D/d
+(Tavares 2022, Eqs. 16-18; :func:`breakdem.model.progeny.progeny_cdf` at the
+t10 of Eq. 21).  A DEM can only hold whole spheres no smaller than the
+scene's minimum resolved diameter d_min, and a bounded number of them.  This
+module turns B into such a family and puts everything else into unresolved
+fines, so that
+
+    Σ resolved masses + fines mass = m      (fines are the exact remainder).
+
+Discretisation (what :func:`fragment_sizes` does)
+--------------------------------------------------
+1. Size bins on a geometric series of relative sizes with ``bins_per_decade``
+   bins per decade, anchored at the parent: edges x_j = 10^(-j/N), j = 0, 1, …
+   down to x_min = d_min/d (the last bin is cut at x_min).  With N integer
+   the t10 sieve x = 1/10 is an edge (j = N), so the family's t10 is measured
+   exactly on its own series.  Bin k holds sizes in (x_k, x_{k-1}] (a
+   particle of size s passes a sieve of aperture a when s ≤ a, as in
+   :class:`breakdem.model.sieves.SizeClasses`).
+2. Bin k receives the mass the distribution puts there, m·[B(x_{k-1}) − B(x_k)]
+   (B(x_0) := 1: nothing is coarser than the parent), plus the carry from
+   the coarser bins.  It is filled with as many whole spheres as fit into that
+   mass; the remainder (less than one sphere) is carried to the next finer
+   bin.  Sphere size: the geometric mean of the bin edges, or, with a seeded
+   ``rng``, a log-uniform size in the bin drawn for each sphere (filling stops
+   at the first drawn sphere that does not fit).
+3. The carry left below x_min, and the distribution below x_min, are fines.
+
+Why this reproduces B as closely as whole spheres allow: at every edge x_k
+the family's cumulative distribution F is exactly
+
+    F(x_k) = B(x_k) + c_k / m,   0 ≤ c_k < m_max,k,
+
+with c_k the mass carried out of bin k and m_max,k the mass of the largest
+sphere bin k can hold, m·(x_{k-1})³ (same density as the parent), or
+m·(x_rep,k)³ without jitter.  Every sphere mass is taken from mass the
+distribution put at or above its own size, never the other way, so the error
+is one-sided (the family is slightly finer than B) and no larger than one
+sphere of the bin just above the sieve.  This is the bound
+:func:`distribution_measure` reports and the tests check.  No fragment exceeds
+the parent (x ≤ 1) or is smaller than d_min.
+
+Cap on the number of progeny: bins are filled coarse to fine; if the cap
+would be exceeded in bin k, bin k and all finer bins become fines
+(``cap_reached``; the effective cut moves up to the edge x_{k-1}).  The
+finest resolved sizes go first, never the coarse ones, so the coarse end of
+the distribution (what matters for the DEM) keeps the bound above.  Because
+the filling runs coarse to fine, a capped family is exactly the uncapped one
+truncated at an edge.
+
+Fines: ``fines_mass`` (the authoritative total, the exact remainder) is the
+carry out of the last resolved bin, c_cut, which is mass that belongs to
+coarser sizes but could not make a whole sphere (``fines_lump_masses``, put
+at the cut size ``fines_lump_diameters``), plus ``fines_below_cut``, the
+m·B(x_cut) below the cut, distributed as B there (with the cap, the bins
+turned into fines all lie below the new cut, so this holds in both cases).
+:mod:`breakdem.breakage.fines` adds both to a sieve series.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from breakdem.model.progeny import progeny_cdf
+
+CumulativePassing = Callable[[np.ndarray], np.ndarray]
+
+DEFAULT_BINS_PER_DECADE = 20
+T10_SIEVE = 0.1     # relative size of the t10 sieve (d/10)
+
+
+@dataclass(frozen=True)
+class FragmentSizes:
+    """Resolved fragments and fines of one broken parent (SI units).
+
+    ``diameters`` [m] descending, ``masses`` [kg] (parent density: m·(D/d)³),
+    ``bin_index`` (the size bin of each fragment, 1 = coarsest),
+    ``edges`` [m]: the family's sieve series d = x_0 > x_1 > … (bin edges down
+    to the cut ``cut_diameter``, the smallest edge still resolved),
+    ``carry`` [kg]: mass carried out of each bin (c_k above; ``carry[0]`` = 0
+    at the parent size), ``fines_mass`` [kg] = parent mass − Σ masses,
+    ``fines_lump_diameters``/``fines_lump_masses``: fines at a definite size,
+    ``fines_below_cut`` [kg] the rest, distributed as B below the cut.
+    """
+
+    parent_diameter: float
+    parent_mass: float
+    diameters: np.ndarray
+    masses: np.ndarray
+    bin_index: np.ndarray
+    edges: np.ndarray
+    carry: np.ndarray
+    fines_mass: float
+    fines_lump_diameters: np.ndarray
+    fines_lump_masses: np.ndarray
+    fines_below_cut: float
+    cut_diameter: float
+    cap_reached: bool
+    max_sphere_mass: np.ndarray   # per bin: mass of the largest sphere the bin can hold [kg]
+
+    @property
+    def count(self) -> int:
+        return int(self.diameters.size)
+
+    @property
+    def resolved_mass(self) -> float:
+        return math.fsum(self.masses)
+
+
+def _check_positive(value, name: str) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not (number > 0.0 and math.isfinite(number)):
+        raise ValueError(f"{name} must be > 0 and finite, got {value!r}")
+    return number
+
+
+def _check_cap(max_fragments) -> int:
+    if isinstance(max_fragments, bool) or not isinstance(max_fragments, (int, np.integer)) \
+            or max_fragments < 0:
+        raise ValueError(f"max_fragments must be an integer ≥ 0, got {max_fragments!r}")
+    return int(max_fragments)
+
+
+def relative_edges(min_relative_size: float, bins_per_decade: int = DEFAULT_BINS_PER_DECADE):
+    """Bin edges 1 = x_0 > x_1 > … > x_K = x_min, x_j = 10^(-j/N) (relative sizes)."""
+    if isinstance(bins_per_decade, bool) or not isinstance(bins_per_decade, (int, np.integer)) \
+            or bins_per_decade < 1:
+        raise ValueError(f"bins_per_decade must be an integer ≥ 1, got {bins_per_decade!r}")
+    x_min = _check_positive(min_relative_size, "min_relative_size")
+    if x_min >= 1.0:
+        return np.array([1.0])
+    # number of whole-decade steps strictly above x_min (1e-9 guards x_min on an edge)
+    count = math.floor(-math.log10(x_min) * bins_per_decade + 1e-9)
+    edges = 10.0 ** (-np.arange(count + 1) / bins_per_decade)
+    if edges[-1] > x_min * (1.0 + 1e-9):
+        edges = np.append(edges, x_min)
+    else:
+        edges[-1] = x_min     # x_min lies on the series: use it exactly
+    return edges
+
+
+def _evaluate_distribution(cumulative_passing: CumulativePassing, x: np.ndarray) -> np.ndarray:
+    try:
+        values = np.asarray(cumulative_passing(x), dtype=float)
+    except Exception as error:    # a callable from the user: say which argument failed
+        raise ValueError(f"cumulative_passing(x) failed on relative sizes {x[:3]}…: {error}") from error
+    if values.shape != x.shape:
+        raise ValueError(f"cumulative_passing(x) must return one value per x (shape {x.shape}), "
+                         f"got shape {values.shape}")
+    if not np.all(np.isfinite(values)) or np.any(values < 0.0) or np.any(values > 1.0 + 1e-12):
+        raise ValueError("cumulative_passing(x) must return fractions in [0, 1] (not %), got "
+                         f"{values[(values < 0) | (values > 1) | ~np.isfinite(values)][:3]}")
+    if np.any(np.diff(values[::-1]) < -1e-12):   # x descending: values must not increase
+        raise ValueError("cumulative_passing(x) must not decrease with x (it is a cumulative "
+                         "distribution)")
+    return np.minimum(values, 1.0)
+
+
+def fragment_sizes(parent_diameter, parent_mass, cumulative_passing: CumulativePassing,
+                   min_diameter, max_fragments, *, bins_per_decade: int = DEFAULT_BINS_PER_DECADE,
+                   rng: np.random.Generator | None = None) -> FragmentSizes:
+    """Resolved fragment diameters and fines of one parent (discretisation: module docstring).
+
+    ``parent_diameter`` d [m], ``parent_mass`` m [kg], ``cumulative_passing``
+    B(x): fraction of the progeny mass finer than x = D/d (vectorised over a
+    numpy array; e.g. ``lambda x: progeny_cdf(x, t10)`` or
+    :func:`material_distribution`), ``min_diameter`` d_min [m] (no fragment
+    is smaller), ``max_fragments`` the cap (finest bins become fines first),
+    ``bins_per_decade`` N of the size series, ``rng`` a seeded
+    ``numpy.random.Generator`` for sizes jittered inside the bins (None:
+    bin geometric means, fully deterministic).  Same input and seed → same
+    result.
+    """
+    d = _check_positive(parent_diameter, "parent_diameter")
+    m = _check_positive(parent_mass, "parent_mass")
+    d_min = _check_positive(min_diameter, "min_diameter")
+    cap = _check_cap(max_fragments)
+    edges = relative_edges(d_min / d, bins_per_decade)
+    passing = _evaluate_distribution(cumulative_passing, edges)
+    passing[0] = 1.0                               # nothing is coarser than the parent
+    bin_mass = m * -np.diff(passing)               # m [B(x_{k-1}) − B(x_k)], bins k = 1..K
+    bins = edges.size - 1
+
+    sizes: list[np.ndarray] = []
+    bin_of: list[np.ndarray] = []
+    carry = np.zeros(edges.size)
+    max_sphere = np.zeros(edges.size)
+    available = 0.0
+    count = 0
+    cut = bins                                     # index of the last resolved edge
+    cap_reached = False
+    for k in range(1, bins + 1):
+        upper, lower = edges[k - 1], edges[k]
+        available = available + bin_mass[k - 1]
+        if rng is None:
+            representative = math.sqrt(upper * lower)
+            sphere = m * representative ** 3
+            max_sphere[k] = sphere
+            number = math.floor(available / sphere)
+            # the rounded quotient can be one off either way: keep 0 ≤ carry < sphere exactly
+            while number > 0 and number * sphere > available:
+                number -= 1
+            while (number + 1) * sphere <= available:
+                number += 1
+            if count + number > cap:
+                cap_reached, cut = True, k - 1
+                break
+            drawn = np.full(number, representative)
+            used = number * sphere
+        else:
+            max_sphere[k] = m * upper ** 3
+            drawn, used = _fill_with_jitter(rng, upper, lower, available, m, cap - count + 1)
+            if count + drawn.size > cap:
+                cap_reached, cut = True, k - 1
+                break
+        count += drawn.size
+        sizes.append(drawn)
+        bin_of.append(np.full(drawn.size, k))
+        available = max(available - used, 0.0)
+        carry[k] = available
+
+    relative = np.concatenate(sizes) if sizes else np.zeros(0)
+    bin_index = np.concatenate(bin_of) if bin_of else np.zeros(0, dtype=int)
+    order = np.argsort(-relative, kind="stable")
+    relative, bin_index = relative[order], bin_index[order]
+    masses = m * relative ** 3
+    fines = m - math.fsum(masses)
+    while fines < 0.0:   # only by round-off of the carries: move the smallest sphere to fines
+        relative, masses, bin_index = relative[:-1], masses[:-1], bin_index[:-1]
+        fines = m - math.fsum(masses)
+
+    # Fines: the carry out of the last resolved bin sits at the cut size; the rest is
+    # m·B(x_cut), distributed as B below the cut (with the cap, the bins it turned into
+    # fines all lie below the cut, so this holds in both cases).
+    lump = min(carry[cut], fines)
+    lump_sizes_arr = np.array([edges[cut] * d]) if lump > 0.0 else np.zeros(0)
+    lump_masses_arr = np.array([lump]) if lump > 0.0 else np.zeros(0)
+    below_cut = max(fines - lump, 0.0)
+    carry = carry[:cut + 1]
+    return FragmentSizes(
+        parent_diameter=d, parent_mass=m, diameters=relative * d, masses=masses,
+        bin_index=bin_index, edges=edges[:cut + 1] * d, carry=carry,
+        fines_mass=fines, fines_lump_diameters=lump_sizes_arr, fines_lump_masses=lump_masses_arr,
+        fines_below_cut=below_cut, cut_diameter=float(edges[cut] * d), cap_reached=cap_reached,
+        max_sphere_mass=max_sphere[:cut + 1])
+
+
+def _fill_with_jitter(rng, upper, lower, available, parent_mass, limit):
+    """Spheres of log-uniform size in (lower, upper] until the next one does not fit.
+
+    Returns (relative sizes, their mass).  Draws in batches; at most ``limit``
+    spheres are drawn (one more than the cap allows is enough to see it hit).
+    """
+    sizes: list[np.ndarray] = []
+    used = 0.0
+    smallest = parent_mass * lower ** 3
+    total = 0
+    while total < limit:
+        batch = int(min(limit - total, max(1, math.ceil((available - used) / smallest)) + 1))
+        # u in [0, 1) → size in (lower, upper]
+        drawn = upper * (lower / upper) ** rng.random(batch)
+        cumulative = used + np.cumsum(parent_mass * drawn ** 3)
+        fits = int(np.searchsorted(cumulative, available, side="right"))
+        if fits:
+            sizes.append(drawn[:fits])
+            used = float(cumulative[fits - 1])
+            total += fits
+        if fits < batch:
+            break
+    drawn_all = np.concatenate(sizes) if sizes else np.zeros(0)
+    return drawn_all, used
+
+
+def material_distribution(material, t10, parent_diameter=None) -> CumulativePassing:
+    """B(x; t10) of a :class:`breakdem.materials.Material` (Tavares 2022, Eqs. 16-18).
+
+    Uses the material's Eq. 16 parameters (``tn_n``, ``tn_alpha``, ``tn_beta``)
+    through :func:`breakdem.model.progeny.progeny_cdf`.  Where the material
+    has D* and η (Eq. 18, non-normalizable fine end) and ``parent_diameter``
+    [m] is given, the fine end follows Eq. 18; without ``parent_diameter``
+    only Eq. 17 is used (exact for relative sizes above D*/d).
+    ``t10`` a fraction.
+    """
+    t = float(t10)
+    if not 0.0 <= t <= 1.0:
+        raise ValueError(f"t10 must be a fraction in [0, 1] (not %), got {t10!r}")
+    options = dict(n=material.tn_n, alpha=material.tn_alpha, beta=material.tn_beta)
+    if parent_diameter is not None and material.D_star is not None and material.eta is not None:
+        options.update(parent_size=float(parent_diameter), D_star=material.D_star,
+                       eta=material.eta)
+    return lambda x: progeny_cdf(x, t, **options)
+
+
+@dataclass(frozen=True)
+class DistributionMeasure:
+    """How well a finite family reproduces B, on the family's own sieve series.
+
+    ``sieves`` [m] (the family's bin edges below the parent size, down to the
+    cut), ``family_passing`` F and ``target_passing`` B there (fractions;
+    fines count as passing every sieve), ``bound`` per sieve: the mass
+    fraction of the largest sphere of the bin just above it (0 ≤ F − B <
+    bound, see the module docstring), ``max_abs_difference`` = max |F − B|,
+    ``t10_family``/``t10_target`` (fraction passing d/10; NaN when d/10 is
+    below the cut) and ``t10_bound``.
+    """
+
+    sieves: np.ndarray
+    family_passing: np.ndarray
+    target_passing: np.ndarray
+    bound: np.ndarray
+    max_abs_difference: float
+    t10_family: float
+    t10_target: float
+    t10_bound: float
+
+
+def family_passing(sizes: FragmentSizes, sieves) -> np.ndarray:
+    """Cumulative mass fraction of a family finer than each sieve [m] (fines pass every sieve).
+
+    A fragment of diameter D passes a sieve of aperture a when D ≤ a.
+    """
+    apertures = np.asarray(sieves, dtype=float)
+    ascending = np.sort(sizes.diameters)
+    cumulative = np.concatenate([[0.0], np.cumsum(sizes.masses[np.argsort(sizes.diameters)])])
+    passed = np.searchsorted(ascending, apertures, side="right")
+    return (cumulative[passed] + sizes.fines_mass) / sizes.parent_mass
+
+
+def distribution_measure(sizes: FragmentSizes, cumulative_passing: CumulativePassing) \
+        -> DistributionMeasure:
+    """Family cumulative distribution vs B on the family's sieve series, and its t10."""
+    d, m = sizes.parent_diameter, sizes.parent_mass
+    sieves = sizes.edges[1:]
+    x = sieves / d
+    family = family_passing(sizes, sieves)
+    target = np.asarray(cumulative_passing(x), dtype=float) if x.size else np.zeros(0)
+    bound = sizes.max_sphere_mass[1:] / m
+    t10_index = np.flatnonzero(np.isclose(x, T10_SIEVE, rtol=1e-12, atol=0.0))
+    if t10_index.size:
+        i = int(t10_index[0])
+        t10_family, t10_target, t10_bound = float(family[i]), float(target[i]), float(bound[i])
+    else:
+        t10_family = t10_target = t10_bound = math.nan
+    return DistributionMeasure(
+        sieves=sieves, family_passing=family, target_passing=target, bound=bound,
+        max_abs_difference=float(np.max(np.abs(family - target))) if x.size else 0.0,
+        t10_family=t10_family, t10_target=t10_target, t10_bound=t10_bound)
