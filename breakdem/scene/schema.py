@@ -161,8 +161,9 @@ SIMULATION = TableSpec(
         Key("dt_s", FLOAT, "time step; when not set, dt_safety × the Rayleigh time of the stiffest, "
             "smallest particle (a dt above the stability limit is refused)", unit="s",
             minimum=0.0, exclusive_minimum=True),
-        Key("dt_safety", FLOAT, "fraction of the Rayleigh time used as time step when dt_s is not set",
-            default=0.2, minimum=0.0, maximum=1.0, exclusive_minimum=True),
+        Key("dt_safety", FLOAT, "fraction of the Rayleigh time used as time step when dt_s is not set "
+            "(the engine refuses more than 0.3)", default=0.2, minimum=0.0, maximum=0.3,
+            exclusive_minimum=True),
         Key("capacity", INT, "particle slots to allocate; when not set, the initial count "
             "(or breakage.max_particles when breakage is on)", minimum=1),
     ),
