@@ -83,6 +83,7 @@ def _run_impacts(ti_arch, cases, dt):
     plane_material = sim.add_material("rigid_plane", density=7000.0, young_modulus=math.inf, poisson_ratio=0.25)
     sim.add_plane(point=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0), material=plane_material)
     ids = []
+    sphere_materials = []
     spacing = 4.0 * max(case["radius"] for case in cases)
     longest = 0.0
     for k, case in enumerate(cases):
@@ -91,6 +92,10 @@ def _run_impacts(ti_arch, cases, dt):
         material = sim.add_material(f"{case['material']}_{k}", density=rho, young_modulus=E, poisson_ratio=nu)
         sim.set_contact(material, plane_material, restitution=case["restitution"], friction=case["friction"],
                         rolling_friction=0.0)
+        # the spheres never touch each other, but every pair of materials in use needs constants
+        sphere_materials.append(material)
+        for other in sphere_materials:
+            sim.set_contact(material, other, restitution=1.0, friction=0.0, rolling_friction=0.0)
         r = case["radius"]
         # centre at z = R: touching, not overlapping; the approach starts with the first step
         ids.append(sim.add_particles(position=np.array([[0.0, k * spacing, r]]), radius=np.array([r]),
