@@ -18,7 +18,7 @@ order, so history can swap between the contacts of one particle when that
 order changes (a known limitation; more contacts than K set ``overflow``).
 
 Broad phase: one uniform grid per mesh in the mesh's own frame (a body only
-translates, so the grid is built once on the host, :class:`MeshWalls.prepare`);
+translates, so the grid is built once on the host when :class:`MeshWalls` is made);
 a triangle is listed in every cell its bounding box, grown by the largest
 particle radius ``reach``, overlaps, so the cell of a particle centre lists
 every triangle it can touch.  It is separate from the particle cell grid
@@ -39,11 +39,14 @@ class MeshWalls:
     """All meshes of a simulation: triangles, topology, broad-phase grids, wall slots.
 
     ``meshes`` list of :class:`breakdem.mesh.TriangleMesh`; ``first_walls``
-    the engine wall index of each mesh's slot 0; ``slots`` K per mesh.
+    the engine wall index of each mesh's slot 0; ``slots`` K per mesh;
+    ``reach`` [m] the largest particle radius the broad phase must serve.
     An empty list gives a placeholder (kernels compile, no mesh is tested).
+    Immutable once made: kernels compiled for one instance keep its fields,
+    so a change (a new mesh, a larger reach) means a new instance.
     """
 
-    def __init__(self, meshes=(), first_walls=(), slots=()):
+    def __init__(self, meshes=(), first_walls=(), slots=(), reach=0.0):
         self.meshes = list(meshes)
         self.first_walls = list(first_walls)
         self.slots = list(slots)
@@ -65,16 +68,12 @@ class MeshWalls:
         for m in range(self.num_meshes):
             self.mesh_first_wall[m] = int(self.first_walls[m])
             self.mesh_slots[m] = int(self.slots[m])
-        self.cell_start = None
-        self.cell_triangles = None
-        self.reach = None
+        self.reach = float(reach)
+        if self.num_meshes:
+            self._build_grids(self.reach)
 
-    def prepare(self, reach):
-        """Build the broad-phase grids for particles of radius ≤ ``reach`` [m] (host, once per set-up)."""
-        reach = float(reach)
-        if self.reach is not None and reach <= self.reach:
-            return
-        self.reach = reach
+    def _build_grids(self, reach):
+        """Broad-phase grids for particles of radius ≤ ``reach`` [m] (host, numpy)."""
         starts, entries, base = [np.zeros(1, np.int64)], [], 0
         offsets = self.triangles.triangle_offsets if self.num_meshes else [0]
         for m, mesh in enumerate(self.meshes):
@@ -159,3 +158,15 @@ class MeshWalls:
                     if found > self.mesh_slots[m]:
                         self.overflow[None] = 1
         return overlap, normal
+
+    @ti.kernel
+    def slot_geometry(self, P: ti.template(), S: ti.template(), parity: ti.i32, n: ti.i32,
+                      overlap: ti.types.ndarray(), normal: ti.types.ndarray()):
+        """Read-out: overlap [m] and unit normal of every (mesh slot wall, particle) at parity ``parity``."""
+        for w, i in ti.ndrange(S.n_walls[None], n):
+            overlap[w, i] = 0.0
+            if S.wall_kind[w] == MESH:
+                o, nv = self.slot_contact(w, P.x[parity, i] - S.displacement[S.wall_body[w]], P.radius[i])
+                overlap[w, i] = o
+                for k in ti.static(range(3)):
+                    normal[w, i, k] = nv[k]

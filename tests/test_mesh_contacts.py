@@ -22,9 +22,8 @@ def test_slots_list_the_accepted_contacts_in_triangle_order(ti_arch):
     meshes = [cube(), inside_corner(), flat_fan(), ball]
     slots = [3, 3, 1, 2]
     first_walls = [2, 5, 8, 9]  # as if two planes came first
-    walls = MeshWalls(meshes, first_walls, slots)
     radius = 0.1
-    walls.prepare(radius)
+    walls = MeshWalls(meshes, first_walls, slots, reach=radius)
     rng = np.random.default_rng(7)
     centres, owner = [], []
     for m, mesh in enumerate(meshes):

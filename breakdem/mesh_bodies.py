@@ -1,0 +1,142 @@
+"""Triangle meshes as surfaces of the engine's wall bodies (``Simulation.add_mesh``).
+
+A mesh becomes K consecutive walls of kind ``MESH`` in the engine's wall
+table, its *contact slots* (:mod:`breakdem.kernels.mesh_contacts`), all on
+one body: fixed, prescribed velocity, or rigid with a mass moving under
+gravity and the contact forces (a drop-weight striker).  The contact law,
+the per-(wall, particle) history and loading work, and the sum of the forces
+onto the body are the engine's, shared with the planes.
+
+Hooks in the engine (each a line or two): ``Simulation.add_mesh`` calls
+:func:`add_mesh`; the set-up calls :func:`mesh_walls` and passes the result
+``sim.M`` to ``compute_forces_and_advance``; ``_raise_on_events`` calls
+:func:`check_mesh_overflow`; ``engine_views.contact_arrays`` appends
+:func:`mesh_contact_parts`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from breakdem.mesh import TriangleMesh, as_mesh
+
+DEFAULT_CONTACTS_PER_PARTICLE = 3
+
+
+@dataclass(frozen=True)
+class MeshSurface:
+    """Handle of a mesh surface: its contact-slot walls, its body and the mesh."""
+
+    walls: tuple
+    body: object
+    mesh: TriangleMesh
+
+
+def add_mesh(sim, path_or_mesh, material, *, velocity=None, body=None, kinematics=None, mass=None,
+             free_axes=None, scale=1.0, translation=(0.0, 0.0, 0.0), contacts_per_particle=None):
+    """Attach a triangle mesh to a body of ``sim``; returns a :class:`MeshSurface`.
+
+    ``path_or_mesh``: a file meshio reads (STL, OBJ, ...), a
+    :class:`~breakdem.mesh.TriangleMesh` or a ``meshio.Mesh``; ``scale``
+    converts the file's length unit to metres, ``translation`` [m] places it.
+    ``material`` a material id (``young_modulus=inf`` for a rigid wall).
+    The body is ``body`` if given, else a new one of ``kinematics``
+    ("fixed", "prescribed" with ``velocity`` [m/s], "rigid" with ``mass``
+    [kg] and optional ``free_axes``); its ``position`` is the centre of the
+    mesh's bounding box plus the body's displacement.
+    ``contacts_per_particle`` (default 3) bounds the contacts one particle
+    may have with this mesh at once: 1 is enough on a flat or convex
+    surface, a concave corner of three faces needs 3; exceeding it stops the
+    run with an error that names this setting.
+    """
+    from breakdem.kernels.mesh_contacts import MESH
+    from breakdem.simulation import Wall
+
+    sim._check_material(material)
+    mesh = as_mesh(path_or_mesh, scale=scale, translation=translation)
+    slots = DEFAULT_CONTACTS_PER_PARTICLE if contacts_per_particle is None else int(contacts_per_particle)
+    if not 1 <= slots <= 16:
+        raise ValueError(f"contacts_per_particle must lie in [1, 16], got {contacts_per_particle!r}")
+    handle = sim._body_for(body, kinematics, velocity, mass, free_axes)
+    walls = []
+    for _ in range(slots):
+        w = sim.S.n_walls[None]
+        if w >= sim.S.max_walls:
+            sim._grow_walls()
+        S = sim.S
+        S.wall_kind[w] = MESH
+        S.wall_body[w] = handle.index
+        S.wall_material[w] = int(material)
+        S.plane_point[w] = [0.0, 0.0, 0.0]
+        S.plane_normal[w] = [0.0, 0.0, 0.0]
+        S.n_walls[None] = w + 1
+        sim._wall_materials.append(int(material))
+        walls.append(Wall(w, handle))
+    info = sim._bodies[handle.index]
+    if not np.any(info.reference):
+        lower, upper = mesh.bounds
+        info.reference = 0.5 * (lower + upper)
+    surfaces = getattr(sim, "_mesh_surfaces", [])
+    surfaces.append((mesh, walls[0].index, slots))
+    sim._mesh_surfaces = surfaces
+    if getattr(sim, "M", None) is not None:
+        sim._retired.append(sim.M)  # compiled kernels may still refer to its fields
+    sim.M = None  # rebuilt (with the new mesh) at the next set-up
+    sim._dirty = True
+    return MeshSurface(tuple(walls), handle, mesh)
+
+
+def mesh_walls(sim, reach):
+    """The :class:`~breakdem.kernels.mesh_contacts.MeshWalls` of ``sim`` for particles up to ``reach`` [m].
+
+    Re-made only when a mesh was added or the largest radius grew (a new
+    instance: compiled kernels keep the fields of the one they saw).
+    """
+    from breakdem.kernels.mesh_contacts import MeshWalls
+
+    surfaces = getattr(sim, "_mesh_surfaces", [])
+    current = getattr(sim, "M", None)
+    if current is not None and current.num_meshes == len(surfaces) and (not surfaces or reach <= current.reach):
+        return current
+    if current is not None:
+        sim._retired.append(current)
+    if not surfaces:
+        return MeshWalls()
+    meshes, first, slots = zip(*surfaces)
+    # 5 % margin so a slightly larger fragment does not force a rebuild
+    return MeshWalls(meshes, first, slots, reach=1.05 * float(reach))
+
+
+def check_mesh_overflow(sim):
+    """Raise ``CapacityError`` if a particle had more mesh contacts than its mesh has slots."""
+    from breakdem.simulation import CapacityError
+
+    M = getattr(sim, "M", None)
+    if M is not None and M.num_meshes and M.overflow[None]:
+        raise CapacityError(
+            "a particle touched a triangle mesh at more places than the mesh has contact slots; "
+            "pass a larger contacts_per_particle to sim.add_mesh (now "
+            f"{', '.join(str(s) for s in M.slots)})")
+
+
+def mesh_contact_parts(sim, x, r, mat, share):
+    """The mesh contacts for ``engine_views.contact_arrays`` (same keys), or None without meshes."""
+    M = getattr(sim, "M", None)
+    if M is None or not M.num_meshes:
+        return None
+    P, S, H = sim.P, sim.S, sim.H
+    n = x.shape[0]
+    overlap = np.zeros((S.max_walls, max(n, 1)))
+    normal = np.zeros((S.max_walls, max(n, 1), 3))
+    M.slot_geometry(P, S, sim._parity, n, overlap, normal)
+    w_idx, p_idx = np.nonzero(overlap[:, :n] > 0.0)
+    wmat = S.wall_material.to_numpy()
+    work = H.work.to_numpy()[w_idx, p_idx]
+    return {"i": p_idx, "j": -1 - w_idx, "overlap": overlap[w_idx, p_idx], "normal": normal[w_idx, p_idx],
+            "normal_force": H.normal_force_prev.to_numpy()[w_idx, p_idx],
+            "tangential_force": H.tangential_force.to_numpy()[w_idx, p_idx], "work": work,
+            "tangential_history": H.xi.to_numpy()[w_idx, p_idx],
+            "normal_work_loading_i": share[mat[p_idx], wmat[w_idx]] * work,
+            "normal_work_loading_j": share[wmat[w_idx], mat[p_idx]] * work}
