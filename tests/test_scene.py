@@ -67,6 +67,9 @@ def test_bundled_scene_is_valid_in_both_forms(path):
     small = load_scene(path, small=True)
     assert scene.name == path.stem == small.name
     assert scene.raw.get("small", {}).get("set"), "every bundled scene has a small (CI) form"
+    from breakdem.scene.placement import place_particles
+
+    assert len(place_particles(scene)) >= len(place_particles(small)) >= 1   # both forms fit
 
 
 def test_dumps_round_trips_the_base_scene():

@@ -1,0 +1,159 @@
+"""Every bundled scene runs headless (small form) and writes VTK, .pvd, CSV and run.json;
+Ctrl-C stops cleanly; interrupt-and-resume gives the uninterrupted result; a bad scene runs nothing."""
+
+import csv
+import json
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import meshio
+import numpy as np
+import pytest
+
+from breakdem.output import read_pvd
+from breakdem.scene import load_scene
+from breakdem.scene.placement import place_particles
+
+pytest.importorskip("breakdem.simulation", reason="the DEM engine (breakdem/simulation.py) is missing")
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SCENES = sorted((ROOT / "scenes").glob("*.toml"))
+ARRAYS = {"radius_m", "diameter_m", "velocity_m_s", "angular_velocity_rad_s", "fracture_energy_J_kg",
+          "damage", "generation", "parent_id", "family", "material", "id"}
+# A run from the command line, without going through breakdem.cli (whose other subcommands are
+# not this test's business): the same add_run_arguments/run_command the CLI registers.
+CLI = ("import sys, argparse; from breakdem import cli_run; p = argparse.ArgumentParser(); "
+       "cli_run.add_run_arguments(p); a = p.parse_args(sys.argv[1:]); sys.exit(a.func(a))")
+
+
+def _rows(path):
+    with open(path) as handle:
+        return list(csv.DictReader(handle))
+
+
+@pytest.mark.taichi
+@pytest.mark.parametrize("path", SCENES, ids=[p.stem for p in SCENES])
+def test_bundled_scene_runs_and_writes_its_output(path, tmp_path, ti_arch):
+    from breakdem.runner import run_scene
+
+    result = run_scene(path, out=tmp_path, arch=ti_arch, small=True, progress=False)
+    scene = load_scene(path, small=True)
+    assert not result.interrupted and result.steps > 0
+    entries = read_pvd(tmp_path / "particles.pvd")
+    times = [t for t, _ in entries]
+    assert len(entries) >= 2 and times == sorted(times) and times[0] == 0.0
+    assert times[-1] == pytest.approx(result.time, rel=1e-12)
+    count = len(place_particles(scene))
+    for _, name in entries:
+        mesh = meshio.read(tmp_path / name)
+        assert ARRAYS <= set(mesh.point_data)
+        assert len(mesh.points) == count                      # no breakage yet: particles conserved
+        np.testing.assert_array_equal(mesh.point_data["diameter_m"], 2 * mesh.point_data["radius_m"])
+    if scene.geometry:
+        assert read_pvd(tmp_path / "walls.pvd") or scene.striker() is not None
+    if scene.striker() is not None:
+        rows = _rows(tmp_path / "striker.csv")
+        assert len(rows) >= 2 and float(rows[0]["velocity_z_m_s"]) < 0.0      # starts moving down
+        assert read_pvd(tmp_path / "striker.pvd")
+    energy = _rows(tmp_path / "energy.csv")
+    assert len(energy) >= 2 and "kinetic_translational_J" in energy[0]
+    assert (tmp_path / "breakage_events.csv").read_text().startswith("time_s,particle_id")
+    sizes = _rows(tmp_path / "size_distribution.csv")
+    assert sizes and all(0.0 <= float(v) <= 1.0 for k, v in sizes[0].items() if k != "time_s")
+    record = json.loads((tmp_path / "run.json").read_text())
+    assert record["seed"] == scene.simulation.seed and record["precision"] == "f64"
+    assert {"breakdem", "taichi", "numpy", "meshio"} <= set(record["versions"])
+    assert record["scene"]["scene"]["name"] == scene.name and record["references"]
+    assert not list(tmp_path.rglob(".*.tmp*"))      # every file renamed into place
+
+
+def test_drop_weight_speed_at_impact_is_the_free_fall_speed(tmp_path):
+    """The striker starts just above the particle and arrives with sqrt(2 g h) (Eq. 2)."""
+    from breakdem.runner import run_scene
+
+    run_scene(ROOT / "scenes" / "drop_weight_single.toml", out=tmp_path, small=True, progress=False,
+              overrides=["stop.max_duration_s=1e-4", "output.table_interval_s=0"])
+    rows = _rows(tmp_path / "striker.csv")
+    scene = load_scene(ROOT / "scenes" / "drop_weight_single.toml")
+    placed = place_particles(scene)
+    mp = float(placed.mass({"granulite": 2700.0, "steel": 7850.0})[0])
+    h = 36.0 * mp / (5.0 * 9.81)                                   # Eq. 2
+    top = placed.position[0, 2] + placed.radius[0]
+    # before contact the striker is in free fall: v² = v0² + 2 g (z0 − z); at the particle top
+    # that is 2 g h exactly (the start speed is chosen so); check at the first row (z0) and on the
+    # way down to 1e-9 relative (Verlet integrates constant acceleration exactly, round-off only)
+    z0, v0 = float(rows[0]["position_z_m"]), float(rows[0]["velocity_z_m_s"])
+    assert v0 ** 2 + 2 * 9.81 * (z0 - top) == pytest.approx(2 * 9.81 * h, rel=1e-9)
+    for row in rows[1:]:
+        if float(row["force_z_N"]) == 0.0:
+            z, v = float(row["position_z_m"]), float(row["velocity_z_m_s"])
+            assert v ** 2 == pytest.approx(v0 ** 2 + 2 * 9.81 * (z0 - z), rel=1e-9)
+
+
+def _run_cli(args, **kwargs):
+    return subprocess.run([sys.executable, "-c", CLI] + [str(a) for a in args], capture_output=True,
+                          text=True, timeout=600, **kwargs)
+
+
+def test_interrupt_and_resume_matches_the_uninterrupted_run(tmp_path):
+    """CPU, fixed seed: a run interrupted at t = 0.4 ms and resumed from its checkpoint in a new
+    process ends bit-identical to the uninterrupted run (same kernels on the same restored state)."""
+    from breakdem.runner import run_scene
+
+    scene = ROOT / "scenes" / "drop_weight_single.toml"
+    whole = run_scene(scene, out=tmp_path / "whole", small=True, progress=False)
+    part = run_scene(scene, out=tmp_path / "part", small=True, progress=False, interrupt_at_time=4e-4)
+    assert part.interrupted and part.time < whole.time
+    resumed = _run_cli(["--resume", tmp_path / "part", "--quiet"])
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert "striker rebounded" in resumed.stdout
+    for table in ("striker.csv", "energy.csv", "size_distribution.csv"):
+        assert (tmp_path / "part" / table).read_text() == (tmp_path / "whole" / table).read_text(), table
+    a, b = read_pvd(tmp_path / "whole" / "particles.pvd"), read_pvd(tmp_path / "part" / "particles.pvd")
+    assert [t for t, _ in a] == [t for t, _ in b]
+    last_a = meshio.read(tmp_path / "whole" / a[-1][1])
+    last_b = meshio.read(tmp_path / "part" / b[-1][1])
+    np.testing.assert_array_equal(last_a.points, last_b.points)
+    np.testing.assert_array_equal(last_a.point_data["velocity_m_s"], last_b.point_data["velocity_m_s"])
+
+
+def test_ctrl_c_stops_cleanly_and_the_output_is_complete(tmp_path):
+    out = tmp_path / "run"
+    process = subprocess.Popen(
+        [sys.executable, "-c", CLI, str(ROOT / "scenes" / "drop_weight_single.toml"), "--out", str(out),
+         "--set", "stop.max_duration_s=1.0", "--set", "stop.until_striker_rebound=false",
+         "--set", "stop.until_rest=true", "--set", "output.snapshot_interval_s=2e-5", "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline:      # wait until the run is stepping (a few snapshots)
+        if (out / "particles.pvd").is_file() and len(read_pvd(out / "particles.pvd")) >= 3:
+            break
+        time.sleep(0.2)
+    process.send_signal(signal.SIGINT)
+    stdout, stderr = process.communicate(timeout=300)
+    assert process.returncode == 130, stderr[-2000:]
+    assert "breakdem run --resume" in stderr
+    entries = read_pvd(out / "particles.pvd")
+    for _, name in entries:                 # every listed snapshot is complete
+        assert len(meshio.read(out / name).points) == 1
+    for table in ("striker.csv", "energy.csv"):
+        assert (out / table).read_text().endswith("\n")
+    assert (out / "checkpoints" / "checkpoint.npz").is_file()
+    assert not list(out.rglob(".*.tmp*"))
+
+
+def test_a_bad_scene_runs_nothing(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text((ROOT / "scenes" / "drop_weight_single.toml").read_text().replace(
+        "radius_m = 0.01445", "radius_m = -0.01445"))
+    code = CLI.replace("sys.exit(a.func(a))",
+                       "rc = a.func(a); assert 'taichi' not in sys.modules; sys.exit(rc)")
+    result = subprocess.run([sys.executable, "-c", code, str(bad), "--out", str(tmp_path / "out")],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2
+    assert "bad.toml: particles[0].radius_m: expected a number > 0 [m], got -0.01445" in result.stderr
+    assert not (tmp_path / "out").exists()
