@@ -88,6 +88,8 @@ def test_scaled_families_are_mass_exact_and_inside_the_parent(table):
         assert scaled.cut_raised == (d_min / d < X_MIN * (1 - 1e-12))
         pairs, overlaps = sibling_overlaps(scaled.offsets, scaled.radii)
         np.testing.assert_array_equal(pairs, scaled.sibling_pairs)
+        # stored relative overlaps, scaled and rotated, equal freshly computed ones
+        np.testing.assert_allclose(overlaps, scaled.sibling_overlaps, rtol=1e-9, atol=1e-15 * d)
 
 
 def test_truncated_family_equals_one_built_directly_at_that_cut(table):
@@ -106,6 +108,21 @@ def test_truncated_family_equals_one_built_directly_at_that_cut(table):
             assert scaled.fines_mass == pytest.approx(direct.fines_mass, rel=1e-9)
             compared += 1
     assert compared >= 4     # the uncapped families (t10 = 5 %, 10 %) at both cuts at least
+
+
+def test_per_parent_cap_drops_the_finest_bins(table):
+    d, t10 = 0.03, 0.1
+    full = table.scaled(t10, d, mass(d), 0.0015)
+    capped = table.scaled(t10, d, mass(d), 0.0015, max_fragments=30)
+    assert capped.cap_reached and not full.cap_reached and capped.count <= 30
+    assert capped.cut_diameter > full.cut_diameter
+    np.testing.assert_array_equal(capped.diameters, full.diameters[:capped.count])
+    assert abs(math.fsum([*capped.masses, capped.fines_mass]) - mass(d)) <= 2 * np.spacing(mass(d))
+    direct = fragment_sizes(d, mass(d), material_distribution(GRANULITE, t10), full.cut_diameter, 30)
+    np.testing.assert_allclose(capped.diameters, direct.diameters, rtol=1e-12)
+    pairs, overlaps = sibling_overlaps(capped.offsets, capped.radii)
+    np.testing.assert_array_equal(pairs, capped.sibling_pairs)
+    np.testing.assert_allclose(overlaps, capped.sibling_overlaps, rtol=1e-12)
 
 
 def test_eq18_parent_finer_than_the_table_is_built_on_the_fly(table):

@@ -59,7 +59,8 @@ class ProgenyFamily:
     ``t10`` (fraction) it was built for, ``diameters`` descending,
     ``offsets`` (N, 3) centre offsets from the parent centre, ``bin_index``,
     ``edges`` (1 = x_0 > … > cut), ``carry`` per edge (mass fraction carried
-    out of each bin), ``cap_reached``.
+    out of each bin), ``cap_reached``, ``sibling_pairs``/``sibling_overlaps``
+    (relative; invariant under scaling and rotation, so stored once).
     """
 
     t10: float
@@ -69,6 +70,8 @@ class ProgenyFamily:
     edges: np.ndarray
     carry: np.ndarray
     cap_reached: bool
+    sibling_pairs: np.ndarray
+    sibling_overlaps: np.ndarray
 
     @property
     def count(self) -> int:
@@ -78,15 +81,30 @@ class ProgenyFamily:
     def cut(self) -> float:
         return float(self.edges[-1])
 
-    def truncated(self, min_relative_size: float) -> "ProgenyFamily":
-        """The family for a coarser cut-off: bins whose lower edge is ≥ ``min_relative_size``."""
-        keep_edges = int(np.sum(self.edges >= min_relative_size * (1.0 - EDGE_TOLERANCE)))
-        keep_edges = max(keep_edges, 1)
+    def truncated(self, min_relative_size: float, max_fragments: int | None = None) \
+            -> "ProgenyFamily":
+        """The family for a coarser cut-off: bins whose lower edge is ≥ ``min_relative_size``.
+
+        With ``max_fragments``, further bins are dropped from the fine end
+        until at most that many fragments remain (the cap rule of
+        :func:`~breakdem.breakage.progeny.fragment_sizes`).
+        """
+        keep_edges = max(int(np.sum(self.edges >= min_relative_size * (1.0 - EDGE_TOLERANCE))), 1)
         last_bin = keep_edges - 1
+        if max_fragments is not None:
+            # fragments per bin, coarse to fine: the last bin whose cumulative count fits
+            counts = np.cumsum(np.bincount(self.bin_index, minlength=self.edges.size))
+            fitting = np.flatnonzero(counts[:last_bin + 1] <= max_fragments)
+            last_bin = int(fitting[-1]) if fitting.size else 0
+        capped_here = last_bin < keep_edges - 1
         keep = self.bin_index <= last_bin
+        kept = int(np.sum(keep))        # fragments are sorted coarse to fine: a prefix
+        pair_kept = np.all(self.sibling_pairs < kept, axis=1)
         return ProgenyFamily(self.t10, self.diameters[keep], self.offsets[keep],
-                             self.bin_index[keep], self.edges[:keep_edges],
-                             self.carry[:keep_edges], self.cap_reached and last_bin == self.edges.size - 1)
+                             self.bin_index[keep], self.edges[:last_bin + 1],
+                             self.carry[:last_bin + 1],
+                             capped_here or (self.cap_reached and last_bin == self.edges.size - 1),
+                             self.sibling_pairs[pair_kept], self.sibling_overlaps[pair_kept])
 
 
 def build_family(cumulative_passing: CumulativePassing, t10: float, min_relative_size: float,
@@ -104,8 +122,9 @@ def build_family(cumulative_passing: CumulativePassing, t10: float, min_relative
                            bins_per_decade=bins_per_decade, rng=generator if jitter else None)
     offsets = place_fragments(sizes.diameters / 2.0, 0.5, rng=generator, candidates=candidates,
                               relaxation_iterations=relaxation_iterations)
+    pairs, overlaps = sibling_overlaps(offsets, sizes.diameters / 2.0)
     return ProgenyFamily(float(t10), sizes.diameters, offsets, sizes.bin_index, sizes.edges,
-                         sizes.carry, sizes.cap_reached)
+                         sizes.carry, sizes.cap_reached, pairs, overlaps)
 
 
 @dataclass(frozen=True)
@@ -119,7 +138,8 @@ class ScaledFamily:
     ``sibling_pairs`` (P, 2) and ``sibling_overlaps`` (P,) [m]: initial
     overlaps δ0 the engine must neutralise (:mod:`breakdem.breakage.placement`),
     ``t10_requested``/``t10_family``, ``cut_diameter`` [m], ``cut_raised``
-    (the table's cut-off was coarser than d_min/d), ``built_on_the_fly``.
+    (the table's cut-off was coarser than d_min/d), ``built_on_the_fly``,
+    ``cap_reached`` (the cap, not d_min, set the cut).
     """
 
     parent_diameter: float
@@ -136,6 +156,7 @@ class ScaledFamily:
     cut_diameter: float
     cut_raised: bool
     built_on_the_fly: bool
+    cap_reached: bool
     sibling_pairs: np.ndarray
     sibling_overlaps: np.ndarray
 
@@ -217,14 +238,15 @@ class ProgenyFamilyTable:
         return 0.5 * float(np.max(np.diff(self.t10_grid))) if self.t10_grid.size > 1 else math.inf
 
     def scaled(self, t10, parent_diameter, parent_mass, min_diameter, *, margin=0.0,
-               rotation=None) -> ScaledFamily:
+               rotation=None, max_fragments: int | None = None) -> ScaledFamily:
         """The family for one parent: nearest grid t10, cut at d_min, scaled to d and m.
 
         ``parent_diameter`` d [m], ``parent_mass`` m [kg], ``min_diameter``
         d_min [m], ``margin`` [m]: fragments stay inside R − margin (centres
         pulled radially inward where needed), ``rotation`` an optional 3×3
         rotation matrix applied to the offsets (e.g.
-        ``scipy.spatial.transform.Rotation.random(random_state=rng).as_matrix()``).
+        ``scipy.spatial.transform.Rotation.random(random_state=rng).as_matrix()``),
+        ``max_fragments`` a cap below the table's (finest bins become fines).
         """
         d = float(parent_diameter)
         m = float(parent_mass)
@@ -235,15 +257,17 @@ class ProgenyFamilyTable:
         index = self.nearest_index(t10)
         requested = d_min / d
         relative = max(requested, self.min_relative_size)
-        family = self.families[index].truncated(relative)
+        family = self.families[index].truncated(relative, max_fragments)
         on_the_fly = self.size_dependent_below > family.cut * d * (1.0 + EDGE_TOLERANCE)
         if on_the_fly:
             if self.distribution_for_parent is None:
                 raise ValueError("the parent's cut lies below the size-dependent part of the "
                                  "distribution (D*) and the table has no distribution_for_parent")
             generator = np.random.default_rng([self.seed, index])
+            cap = self.max_fragments if max_fragments is None else min(max_fragments,
+                                                                       self.max_fragments)
             family = build_family(self.distribution_for_parent(float(self.t10_grid[index]), d),
-                                  float(self.t10_grid[index]), relative, self.max_fragments,
+                                  float(self.t10_grid[index]), relative, cap,
                                   rng=generator, **self.options)
         diameters = family.diameters * d
         masses = m * family.diameters ** 3
@@ -254,13 +278,15 @@ class ProgenyFamilyTable:
             if matrix.shape != (3, 3) or not np.allclose(matrix @ matrix.T, np.eye(3), atol=1e-12):
                 raise ValueError("rotation must be a 3×3 rotation matrix")
             offsets = offsets @ matrix.T
+        pairs, overlaps = family.sibling_pairs, family.sibling_overlaps * d
         if margin:
             allowed = allowed_radius(diameters / 2.0, d / 2.0, margin)
             norm = np.linalg.norm(offsets, axis=1)
             outside = norm > allowed
-            offsets[outside] *= (allowed[outside] / norm[outside])[:, None]
+            if outside.any():     # centres pulled inward: the sibling overlaps change
+                offsets[outside] *= (allowed[outside] / norm[outside])[:, None]
+                pairs, overlaps = sibling_overlaps(offsets, diameters / 2.0)
         lump = min(m * float(family.carry[-1]), max(fines, 0.0))
-        pairs, overlaps = sibling_overlaps(offsets, diameters / 2.0)
         return ScaledFamily(
             parent_diameter=d, parent_mass=m, t10_requested=float(t10),
             t10_family=float(self.t10_grid[index]), offsets=offsets, diameters=diameters,
@@ -269,4 +295,4 @@ class ProgenyFamilyTable:
             fines_lump_masses=np.array([lump]) if lump > 0 else np.zeros(0),
             fines_below_cut=max(fines - lump, 0.0), cut_diameter=family.cut * d,
             cut_raised=requested < self.min_relative_size * (1.0 - EDGE_TOLERANCE),
-            built_on_the_fly=on_the_fly, sibling_pairs=pairs, sibling_overlaps=overlaps)
+            built_on_the_fly=on_the_fly, cap_reached=family.cap_reached, sibling_pairs=pairs, sibling_overlaps=overlaps)
