@@ -64,6 +64,10 @@ def test_damage_limits(gamma):
     # (plus 1e-13 for the round-off of the powers and of the solver tolerance)
     assert np.all(np.abs(d / (p * r / (p + 1)) ** p - 1) <= d + 1e-13)
     assert damage(0.0, gamma) == 0.0
+    # where D underflows (D ≤ e·(p r/(p + 1))^p < 1e-307) the answer is 0, without log(0) or NaN
+    with np.errstate(divide="raise", invalid="raise"):
+        tiny = damage(np.array([1e-300, 5e-324]), gamma)
+    assert np.all(tiny < 1e-150) and np.all(tiny >= 0)
     # D → 1 as eEk/E → 1, monotone on the way
     r = np.linspace(0, 1 - 1e-12, 2001)
     d = damage(r, gamma)

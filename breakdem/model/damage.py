@@ -31,7 +31,8 @@ suggests) converges linearly with rate g'(D) = p D/(p + 1 − D) → 1: some
 :func:`damage_fixed_point`, the slow reference the tests compare against.
 
 The Taichi kernels mirror :func:`damage` line for line (same start, same
-bracket, same iteration cap and tolerance).
+bracket, same iteration cap and tolerance, and D = 0 where the start
+(p r/(p + 1))^p underflows: the root is at most e times the start).
 """
 
 from __future__ import annotations
@@ -65,9 +66,12 @@ def damage(energy_ratio, gamma, *, max_iterations=DAMAGE_MAX_ITERATIONS, toleran
     p = 0.4 * positive(gamma, "gamma")        # p = 2γ/5
     r, p = np.broadcast_arrays(r, p)
     inside = (r > 0.0) & (r < 1.0)
-    rr = np.where(inside, r, 0.5)             # placeholder where the answer is known
+    # The root D* = g(D*) lies in [g(0), e·g(0)] (g(D)/g(0) = ((p + 1)/(p + 1 − D))^p ≤ e), so where
+    # the first iterate g(0) underflows to 0, D* < 1e-307: D = 0 there.
+    solve = inside & ((p * np.where(inside, r, 0.5) / (p + 1.0)) ** p > 0.0)
+    rr = np.where(solve, r, 0.5)              # placeholder where the answer is known
     log_pr = np.log(p * rr)
-    lo = (p * rr / (p + 1.0)) ** p            # first fixed-point iterate: h(lo) < 0
+    lo = (p * rr / (p + 1.0)) ** p            # first fixed-point iterate g(0): h(lo) < 0
     hi = np.ones_like(rr)                     # h(1) = −p ln r > 0
     d = lo.copy()
     for _ in range(max_iterations):
@@ -80,9 +84,9 @@ def damage(energy_ratio, gamma, *, max_iterations=DAMAGE_MAX_ITERATIONS, toleran
         d_next = np.where((newton >= lo) & (newton < hi), newton, 0.5 * (lo + hi))
         step = np.abs(d_next - d)
         d = d_next
-        if np.all(step[inside] <= tolerance * d[inside]):
+        if np.all(step[solve] <= tolerance * d[solve]):
             break
-    return np.where(inside, d, np.where(r >= 1.0, 1.0, 0.0))
+    return np.where(solve, d, np.where(r >= 1.0, 1.0, 0.0))
 
 
 def damage_fixed_point(energy_ratio, gamma, *, tolerance=1e-13, max_iterations=2_000_000):
