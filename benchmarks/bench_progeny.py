@@ -46,8 +46,9 @@ def main():
     print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}, "
           f"numpy {np.__version__}")
     print()
-    print("| t10 | x_min | cap | fragments | sizes [ms] | sizes + placement [ms] | scaled from table [ms] |")
-    print("|---|---|---|---|---|---|---|")
+    print("| t10 | x_min | cap | fragments | sibling pairs | sizes [ms] | sizes + placement [ms] "
+          "| scaled from table [ms] |")
+    print("|---|---|---|---|---|---|---|---|")
     table = ProgenyFamilyTable.for_material(material, [0.05, 0.1, 0.2, 0.4], 0.02, 500)
     for t10 in (0.05, 0.2, 0.4):
         B = material_distribution(material, t10, parent_diameter=d)
@@ -59,7 +60,8 @@ def main():
                 max(1, args.repeat // 2))
             t_scaled = median_time(lambda: table.scaled(t10, d, m, x_min * d, max_fragments=cap),
                                    args.repeat)
-            print(f"| {t10:.2f} | {x_min} | {cap} | {sizes.count} | {1e3 * t_sizes:.2f} | "
+            pairs = table.scaled(t10, d, m, x_min * d, max_fragments=cap).sibling_pairs.shape[0]
+            print(f"| {t10:.2f} | {x_min} | {cap} | {sizes.count} | {pairs} | {1e3 * t_sizes:.2f} | "
                   f"{1e3 * t_family:.0f} | {1e3 * t_scaled:.2f} |")
     start = time.perf_counter()
     ProgenyFamilyTable.for_material(material, np.linspace(0.01, 0.6, 60), 0.05, 200)

@@ -10,6 +10,8 @@ the module docstrings.  Fines distributed by a distribution: relative 1e-12
 """
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -72,6 +74,8 @@ def test_scaled_families_are_mass_exact_and_inside_the_parent(table):
         scaled = table.scaled(rng.uniform(0.01, 0.6), d, m, d_min, margin=margin,
                               rotation=Rotation.random(random_state=rng).as_matrix())
         assert not scaled.built_on_the_fly
+        for array in (scaled.offsets, scaled.diameters, scaled.masses, scaled.sibling_overlaps):
+            assert np.all(np.isfinite(array))
         total = math.fsum([*scaled.masses, scaled.fines_mass])
         assert abs(total - m) <= 2 * np.spacing(m)
         assert scaled.fines_mass >= 0.0
@@ -180,3 +184,10 @@ def test_surface_products_follow_eq19_and_accumulators_merge():
         one.add_at_size(1e-6, 0.01)
     with pytest.raises(ValueError, match="coarser than the top sieve"):
         one.add_surface_products(1e-6, 0.01, 1.0)
+
+
+def test_breakage_modules_import_no_taichi():
+    code = ("import sys, breakdem.breakage.progeny, breakdem.breakage.placement, "
+            "breakdem.breakage.kinematics, breakdem.breakage.family_table, breakdem.breakage.fines; "
+            "sys.exit('taichi' in sys.modules)")
+    assert subprocess.run([sys.executable, "-c", code]).returncode == 0

@@ -295,4 +295,5 @@ class ProgenyFamilyTable:
             fines_lump_masses=np.array([lump]) if lump > 0 else np.zeros(0),
             fines_below_cut=max(fines - lump, 0.0), cut_diameter=family.cut * d,
             cut_raised=requested < self.min_relative_size * (1.0 - EDGE_TOLERANCE),
-            built_on_the_fly=on_the_fly, cap_reached=family.cap_reached, sibling_pairs=pairs, sibling_overlaps=overlaps)
+            built_on_the_fly=on_the_fly, cap_reached=family.cap_reached, sibling_pairs=pairs,
+            sibling_overlaps=overlaps)

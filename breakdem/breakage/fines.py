@@ -95,8 +95,10 @@ class FinesAccumulator:
         ``cut_diameter``, ``fines_lump_diameters``, ``fines_lump_masses``,
         ``fines_below_cut``); ``cumulative_passing`` B(x) of that parent (x =
         D/d; include Eq. 18 where the material has D*, e.g.
-        ``material_distribution(material, t10, parent_diameter=d)``).  The
-        part below the cut is distributed as B(D/d)/B(x_cut) below the cut.
+        ``material_distribution(material, t10, parent_diameter=d)`` with the
+        t10 the family was built for, ``ScaledFamily.t10_family`` for a table
+        family).  The part below the cut is distributed as B(D/d)/B(x_cut)
+        below the cut.
         """
         self.add_at_size(family.fines_lump_masses, family.fines_lump_diameters)
         below = float(family.fines_below_cut)

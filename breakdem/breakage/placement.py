@@ -43,10 +43,12 @@ prepared ahead (:mod:`breakdem.breakage.family_table`).
 
 What the engine must do (for the engine-integration work)
 ----------------------------------------------------------
-1. Create the fragments at parent position + (rotation ·) offset, with the
-   radii and masses of the family (same density as the parent), velocities
-   from :func:`breakdem.breakage.kinematics.fragment_velocities`, and one
-   family label (e.g. the parent's id and a generation counter) per family.
+1. Create the fragments at parent position + rotation · offset (a seeded
+   random rotation per broken parent, so that the prepared families do not
+   all point the same way), with the radii and masses of the family (same
+   density as the parent), velocities from
+   :func:`breakdem.breakage.kinematics.fragment_velocities`, and one family
+   label (e.g. the parent's id and a generation counter) per family.
 2. For every sibling pair returned by :func:`sibling_overlaps` store the
    initial overlap δ0 > 0 with the pair (a sibling-contact record, keyed by
    the two particle ids).  In the normal force of such a pair use the
@@ -55,12 +57,18 @@ What the engine must do (for the engine-integration work)
    exerts no force and releases no stored elastic energy; as the siblings
    move apart δ0 follows δ down and the force stays zero; if they are
    pressed together again they repel from the overlap they had reached, like
-   a fresh contact.  The tangential spring starts at zero.  When δ ≤ 0 the
-   record is deleted and the pair is an ordinary contact from then on.
+   a fresh contact.  Damping, the tangential spring (starting at zero) and
+   rolling resistance use δ_eff too, so they also vanish at creation.  When
+   δ ≤ 0 the record is deleted and the pair is an ordinary contact from then
+   on.  Storage: one record per pair from :func:`sibling_overlaps` (0.3-3
+   per fragment in ``benchmarks/results_progeny.md``), freed as the family
+   disperses.
 3. Siblings that are not in the list do not overlap and need nothing.
-   Overlaps of fragments with neighbours or walls are kept no deeper than
-   the parent's by passing the parent's deepest current overlap as
-   ``margin``.
+   Pass the parent's deepest current overlap δ with any neighbour or wall as
+   ``margin``: a fragment inside the ball R − δ cannot reach a sphere or a
+   plane that penetrates the parent by δ, so no fragment starts in contact
+   with them (the parent's contact forces end with the parent, as at
+   fracture).
 4. Fines (:attr:`FragmentSizes.fines_mass`) leave the DEM: add them to the
    run's :class:`breakdem.breakage.fines.FinesAccumulator`.
 """

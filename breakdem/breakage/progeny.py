@@ -187,7 +187,8 @@ def fragment_sizes(parent_diameter, parent_mass, cumulative_passing: CumulativeP
     edges = relative_edges(d_min / d, bins_per_decade)
     passing = _evaluate_distribution(cumulative_passing, edges)
     passing[0] = 1.0                               # nothing is coarser than the parent
-    bin_mass = m * -np.diff(passing)               # m [B(x_{k-1}) − B(x_k)], bins k = 1..K
+    # m [B(x_{k-1}) − B(x_k)], bins k = 1..K; ≥ 0 also where B's round-off dips by ~1e-12
+    bin_mass = m * np.maximum(-np.diff(passing), 0.0)
     bins = edges.size - 1
 
     sizes: list[np.ndarray] = []
