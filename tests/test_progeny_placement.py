@@ -18,7 +18,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from breakdem.breakage.kinematics import family_inertia, fragment_velocities
-from breakdem.breakage.placement import overlap_energy, place_fragments, sibling_overlaps
+from breakdem.breakage.placement import (overlap_energy, place_fragments,
+                                         sibling_effective_overlap, sibling_overlaps)
 from breakdem.breakage.progeny import fragment_sizes
 from breakdem.model.progeny import progeny_cdf
 
@@ -147,3 +148,55 @@ def test_without_spin_kinetic_energy_is_unchanged_and_one_whole_fragment_changes
     assert whole.kinetic_energy_after == pytest.approx(whole.kinetic_energy_before, rel=1e-15)
     np.testing.assert_allclose(family_inertia([[0, 0, 0]], [2.0], [0.1]), 0.008 * np.eye(3),
                                rtol=1e-15)
+
+
+def test_sibling_ratchet_releases_no_elastic_energy():
+    # Two siblings (equal masses, Hertz normal force F = k δ_eff^1.5, no damping) created
+    # overlapping by δ0 and moving apart, then pushed together again.  With the ratchet the
+    # pair never pushes while separating: the kinetic energy is unchanged until they meet
+    # again, and a later compression stores and returns energy like a fresh contact
+    # (velocity-Verlet with dt ≪ contact time: energy conserved to 1e-6 relative, the
+    # integrator's O(dt²) error).
+    k, mass, delta0, dt = 1e9, 1e-3, 1e-4, 1e-8
+    reduced = mass / 2
+
+    def run(relative_velocity, steps):
+        delta, rate, initial = delta0, -relative_velocity, delta0     # rate = dδ/dt
+        energies, forces = [], []
+        effective, initial, _ = sibling_effective_overlap(delta, initial)
+        force = k * effective ** 1.5
+        for _ in range(steps):
+            rate += 0.5 * dt * (-force / reduced)      # the force pushes δ down
+            delta += dt * rate
+            effective, initial, ended = sibling_effective_overlap(delta, initial)
+            force = k * effective ** 1.5
+            rate += 0.5 * dt * (-force / reduced)
+            energies.append(0.5 * reduced * rate ** 2 + k * 0.4 * effective ** 2.5)
+            forces.append(force)
+        return np.array(energies), np.array(forces), delta, bool(ended)
+
+    # separating at 1 m/s: no force at all, KE constant, record ends when δ ≤ 0
+    energies, forces, delta, ended = run(1.0, 20_000)
+    assert np.all(forces == 0.0) and ended and delta < 0
+    np.testing.assert_allclose(energies, 0.5 * reduced * 1.0, rtol=1e-12)
+    # created with zero relative velocity: stays at rest (a plain overlap would explode:
+    # k δ0^1.5 = 1000 N on 1 g)
+    energies, forces, _, _ = run(0.0, 1000)
+    assert np.all(forces == 0.0) and np.all(energies == 0.0)
+    # approaching at 1 m/s: repulsion from δ0 on, elastic, energy conserved
+    energies, forces, _, _ = run(-1.0, 20_000)
+    assert forces.max() > 0.0
+    np.testing.assert_allclose(energies, 0.5 * reduced * 1.0, rtol=1e-6)
+    # the scenario matters: without the ratchet the pair would start with an elastic
+    # energy 0.4 k δ0^2.5 = 0.04 J, 160 times its kinetic energy
+    assert 0.4 * k * delta0 ** 2.5 > 100 * 0.5 * reduced * 1.0 ** 2
+
+
+def test_sibling_ratchet_rule_on_arrays():
+    effective, updated, ended = sibling_effective_overlap([3e-4, 1e-4, 2e-4, -1e-5],
+                                                          [2e-4, 2e-4, 2e-4, 1e-4])
+    np.testing.assert_allclose(effective, [1e-4, 0.0, 0.0, 0.0], atol=1e-20)
+    np.testing.assert_allclose(updated, [2e-4, 1e-4, 2e-4, 0.0])
+    np.testing.assert_array_equal(ended, [False, False, False, True])
+    with pytest.raises(ValueError, match="initial_overlap"):
+        sibling_effective_overlap(1e-4, -1e-5)

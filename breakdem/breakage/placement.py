@@ -60,7 +60,8 @@ What the engine must do (for the engine-integration work)
    a fresh contact.  Damping, the tangential spring (starting at zero) and
    rolling resistance use δ_eff too, so they also vanish at creation.  When
    δ ≤ 0 the record is deleted and the pair is an ordinary contact from then
-   on.  Storage: one record per pair from :func:`sibling_overlaps` (0.3-3
+   on.  :func:`sibling_effective_overlap` is the numpy twin of this rule
+   for the kernel to be tested against.  Storage: one record per pair from :func:`sibling_overlaps` (0.3-3
    per fragment in ``benchmarks/results_progeny.md``), freed as the family
    disperses.
 3. Siblings that are not in the list do not overlap and need nothing.
@@ -229,3 +230,24 @@ def sibling_overlaps(positions, radii):
     _, _, overlap = _overlap_matrix(c, r)
     i, j = np.nonzero(np.triu(overlap, k=1) > 0.0)
     return np.stack([i, j], axis=1), overlap[i, j]
+
+
+def sibling_effective_overlap(overlap, initial_overlap):
+    """Effective overlap of a sibling pair and its updated initial overlap (the ratchet rule).
+
+    ``overlap`` δ [m] of the pair now (r_i + r_j − distance; negative when
+    apart), ``initial_overlap`` δ0 [m] stored for it.  Returns
+    ``(effective, updated_initial, ended)``: δ_eff = max(δ − δ0, 0) enters the
+    contact law in place of δ; δ0 ← min(δ0, max(δ, 0)) is stored for the next
+    step; ``ended`` (δ ≤ 0) says the record can be deleted.  So a pair created
+    with δ = δ0 exerts no force, separating siblings never push (no elastic
+    energy is released), and siblings pressed together again repel from the
+    overlap they had reached.  Arrays broadcast together.
+    """
+    delta = np.asarray(overlap, dtype=float)
+    delta0 = np.asarray(initial_overlap, dtype=float)
+    if np.any(delta0 < 0.0):
+        raise ValueError("initial_overlap must be ≥ 0")
+    effective = np.maximum(delta - delta0, 0.0)
+    updated = np.minimum(delta0, np.maximum(delta, 0.0))
+    return effective, updated, delta <= 0.0
