@@ -61,9 +61,9 @@ What the engine must do (for the engine-integration work)
    rolling resistance use δ_eff too, so they also vanish at creation.  When
    δ ≤ 0 the record is deleted and the pair is an ordinary contact from then
    on.  :func:`sibling_effective_overlap` is the numpy twin of this rule
-   for the kernel to be tested against.  Storage: one record per pair from :func:`sibling_overlaps` (0.3-3
-   per fragment in ``benchmarks/results_progeny.md``), freed as the family
-   disperses.
+   for the kernel to be tested against.  Storage: one record per pair from
+   :func:`sibling_overlaps` (0.3-3 per fragment in
+   ``benchmarks/results_progeny.md``), freed as the family disperses.
 3. Siblings that are not in the list do not overlap and need nothing.
    Pass the parent's deepest current overlap δ with any neighbour or wall as
    ``margin``: a fragment inside the ball R − δ cannot reach a sphere or a

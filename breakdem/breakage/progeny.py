@@ -34,9 +34,11 @@ the family's cumulative distribution F is exactly
     F(x_k) = B(x_k) + c_k / m,   0 ≤ c_k < m_max,k,
 
 with c_k the mass carried out of bin k and m_max,k the mass of the largest
-sphere bin k can hold, m·(x_{k-1})³ (same density as the parent), or
-m·(x_rep,k)³ without jitter.  Every sphere mass is taken from mass the
-distribution put at or above its own size, never the other way, so the error
+sphere bin k can hold (same density as the parent): m·(x_rep,k)³ with
+x_rep,k = √(x_{k-1} x_k), or m·(x_{k-1})³ with jitter.  (Proof: the spheres of
+bins 1…k take their mass from what B puts above x_k plus nothing else, and
+after bin k less than one sphere of it is left over.)  Every sphere's mass
+comes from mass the distribution put in its own bin or coarser, so the error
 is one-sided (the family is slightly finer than B) and no larger than one
 sphere of the bin just above the sieve.  This is the bound
 :func:`distribution_measure` reports and the tests check.  No fragment exceeds
