@@ -9,7 +9,8 @@ Tolerances:
 - Distribution: at every edge x_k of the family's series F(x_k) = B(x_k) + c_k/m
   with 0 ≤ c_k < mass of the largest sphere of bin k (derived in the module
   docstring); checked one-sided against that bound, with 1e-12 for the
-  round-off of B and of the cumulative sums.
+  round-off of B and of the cumulative sums.  On other sieves the two-sided
+  bound of distribution_measure (derived in its docstring), same 1e-12.
 """
 
 import math
@@ -21,6 +22,7 @@ from breakdem import materials
 from breakdem.breakage.progeny import (distribution_measure, family_passing, fragment_sizes,
                                        material_distribution, relative_edges)
 from breakdem.model.progeny import progeny_cdf
+from breakdem.model.sieves import root2_series
 
 GRANULITE = materials.get("Pedra Sul granulite")   # Table 1/3/4 granulite, with D*, η (Eq. 18)
 DENSITY = GRANULITE.density
@@ -80,6 +82,14 @@ def test_family_reproduces_B_within_the_discreteness_bound(t10, jitter):
     assert 0.0 <= measure.t10_family - t10 < measure.t10_bound
     assert measure.t10_bound <= (0.1 * 10 ** (1 / 20)) ** 3 * (1 + 1e-12)
     assert measure.max_abs_difference < measure.bound.max()
+    assert np.all(measure.lower_bound == 0.0)
+    # on a standard √2 sieve series (apertures cutting through bins) the derived two-sided
+    # bound −ΔB_k ≤ F − B < ΔB_k + one sphere of the bin above holds
+    root2 = distribution_measure(sizes, B, root2_series(d, sizes.cut_diameter))
+    difference = root2.family_passing - root2.target_passing
+    assert np.all(difference >= root2.lower_bound - 1e-12)
+    assert np.all(difference <= root2.bound + 1e-12)
+    assert np.any(root2.lower_bound < 0.0)       # most apertures are not edges
 
 
 def test_family_passing_counts_fines_and_equal_size_as_passing():

@@ -305,20 +305,22 @@ def material_distribution(material, t10, parent_diameter=None) -> CumulativePass
 
 @dataclass(frozen=True)
 class DistributionMeasure:
-    """How well a finite family reproduces B, on the family's own sieve series.
+    """How well a finite family reproduces B on a sieve series.
 
-    ``sieves`` [m] (the family's bin edges below the parent size, down to the
-    cut), ``family_passing`` F and ``target_passing`` B there (fractions;
-    fines count as passing every sieve), ``bound`` per sieve: the mass
-    fraction of the largest sphere of the bin just above it (0 ≤ F − B <
-    bound, see the module docstring), ``max_abs_difference`` = max |F − B|,
-    ``t10_family``/``t10_target`` (fraction passing d/10; NaN when d/10 is
-    below the cut) and ``t10_bound``.
+    ``sieves`` [m] (by default the family's bin edges below the parent size,
+    down to the cut), ``family_passing`` F and ``target_passing`` B there
+    (fractions; fines count as passing every sieve), ``lower_bound`` and
+    ``bound`` per sieve: lower_bound ≤ F − B < bound from the discreteness
+    (module docstring and :func:`distribution_measure`),
+    ``max_abs_difference`` = max |F − B|, ``t10_family``/``t10_target``
+    (fraction passing d/10; NaN when d/10 is not among the sieves) and
+    ``t10_bound``.
     """
 
     sieves: np.ndarray
     family_passing: np.ndarray
     target_passing: np.ndarray
+    lower_bound: np.ndarray
     bound: np.ndarray
     max_abs_difference: float
     t10_family: float
@@ -338,15 +340,46 @@ def family_passing(sizes: FragmentSizes, sieves) -> np.ndarray:
     return (cumulative[passed] + sizes.fines_mass) / sizes.parent_mass
 
 
-def distribution_measure(sizes: FragmentSizes, cumulative_passing: CumulativePassing) \
-        -> DistributionMeasure:
-    """Family cumulative distribution vs B on the family's sieve series, and its t10."""
+def distribution_measure(sizes: FragmentSizes, cumulative_passing: CumulativePassing,
+                         sieves=None) -> DistributionMeasure:
+    """Family cumulative distribution F vs B on a sieve series, with bounds, and the t10.
+
+    ``sieves`` [m]: by default the family's own series (its bin edges), where
+    0 ≤ F − B < m_max,k/m exactly (module docstring).  Any other apertures a
+    in [cut, d] (e.g. a √2 series) lie in some bin k, x_k ≤ a/d ≤ x_{k-1};
+    F and B both grow with size, so with F(x_j) = B(x_j) + c_j/m at the edges
+
+        F(a) − B(a) ≥ F(x_k) − B(x_{k-1}) ≥ −ΔB_k,
+        F(a) − B(a) ≤ F(x_{k-1}) − B(x_k) < ΔB_k + m_max,k-1/m,
+
+    with ΔB_k = B(x_{k-1}) − B(x_k) (a bin's share of B: the price of a sieve
+    that cuts through a bin of equal spheres) and m_max,0 = 0.  An aperture
+    on an edge gets the edge bound.
+    """
     d, m = sizes.parent_diameter, sizes.parent_mass
-    sieves = sizes.edges[1:]
-    x = sieves / d
-    family = family_passing(sizes, sieves)
+    edges = sizes.edges / d
+    own = sieves is None
+    apertures = sizes.edges[1:] if own else np.asarray(sieves, dtype=float).ravel()
+    x = apertures / d
+    if x.size and (x.min() < edges[-1] * (1 - 1e-12) or x.max() > 1.0):
+        raise ValueError(f"sieves must lie between the family's cut ({sizes.cut_diameter!r} m) "
+                         f"and the parent size ({d!r} m)")
+    family = family_passing(sizes, apertures)
     target = np.asarray(cumulative_passing(x), dtype=float) if x.size else np.zeros(0)
-    bound = sizes.max_sphere_mass[1:] / m
+    sphere = sizes.max_sphere_mass / m              # per edge index (bin k ends at edge k)
+    ascending = edges[::-1]
+    # index j of an edge equal to x (to 1e-12), else the bin k with x_k < x < x_{k-1}
+    position = np.searchsorted(ascending, x * (1 - 1e-12), side="left")
+    on_edge = (position < edges.size) & np.isclose(
+        ascending[np.minimum(position, edges.size - 1)], x, rtol=1e-12, atol=0.0)
+    edge_index = edges.size - 1 - np.minimum(position, edges.size - 1)
+    bin_k = np.clip(edges.size - position, 1, max(edges.size - 1, 1))
+    b_edges = _evaluate_distribution(cumulative_passing, edges) if edges.size > 1 else np.ones(1)
+    b_edges[0] = 1.0
+    share = b_edges[np.maximum(bin_k - 1, 0)] - b_edges[np.minimum(bin_k, edges.size - 1)]
+    upper_sphere = np.where(bin_k - 1 >= 1, sphere[np.maximum(bin_k - 1, 0)], 0.0)
+    lower_bound = np.where(on_edge, 0.0, -share)
+    bound = np.where(on_edge, sphere[edge_index], share + upper_sphere)
     t10_index = np.flatnonzero(np.isclose(x, T10_SIEVE, rtol=1e-12, atol=0.0))
     if t10_index.size:
         i = int(t10_index[0])
@@ -354,6 +387,6 @@ def distribution_measure(sizes: FragmentSizes, cumulative_passing: CumulativePas
     else:
         t10_family = t10_target = t10_bound = math.nan
     return DistributionMeasure(
-        sieves=sieves, family_passing=family, target_passing=target, bound=bound,
-        max_abs_difference=float(np.max(np.abs(family - target))) if x.size else 0.0,
+        sieves=apertures, family_passing=family, target_passing=target, lower_bound=lower_bound,
+        bound=bound, max_abs_difference=float(np.max(np.abs(family - target))) if x.size else 0.0,
         t10_family=t10_family, t10_target=t10_target, t10_bound=t10_bound)
