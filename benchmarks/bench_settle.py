@@ -248,13 +248,13 @@ def untimed_steps(sim, steps, interval=DIAGNOSTIC_INTERVAL):
     return time.perf_counter() - t, rows
 
 
-def warm_up(nside, steps=20):
+def warm_up(nside, steps=20, arch="cpu", precision="f64"):
     """Compile every kernel the run uses on a throwaway simulation of the same size, then drop it.
 
     Its containers return to the engine's pool, so the measured simulation
     (built afterwards, from the initial state) reuses them and their kernels.
     """
-    sim = build_simulation(nside)
+    sim = build_simulation(nside, arch, precision)
     sim.dt                          # the set-up kernels
     end_state_figures(sim)
     sim.step(steps)
