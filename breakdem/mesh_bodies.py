@@ -1,4 +1,7 @@
-"""Triangle meshes as surfaces of the engine's wall bodies (``Simulation.add_mesh``).
+"""Triangle meshes and spheres as surfaces of the engine's wall bodies.
+
+``Simulation.add_mesh`` and ``Simulation.add_sphere`` call :func:`add_mesh`
+and :func:`add_sphere` here.
 
 A mesh becomes K consecutive walls of kind ``MESH`` in the engine's wall
 table, its *contact slots* (:mod:`breakdem.kernels.mesh_contacts`), all on
@@ -7,11 +10,18 @@ gravity and the contact forces (a drop-weight striker).  The contact law,
 the per-(wall, particle) history and loading work, and the sum of the forces
 onto the body are the engine's, shared with the planes.
 
-Hooks in the engine (each a line or two): ``Simulation.add_mesh`` calls
-:func:`add_mesh`; the set-up calls :func:`mesh_walls` and passes the result
-``sim.M`` to ``compute_forces_and_advance``; ``_raise_on_events`` calls
+A sphere surface (a ball striker) is one wall of kind ``SPHERE``: the
+exact sphere, so the contact has Hertz's R* = r R_s/(r + R_s), which a
+triangulated ball (flat facets, R* = r) does not give.
+
+Hooks in the engine (each a line or two): ``Simulation.add_mesh`` /
+``add_sphere`` call :func:`add_mesh` / :func:`add_sphere`; the set-up calls
+:func:`mesh_walls` and passes the result ``sim.M`` to
+``compute_forces_and_advance`` (``wall_contact_forces`` branches on the wall
+kinds ``MESH`` and ``SPHERE``); ``_raise_on_events`` calls
 :func:`check_mesh_overflow`; ``engine_views.contact_arrays`` appends
-:func:`mesh_contact_parts`.
+:func:`mesh_contact_parts` and ``engine_views.energies`` takes R* of sphere
+walls from :func:`wall_effective_radius`.
 """
 
 from __future__ import annotations
@@ -60,20 +70,10 @@ def add_mesh(sim, path_or_mesh, material, *, velocity=None, body=None, kinematic
     if not 1 <= slots <= 16:
         raise ValueError(f"contacts_per_particle must lie in [1, 16], got {contacts_per_particle!r}")
     handle = sim._body_for(body, kinematics, velocity, mass, free_axes)
-    walls = []
-    for _ in range(slots):
-        w = sim.S.n_walls[None]
-        if w >= sim.S.max_walls:
-            sim._grow_walls()
-        S = sim.S
-        S.wall_kind[w] = MESH
-        S.wall_body[w] = handle.index
-        S.wall_material[w] = int(material)
-        S.plane_point[w] = [0.0, 0.0, 0.0]
-        S.plane_normal[w] = [0.0, 0.0, 0.0]
-        S.n_walls[None] = w + 1
-        sim._wall_materials.append(int(material))
-        walls.append(Wall(w, handle))
+    displacement = np.asarray(sim.S.displacement[handle.index].to_numpy(), dtype=float)
+    if np.any(displacement != 0.0):
+        mesh = mesh.translated(-displacement)  # stored in the body frame (displacement zero)
+    walls = [Wall(_new_wall(sim, MESH, handle, material), handle) for _ in range(slots)]
     info = sim._bodies[handle.index]
     if not np.any(info.reference):
         lower, upper = mesh.bounds
@@ -88,6 +88,63 @@ def add_mesh(sim, path_or_mesh, material, *, velocity=None, body=None, kinematic
     return MeshSurface(tuple(walls), handle, mesh)
 
 
+def _new_wall(sim, kind, handle, material):
+    w = sim.S.n_walls[None]
+    if w >= sim.S.max_walls:
+        sim._grow_walls()
+    S = sim.S
+    S.wall_kind[w] = kind
+    S.wall_body[w] = handle.index
+    S.wall_material[w] = int(material)
+    S.plane_point[w] = [0.0, 0.0, 0.0]
+    S.plane_normal[w] = [0.0, 0.0, 0.0]
+    S.n_walls[None] = w + 1
+    sim._wall_materials.append(int(material))
+    return w
+
+
+def add_sphere(sim, center, radius, material, *, velocity=None, body=None, kinematics=None, mass=None,
+               free_axes=None):
+    """Attach an exact sphere surface (centre [m], radius [m]) to a body; returns a ``Wall``.
+
+    Particles outside the sphere are pushed out (Hertz sphere–sphere, R* =
+    r R_s/(r + R_s)).  Body keywords as :func:`add_mesh`; the body's
+    ``position`` is the sphere centre plus its displacement.
+    """
+    from breakdem.kernels.mesh_contacts import SPHERE
+    from breakdem.simulation import Wall
+
+    sim._check_material(material)
+    center = np.asarray(center, dtype=float).reshape(-1)
+    if center.shape != (3,) or not np.all(np.isfinite(center)):
+        raise ValueError(f"add_sphere: center must be 3 finite numbers [m], got {center!r}")
+    if not (np.isfinite(radius) and radius > 0.0):
+        raise ValueError(f"add_sphere: radius must be a finite number > 0 m, got {radius!r}")
+    handle = sim._body_for(body, kinematics, velocity, mass, free_axes)
+    displacement = np.asarray(sim.S.displacement[handle.index].to_numpy(), dtype=float)
+    w = _new_wall(sim, SPHERE, handle, material)
+    info = sim._bodies[handle.index]
+    if not np.any(info.reference):
+        info.reference = center.copy()
+    spheres = getattr(sim, "_sphere_surfaces", [])
+    spheres.append((w, center - displacement, float(radius)))
+    sim._sphere_surfaces = spheres
+    if getattr(sim, "M", None) is not None:
+        sim._retired.append(sim.M)
+    sim.M = None
+    sim._dirty = True
+    return Wall(w, handle)
+
+
+def wall_effective_radius(sim, wall, particle_radius):
+    """R* [m] of contacts of particles (radius (N,)) with walls (index (N,)): r, or r R_s/(r + R_s) on spheres."""
+    R = np.asarray(particle_radius, dtype=float).copy()
+    for w, _, R_s in getattr(sim, "_sphere_surfaces", []):
+        on = np.asarray(wall) == w
+        R[on] = R[on] * R_s / (R[on] + R_s)
+    return R
+
+
 def mesh_walls(sim, reach):
     """The :class:`~breakdem.kernels.mesh_contacts.MeshWalls` of ``sim`` for particles up to ``reach`` [m].
 
@@ -97,16 +154,18 @@ def mesh_walls(sim, reach):
     from breakdem.kernels.mesh_contacts import MeshWalls
 
     surfaces = getattr(sim, "_mesh_surfaces", [])
+    spheres = getattr(sim, "_sphere_surfaces", [])
     current = getattr(sim, "M", None)
-    if current is not None and current.num_meshes == len(surfaces) and (not surfaces or reach <= current.reach):
+    if current is not None and current.num_meshes == len(surfaces) and current.num_spheres == len(spheres) \
+            and (not surfaces or reach <= current.reach):
         return current
     if current is not None:
         sim._retired.append(current)
     if not surfaces:
-        return MeshWalls()
+        return MeshWalls(spheres=spheres)
     meshes, first, slots = zip(*surfaces)
     # 5 % margin so a slightly larger fragment does not force a rebuild
-    return MeshWalls(meshes, first, slots, reach=1.05 * float(reach))
+    return MeshWalls(meshes, first, slots, reach=1.05 * float(reach), spheres=spheres)
 
 
 def check_mesh_overflow(sim):
@@ -122,9 +181,9 @@ def check_mesh_overflow(sim):
 
 
 def mesh_contact_parts(sim, x, r, mat, share):
-    """The mesh contacts for ``engine_views.contact_arrays`` (same keys), or None without meshes."""
+    """The mesh and sphere-surface contacts for ``engine_views.contact_arrays`` (same keys), or None."""
     M = getattr(sim, "M", None)
-    if M is None or not M.num_meshes:
+    if M is None or not (M.num_meshes or M.num_spheres):
         return None
     P, S, H = sim.P, sim.S, sim.H
     n = x.shape[0]

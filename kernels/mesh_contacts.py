@@ -1,4 +1,4 @@
-"""Particle–triangle-mesh contacts: broad phase and the contact slots of a mesh wall.
+"""Particle–triangle-mesh contacts (broad phase, contact slots) and sphere surfaces.
 
 A mesh attached to a body is registered in the engine's wall table as K
 consecutive walls of kind ``MESH`` ("contact slots", K =
@@ -23,6 +23,12 @@ a triangle is listed in every cell its bounding box, grown by the largest
 particle radius ``reach``, overlaps, so the cell of a particle centre lists
 every triangle it can touch.  It is separate from the particle cell grid
 (whose cells follow the particle sizes, not the triangles).
+
+Sphere surfaces (kind ``SPHERE``): a body surface that is an exact sphere
+of radius R_s (a ball striker), so that the contact is Hertz's sphere–sphere
+contact with R* = r R_s/(r + R_s).  A triangulated ball only gives contacts
+with flat facets (R* = r): for a 25 mm ball on a 14.45 mm particle the
+normal stiffness 2 Y* √(R* δ) would be 26 % too high at a given overlap.
 """
 
 import numpy as np
@@ -30,24 +36,40 @@ import taichi as ti
 
 from .triangle_contacts import TriangleMeshFields
 
-MESH = 1  # wall kind (``bodies.PLANE`` = 0)
+MESH = 1    # wall kinds (``bodies.PLANE`` = 0)
+SPHERE = 2
 MAX_GRID_CELLS = 1 << 21  # per mesh; the cell size grows to respect it
 
 
 @ti.data_oriented
 class MeshWalls:
-    """All meshes of a simulation: triangles, topology, broad-phase grids, wall slots.
+    """The non-plane surfaces of a simulation: meshes (triangles, topology, broad-phase
+    grids, wall slots) and spheres.
 
     ``meshes`` list of :class:`breakdem.mesh.TriangleMesh`; ``first_walls``
     the engine wall index of each mesh's slot 0; ``slots`` K per mesh;
     ``reach`` [m] the largest particle radius the broad phase must serve.
-    An empty list gives a placeholder (kernels compile, no mesh is tested).
+    ``spheres`` list of (wall index, centre (3,) in the body frame [m],
+    radius [m]).  Empty lists give a placeholder (kernels compile, no
+    surface is tested).
     Immutable once made: kernels compiled for one instance keep its fields,
     so a change (a new mesh, a larger reach) means a new instance.
     """
 
-    def __init__(self, meshes=(), first_walls=(), slots=(), reach=0.0):
+    def __init__(self, meshes=(), first_walls=(), slots=(), reach=0.0, spheres=()):
         self.meshes = list(meshes)
+        self.spheres = list(spheres)
+        self.num_spheres = len(self.spheres)
+        ns = max(1, self.num_spheres)
+        self.sphere_wall = ti.field(ti.i32, shape=ns)
+        self.sphere_center = ti.Vector.field(3, float, shape=ns)
+        self.sphere_radius = ti.field(float, shape=ns)
+        self.n_spheres = ti.field(ti.i32, shape=())
+        self.n_spheres[None] = self.num_spheres
+        for k, (wall, center, radius) in enumerate(self.spheres):
+            self.sphere_wall[k] = int(wall)
+            self.sphere_center[k] = [float(v) for v in center]
+            self.sphere_radius[k] = float(radius)
         self.first_walls = list(first_walls)
         self.slots = list(slots)
         self.num_meshes = len(self.meshes)
@@ -159,14 +181,43 @@ class MeshWalls:
                         self.overflow[None] = 1
         return overlap, normal
 
+    @ti.func
+    def sphere_contact(self, w, center, radius):
+        """Contact of sphere-surface wall w with a particle at ``center`` (body frame) [m].
+
+        Returns ``(overlap, normal, R_eff)``: δ = r + R_s − |x − c| [m]
+        (δ ≤ 0: none), unit normal from the surface's centre c to the
+        particle, and R* = r R_s/(r + R_s) [m] (Hertz sphere–sphere).
+        """
+        overlap = 0.0
+        normal = ti.Vector([0.0, 0.0, 1.0])
+        R_eff = radius
+        if ti.static(self.num_spheres > 0):
+            for k in range(self.n_spheres[None]):
+                if self.sphere_wall[k] == w:
+                    offset = center - self.sphere_center[k]
+                    distance = offset.norm()
+                    R_s = self.sphere_radius[k]
+                    overlap = radius + R_s - distance
+                    if distance > 0.0:
+                        normal = offset / distance
+                    R_eff = radius * R_s / (radius + R_s)
+        return overlap, normal, R_eff
+
     @ti.kernel
     def slot_geometry(self, P: ti.template(), S: ti.template(), parity: ti.i32, n: ti.i32,
                       overlap: ti.types.ndarray(), normal: ti.types.ndarray()):
-        """Read-out: overlap [m] and unit normal of every (mesh slot wall, particle) at parity ``parity``."""
+        """Read-out: overlap [m] and unit normal of every (mesh-slot or sphere wall, particle) at ``parity``."""
         for w, i in ti.ndrange(S.n_walls[None], n):
             overlap[w, i] = 0.0
+            local = P.x[parity, i] - S.displacement[S.wall_body[w]]
+            o = 0.0
+            nv = ti.Vector([0.0, 0.0, 1.0])
             if S.wall_kind[w] == MESH:
-                o, nv = self.slot_contact(w, P.x[parity, i] - S.displacement[S.wall_body[w]], P.radius[i])
+                o, nv = self.slot_contact(w, local, P.radius[i])
+            elif S.wall_kind[w] == SPHERE:
+                o, nv, R_eff = self.sphere_contact(w, local, P.radius[i])
+            if S.wall_kind[w] == MESH or S.wall_kind[w] == SPHERE:
                 overlap[w, i] = o
                 for k in ti.static(range(3)):
                     normal[w, i, k] = nv[k]

@@ -5,7 +5,8 @@ granulite sphere (the 28.9 mm particle of scenes/drop_weight_single.toml)
 resting on the bundled anvil mesh, on the vertex shared by six triangles,
 struck by a 5 kg rigid striker guided along z (free_axes (0, 0, 1)) that
 starts touching it with the drop speed of 36 J/kg: in column 1 the flat-faced
-cylinder striker, in column 2 the triangulated ball striker.  Steel has a
+cylinder striker, in column 2 the triangulated ball striker (flat facets:
+R* = r), in column 3 an exact sphere surface of the same radius (R* = r R_s/(r + R_s)).  Steel has a
 finite modulus, so the loading work is split between particle and steel by
 the compliance shares.
 
@@ -52,7 +53,8 @@ def drop(ti_arch):
     steel = sim.add_material("steel", density=7850.0, young_modulus=2.08e11, poisson_ratio=0.3)
     sim.set_contact(rock, steel, restitution=0.5, friction=0.5)
     sim.set_contact(rock, rock, restitution=0.5, friction=0.5)
-    columns = (0.0, 0.3)
+    columns = (0.0, 0.3, 0.6)
+    ball_radius = 0.025
     particle_mass = 4.0 / 3.0 * np.pi * RADIUS ** 3 * 2700.0
     speed = np.sqrt(2.0 * SPECIFIC_ENERGY * particle_mass / STRIKER_MASS)  # ½ M v² = E m_p
     strikers = []
@@ -61,6 +63,11 @@ def drop(ti_arch):
         strikers.append(sim.add_mesh(MESHES / name, steel, kinematics="rigid", mass=STRIKER_MASS,
                                      free_axes=(0, 0, 1), velocity=(0.0, 0.0, -speed),
                                      translation=(x, 0.0, 2.0 * RADIUS + offset), contacts_per_particle=1))
+    sim.add_mesh(MESHES / "anvil_plate_80mm.stl", steel, translation=(columns[2], 0.0, 0.0), contacts_per_particle=1)
+    ball = sim.add_sphere((columns[2], 0.0, 2.0 * RADIUS + ball_radius), ball_radius, steel, kinematics="rigid",
+                          mass=STRIKER_MASS, free_axes=(0, 0, 1), velocity=(0.0, 0.0, -speed))
+    strikers.append(ball)
+    ball_contact = -1 - ball.index  # the j of its contacts
     # every contact starts at zero overlap, so the bookkeeping here starts from zero too
     ids = sim.add_particles(np.array([[x, 0.0, RADIUS] for x in columns]), RADIUS, rock)
 
@@ -79,7 +86,8 @@ def drop(ti_arch):
         for k in range(len(c["i"])):
             key = (int(p["id"][c["i"][k]]), int(c["j"][k]))
             delta, fn = float(c["overlap"][k]), float(c["normal_force"][k])
-            f_damp = fn - float(laws.hertz_normal_force(Y, RADIUS, delta))
+            R_eff = RADIUS * ball_radius / (RADIUS + ball_radius) if key[1] == ball_contact else RADIUS
+            f_damp = fn - float(laws.hertz_normal_force(Y, R_eff, delta))
             d0, f0, fd0 = previous.get(key, (0.0, 0.0, 0.0))
             dissipated += 0.5 * (f_damp + fd0) * (delta - d0)
             if delta > d0:
@@ -123,7 +131,7 @@ def test_striker_rebounds_and_each_particle_has_one_contact_per_surface(drop):
 @pytest.mark.taichi
 def test_energy_balance_with_damping(drop):
     rows = drop["rows"]
-    drop_energy = 2 * SPECIFIC_ENERGY * drop["particle_mass"]  # two columns
+    drop_energy = 3 * SPECIFIC_ENERGY * drop["particle_mass"]  # three columns
     initial = rows[0]["mechanical"] + rows[0]["dissipated"]
     balance = np.array([r["mechanical"] + r["dissipated"] - initial for r in rows])
     elastic = np.array([r["elastic"] for r in rows])

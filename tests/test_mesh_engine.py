@@ -6,7 +6,9 @@ the bundled anvil mesh (on a face, on a shared diagonal edge, on a shared
 grid edge and on a vertex shared by six triangles), and an oblique impact
 with friction on the plane and on the mesh, placed so that the contact
 point crosses a triangle edge during the contact (the tangential history
-must carry over from one triangle to the next).
+must carry over from one triangle to the next).  Also an elastic
+(e = 1) head-on impact on a fixed exact sphere surface (ball striker
+primitive, ``add_sphere``) against Hertz's sphere–sphere solution.
 """
 
 import pathlib
@@ -14,7 +16,8 @@ import pathlib
 import numpy as np
 import pytest
 
-from breakdem.mesh import load_mesh
+from breakdem import contact_laws as laws
+from breakdem import contact_theory as theory
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 ANVIL = REPO / "scenes" / "meshes" / "anvil_plate_80mm.stl"
@@ -49,8 +52,11 @@ def impacts(ti_arch):
     sim = Simulation(arch=ti_arch, precision="f64", gravity=(0.0, 0.0, 0.0), capacity=16)
     oxide = sim.add_material("aluminium oxide", density=4000.0, young_modulus=3.8e11, poisson_ratio=0.23)
     rigid = sim.add_material("rigid", density=7850.0, young_modulus=float("inf"), poisson_ratio=0.3)
+    elastic = sim.add_material("rigid, elastic contact", density=7850.0, young_modulus=float("inf"),
+                               poisson_ratio=0.3)
     sim.set_contact(oxide, rigid, restitution=0.5, friction=0.3)
     sim.set_contact(oxide, oxide, restitution=0.5, friction=0.3)
+    sim.set_contact(oxide, elastic, restitution=1.0, friction=0.0)
     floor = -0.5
     sim.add_plane((0.0, 0.0, floor), (0.0, 0.0, 1.0), rigid)
     anvil = sim.add_mesh(ANVIL, rigid, contacts_per_particle=1)
@@ -79,6 +85,12 @@ def impacts(ti_arch):
     positions.append((0.5, 0.1, floor + RADIUS))
     velocities.append((SPEED, 0.0, -SPEED))
     names.append("oblique plane")
+    # head-on impact on a fixed sphere surface of radius 25 mm centred at (0.5, 0.3, 0)
+    ball_radius = 0.025
+    sim.add_sphere((0.5, 0.3, 0.0), ball_radius, elastic)
+    positions.append((0.5, 0.3, ball_radius + RADIUS))
+    velocities.append((0.0, 0.0, -SPEED))
+    names.append("sphere surface")
     ids = sim.add_particles(np.array(positions), RADIUS, oxide, velocity=np.array(velocities))
     series = {k: [] for k in ("position", "velocity", "angular_velocity", "force", "contacts")}
     for _ in range(70):
@@ -88,6 +100,7 @@ def impacts(ti_arch):
     out = {k: np.array(v) for k, v in series.items()}  # (steps, particles, ...)
     out["names"] = names
     out["dt"] = sim.dt
+    out["ball_radius"] = ball_radius
     return out
 
 
@@ -136,3 +149,22 @@ def test_oblique_impact_across_a_triangle_edge_keeps_the_tangential_history(impa
     np.testing.assert_allclose(impacts["velocity"][-1, k_mesh], impacts["velocity"][-1, k_plane], rtol=1e-9)
     np.testing.assert_allclose(impacts["angular_velocity"][-1, k_mesh], impacts["angular_velocity"][-1, k_plane],
                                rtol=1e-9)
+
+
+@pytest.mark.taichi
+def test_impact_on_a_sphere_surface_follows_hertz_sphere_sphere(impacts):
+    k = _column(impacts, "sphere surface")
+    Y = laws.effective_youngs_modulus(3.8e11, 0.23, float("inf"), 0.3)
+    R_eff = RADIUS * impacts["ball_radius"] / (RADIUS + impacts["ball_radius"])  # not RADIUS: not a flat wall
+    mass = 4.0 / 3.0 * np.pi * RADIUS ** 3 * 4000.0
+    peak, duration, rebound = _summary(impacts, k)
+    assert impacts["contacts"][:, k].max() == 1
+    # Verlet with ~30 steps per contact: the peak force sampled once per step
+    # lies within (π/30)²/2 ≈ 0.5 % of the true one (measured +0.09 %); the
+    # duration is counted in whole steps, ±1 step = 3.3 % (measured −0.2 %);
+    # the rebound speed of an elastic contact is exact to O(dt²) (measured
+    # 2e-5).  With R* = r (a flat facet, what a triangulated ball gives) the
+    # peak would be 3.7 % higher, outside the 0.5 % bound.
+    assert peak == pytest.approx(theory.hertz_max_force(Y, R_eff, mass, SPEED), rel=0.005)
+    assert duration == pytest.approx(theory.hertz_contact_time(Y, R_eff, mass, SPEED), abs=impacts["dt"])
+    assert rebound == pytest.approx(SPEED, rel=1e-3)
