@@ -29,6 +29,7 @@ same time.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,6 +40,13 @@ from breakdem.timestep import check_time_step, rayleigh_time
 
 MAX_MATERIALS = 32
 MAX_LEVELS = 8
+
+
+def _release_all(held):
+    from breakdem.kernels.field_group import release
+
+    while held:
+        release(held.pop())
 
 
 class SimulationUnstable(RuntimeError):
@@ -126,10 +134,10 @@ class Simulation:
             raise ValueError(f"max_overlap_fraction must lie in (0, 1), got {max_overlap_fraction!r}")
         self.arch, self.precision, self.seed = arch, precision, seed
         self.gravity = _vec3(gravity, "gravity")
-        self.dt_safety = float(dt_safety)
+        self._dt_safety = float(dt_safety)
         self.max_dt_fraction = float(max_dt_fraction)
         self._user_dt = None if dt is None else float(dt)
-        self.dt = self._user_dt
+        self._dt = self._user_dt
         self.skin = None if skin is None else float(skin)
         self.check_interval = int(check_interval)
         self.normal_force_clip = bool(normal_force_clip)
@@ -144,11 +152,14 @@ class Simulation:
         self._box_bounds: list[tuple[np.ndarray, np.ndarray]] = []
         self._parity = 0
         self._dirty = True
-        self._retired = []  # containers replaced by bigger ones (kept alive: kernels cache on them)
+        # containers come from a pool so that a new simulation of the same sizes reuses the
+        # compiled kernels (see kernels/field_group.py); they go back when this object dies
+        self._held = []
+        weakref.finalize(self, _release_all, self._held)
 
-        self.C = RunControl()
-        self.T = ContactTable(MAX_MATERIALS)
-        self.S = WallSet(max_walls, 16)
+        self.C = self._take(RunControl)
+        self.T = self._take(ContactTable, MAX_MATERIALS)
+        self.S = self._take(WallSet, max_walls, 16)
         self.C.gravity[None] = self.gravity.tolist()
         self.C.max_overlap_fraction[None] = float(max_overlap_fraction)
         self.C.clip_normal_force[None] = int(self.normal_force_clip)
@@ -174,11 +185,11 @@ class Simulation:
         from breakdem.kernels.wall_contacts import WallContactHistory
 
         table = 1 << max(10, int(math.ceil(math.log2(2 * capacity))))
-        P = ParticleState(capacity)
-        G = NeighborGrid(capacity, table, MAX_LEVELS)
-        H = WallContactHistory(capacity, self.S.max_walls)
+        P = self._take(ParticleState, capacity)
+        G = self._take(NeighborGrid, capacity, table, MAX_LEVELS)
+        H = self._take(WallContactHistory, capacity, self.S.max_walls)
         if old is None:
-            L = NeighborSlots(max(1024, self._list_per_particle * capacity))
+            L = self._take(NeighborSlots, max(1024, self._list_per_particle * capacity))
         else:
             oP, oG, oL, oH = old
             copy_into(oP, P, oP.state_names)
@@ -189,9 +200,8 @@ class Simulation:
                 getattr(G, name)[None] = getattr(oG, name)[None]
             copy_into(oH, H, ("xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force"))
             L = oL
-            self._retired.extend([oP, oG, oH])
             for container in (oP, oG, oH):
-                container.group.destroy()
+                self._give(container)
         self.P, self.G, self.L, self.H = P, G, L, H
         self.capacity = capacity
 
@@ -204,11 +214,10 @@ class Simulation:
         from breakdem.kernels.neighbors import NeighborSlots
 
         old = self.L
-        new = NeighborSlots(int(needed * 1.3) + 1024)
+        new = self._take(NeighborSlots, int(needed * 1.3) + 1024)
         copy_into(old, new, NeighborSlots.old_names)
         self.L = new
-        self._retired.append(old)
-        old.group.destroy()
+        self._give(old)
 
     def _grow_walls(self):
         from breakdem.kernels.bodies import WallSet
@@ -216,21 +225,33 @@ class Simulation:
         from breakdem.kernels.wall_contacts import WallContactHistory
 
         oS, oH = self.S, self.H
-        S = WallSet(2 * oS.max_walls, oS.max_bodies)
+        S = self._take(WallSet, 2 * oS.max_walls, oS.max_bodies)
         for name in WallSet.names:
             a, b = getattr(oS, name).to_numpy(), getattr(S, name).to_numpy()
             b[: a.shape[0]] = a
             getattr(S, name).from_numpy(b)
         S.n_walls[None], S.n_bodies[None] = oS.n_walls[None], oS.n_bodies[None]
-        H = WallContactHistory(self.capacity, S.max_walls)
+        H = self._take(WallContactHistory, self.capacity, S.max_walls)
         for name in ("xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force"):
             a, b = getattr(oH, name).to_numpy(), getattr(H, name).to_numpy()
             b[: a.shape[0], : a.shape[1]] = a
             getattr(H, name).from_numpy(b)
-        self._retired.extend([oS, oH])
-        oS.group.destroy()
-        oH.group.destroy()
+        self._give(oS)
+        self._give(oH)
         self.S, self.H = S, H
+
+    def _take(self, cls, *args):
+        from breakdem.kernels.field_group import acquire
+
+        obj = acquire(cls, *args)
+        self._held.append(obj)
+        return obj
+
+    def _give(self, obj):
+        from breakdem.kernels.field_group import release
+
+        self._held.remove(obj)
+        release(obj)
 
     def reserve(self, count):
         """Make room for ``count`` more particles (call before a kernel inserts fragments)."""
@@ -370,6 +391,13 @@ class Simulation:
         self._dirty = True
 
     @property
+    def dt(self):
+        """The time step [s] (a set-up runs first if particles or walls changed)."""
+        if self._dirty:
+            self._set_up()
+        return self._dt
+
+    @property
     def num_particles(self):
         """Number of live particles."""
         n = self.P.n_live[None]
@@ -497,9 +525,12 @@ class Simulation:
         from breakdem.kernels import integrate, step
 
         radius, material, position = self._host_particles()
-        used = sorted(set(material.tolist()))
-        pairs = {(a, b) for a in used for b in used} | {(a, w) for a in used for w in self._wall_materials} \
-            | {(w, a) for a in used for w in self._wall_materials}
+        used, counts = np.unique(material, return_counts=True)
+        used = used.tolist()
+        # pairs that can meet: particle materials among themselves (a lone particle needs no
+        # self-contact) and with every wall material
+        pairs = {(a, b) for a in used for b in used if a != b or counts[used.index(a)] > 1}
+        pairs |= {(a, w) for a in used for w in self._wall_materials} | {(w, a) for a in used for w in self._wall_materials}
         self._write_contact_table(pairs)
         self._set_time_step(radius, material)
         if radius.size:
@@ -516,8 +547,9 @@ class Simulation:
 
     def _set_time_step(self, radius, material):
         if radius.size == 0:
-            if self.dt is None:
+            if self._dt is None:
                 raise ValueError("dt is None and there are no particles to derive it from; add particles or give dt")
+            self.C.dt[None] = self._dt
             return
         limit, what = math.inf, ""
         for m in np.unique(material):
@@ -528,11 +560,11 @@ class Simulation:
                 limit, what = t, f"the smallest particle of material {mat.name!r} (radius {r:.6g} m)"
         self.rayleigh_time = limit
         if self._user_dt is None:
-            self.dt = self.dt_safety * limit
+            self._dt = self._dt_safety * limit
         else:
             check_time_step(self._user_dt, limit, self.max_dt_fraction, what)
-            self.dt = self._user_dt
-        self.C.dt[None] = self.dt
+            self._dt = self._user_dt
+        self.C.dt[None] = self._dt
 
     def _configure_grid(self, radius, position):
         r_max, r_min = float(radius.max()), float(radius.min())
@@ -612,20 +644,21 @@ class Simulation:
             if (k + 1) % self.check_interval == 0 and not last:
                 self._raise_on_events(first + k)
         self.step_count += n
-        self.time += n * self.dt
+        self.time += n * self._dt
         self._raise_on_events(self.step_count)
 
     def run(self, duration):
         """Advance by ``duration`` seconds of simulated time (rounded to whole steps)."""
         if self._dirty:
             self._set_up()
-        self.step(max(1, int(round(float(duration) / self.dt))))
+        self.step(max(1, int(round(float(duration) / self._dt))))
 
     def _raise_on_events(self, step_now):
         from breakdem.kernels.run_control import NO_EVENT
 
         C = self.C
         if self.P.overflow[None]:
+            self.P.overflow[None] = 0
             raise CapacityError(
                 f"a kernel tried to insert a particle with no free slot (capacity {self.capacity}); call "
                 f"sim.reserve(count) before inserting, or construct Simulation(capacity=...) larger")
@@ -642,10 +675,11 @@ class Simulation:
             step_at = getattr(C, event + "_step")[None]
             if step_at != NO_EVENT:
                 particle = getattr(C, event + "_id")[None]
-                t = self.time + (step_at - self.step_count) * self.dt if step_at <= step_now else self.time
+                t = self.time + (step_at - self.step_count) * self._dt if step_at <= step_now else self.time
+                C.clear_events()  # reported once; the state is left as it was for inspection
                 raise SimulationUnstable(
                     f"unstable run: {what} (particle id {particle}, first at step {step_at}, t = {t:.6g} s, "
-                    f"dt = {self.dt:.6g} s); {advice}")
+                    f"dt = {self._dt:.6g} s); {advice}")
 
     # ------------------------------------------------------------------
     # read-out

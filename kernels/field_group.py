@@ -21,28 +21,44 @@ class FieldGroup:
     """Creates fields in one SNode tree; ``finalize()`` then ``destroy()`` frees it."""
 
     def __init__(self):
-        self._builder = ti.FieldsBuilder()
+        self._builder = None  # created at the first placed field (an unfinalized builder blocks Taichi)
         self._tree = None
         self.names = []
+        self.fields = []
 
     def scalar(self, owner, name, dtype, shape):
+        if shape == ():
+            return self._register(owner, name, ti.field(dtype, shape=()))
         return self._place(owner, name, ti.field(dtype), shape)
 
     def vector(self, owner, name, dtype, shape, n=3):
+        if shape == ():
+            return self._register(owner, name, ti.Vector.field(n, dtype, shape=()))
         return self._place(owner, name, ti.Vector.field(n, dtype), shape)
 
     def _place(self, owner, name, field, shape):
         shape = (shape,) if isinstance(shape, int) else tuple(shape)
-        if shape:
-            self._builder.dense(ti.axes(*range(len(shape))), shape).place(field)
-        else:
-            self._builder.place(field)
+        if self._builder is None:
+            self._builder = ti.FieldsBuilder()
+        self._builder.dense(ti.axes(*range(len(shape))), shape).place(field)
+        return self._register(owner, name, field)
+
+    def _register(self, owner, name, field):
+        # 0-d fields live in Taichi's default tree (tiny): placed on the root of a
+        # FieldsBuilder tree they aliased other fields' memory (Taichi 1.7.4)
         setattr(owner, name, field)
         self.names.append(name)
+        self.fields.append(field)
         return field
 
     def finalize(self):
-        self._tree = self._builder.finalize()
+        if self._builder is not None:
+            self._tree = self._builder.finalize()
+        self.zero()  # do not rely on fresh SNode trees being zeroed
+
+    def zero(self):
+        for f in self.fields:
+            f.fill(0)
 
     def destroy(self):
         if self._tree is not None:
@@ -59,6 +75,9 @@ def copy_into(old, new, names, count=None):
     for name in names:
         src = getattr(old, name)
         dst = getattr(new, name)
+        if src.shape == ():
+            dst[None] = src[None]
+            continue
         a = src.to_numpy()
         b = dst.to_numpy()
         axis = len(src.shape) - 1
@@ -70,3 +89,39 @@ def copy_into(old, new, names, count=None):
         src_index = list(index)
         b[tuple(index)] = a[tuple(src_index)]
         dst.from_numpy(np.ascontiguousarray(b))
+
+
+# ---------------------------------------------------------------------------
+# container pool
+# ---------------------------------------------------------------------------
+# Taichi compiles a kernel once per combination of template arguments, and a
+# container passed as ``ti.template()`` is keyed by its identity: a new
+# container means recompiling every kernel (seconds).  Simulations therefore
+# take their containers from this pool and give them back when they are
+# garbage-collected, so a second simulation with the same sizes reuses the
+# compiled kernels.
+_POOL = {}
+_POOL_KEEP = 2  # free containers kept per (class, sizes)
+
+
+def acquire(cls, *args):
+    """A container ``cls(*args)``: a pooled one reset to its initial values, or a new one."""
+    free = _POOL.get((cls, args))
+    if free:
+        obj = free.pop()
+        obj.group.zero()
+        if hasattr(obj, "initialise"):
+            obj.initialise()
+        return obj
+    obj = cls(*args)
+    obj.pool_key = (cls, args)
+    return obj
+
+
+def release(obj):
+    """Give a container back to the pool (or free it if the pool is full)."""
+    free = _POOL.setdefault(obj.pool_key, [])
+    if len(free) < _POOL_KEEP and obj not in free:
+        free.append(obj)
+    else:
+        obj.group.destroy()

@@ -62,11 +62,14 @@ class ParticleState:
         g.scalar(self, "next_id", ti.i32, ())
         g.scalar(self, "overflow", ti.i32, ())     # set when an inserting kernel found no free slot
         g.finalize()
-        self.parent_id.fill(-1)
+        self.initialise()
         # (field, scratch) pairs the rebuild sort permutes
         self.sorted_pairs = tuple((getattr(self, n), getattr(self, "scratch_" + n))
                                   for n in INT_FIELDS + REAL_FIELDS + VECTOR_FIELDS)
         self.sorted_parity_pairs = tuple((getattr(self, n), getattr(self, "scratch_" + n)) for n in PARITY_FIELDS)
+
+    def initialise(self):
+        self.parent_id.fill(-1)
 
     # names copied when the capacity grows (everything but the scratch)
     @property

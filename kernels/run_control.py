@@ -35,6 +35,9 @@ class RunControl:
         g.finalize()
         self.clear_events()
 
+    def initialise(self):
+        self.clear_events()
+
     def clear_events(self):
         for event in ("overlap", "nonfinite", "outside"):
             getattr(self, event + "_step")[None] = NO_EVENT

@@ -137,6 +137,20 @@ def sphere_triangle_contact(center, radius, a, b, c, face_normal, tolerance):
     return radius - distance, normal, q, feature
 
 
+def _f32_floor(mesh):
+    """Smallest useful feature tolerance [m] at the running precision.
+
+    Snapping only makes neighbouring triangles agree if the tolerance is far
+    above the round-off of the closest points: ~1e-16 × |coordinates| in f64
+    (the mesh's own tolerance, 1e-9 × its size, is enough), ~6e-8 × in f32,
+    where 1e-5 × (size + distance from the origin) is used instead.
+    """
+    if ti.lang.impl.get_runtime().default_fp == ti.f64:
+        return 0.0
+    lower, upper = mesh.bounds
+    return 1e-5 * (float(np.linalg.norm(upper - lower)) + float(np.abs(mesh.vertices).max()))
+
+
 @ti.data_oriented
 class TriangleMeshFields:
     """Triangle meshes in Taichi fields, concatenated, with the contact rule.
@@ -145,7 +159,8 @@ class TriangleMeshFields:
     in the mesh's own frame (a body that moves by a translation d is handled
     by querying with centre − d: the corners never change); ``normals`` (T,) vec3;
     ``triangle_vertex`` and ``triangle_edge`` (T, 3) global vertex and edge
-    ids; ``tolerance`` (T,) [m] feature tolerance of the triangle's mesh;
+    ids; ``tolerance`` (T,) [m] feature tolerance of the triangle's mesh
+    (raised in f32, :func:`_f32_floor`);
     ``body`` (T,) the index of the body each triangle belongs to (given per
     mesh); CSR lists ``edge_offsets``/``edge_triangles`` and
     ``vertex_offsets``/``vertex_triangles``.
@@ -164,7 +179,7 @@ class TriangleMeshFields:
             normals.append(mesh.normals)
             tri_vertex.append(mesh.triangles + v0)
             tri_edge.append(mesh.triangle_edges + e0)
-            tolerance.append(np.full(mesh.num_triangles, mesh.feature_tolerance))
+            tolerance.append(np.full(mesh.num_triangles, max(mesh.feature_tolerance, _f32_floor(mesh))))
             body.append(np.full(mesh.num_triangles, b))
             edge_off.append(mesh.edge_triangle_offsets[1:] + edge_off[-1][-1])
             edge_tris.append(mesh.edge_triangle_indices + t0)

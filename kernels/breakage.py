@@ -1,0 +1,304 @@
+"""Breakage inside the DEM: the Tavares (2022) laws as ``@ti.func`` and the event kernel.
+
+The laws here are line-for-line copies of the numpy model
+(:mod:`breakdem.model`), which is the oracle they are tested against
+(``tests/test_breakage_kernel_laws.py``):
+
+- :func:`fracture_energy_inverse_cdf` Eqs. 7-8 inverted (sampling at creation),
+  with :func:`standard_normal_quantile` (Acklam's rational approximation,
+  relative error < 1.2e-9 in the quantile; scipy's ``ndtri`` in the twin);
+- :func:`median_fracture_energy` Eq. 10; :func:`damage` Eq. 12 (safeguarded
+  Newton, the twin of :func:`breakdem.model.damage`); :func:`t10_particle`
+  Eq. 21; :func:`surface_mass_loss` Eq. 15;
+- :func:`counter_uniform`: a counter-based uniform number keyed by
+  (seed, particle id, counter), so a sampled fracture energy depends on the
+  particle, never on thread order (numpy twin:
+  :func:`breakdem.breakage_in_dem.counter_uniform`).
+
+:func:`evaluate_breakage` is the kernel the host calls between steps; what a
+stressing event is, and what happens at its end, is documented in
+:mod:`breakdem.breakage_in_dem`.
+"""
+
+import taichi as ti
+
+from .field_group import FieldGroup, real_type
+
+MAX_BREAKAGE_MATERIALS = 32
+DAMAGE_MAX_ITERATIONS = 60   # = breakdem.model.damage.DAMAGE_MAX_ITERATIONS
+DAMAGE_TOLERANCE = 1e-13     # = breakdem.model.damage.DAMAGE_TOLERANCE (f64)
+
+# what evaluate_breakage decided for a particle (per id, read by the host)
+NO_EVENT, IN_EVENT = 0, 1
+REPLACE_AT_FRACTURE, REPLACE_AT_END_OF_LOADING = 0, 1
+
+
+@ti.data_oriented
+class BreakageParameters:
+    """Per-material model parameters (written by the host only) and run settings."""
+
+    def __init__(self):
+        real = real_type()
+        g = self.group = FieldGroup()
+        m = MAX_BREAKAGE_MATERIALS
+        g.scalar(self, "breakable", ti.i32, m)
+        for name in ("E_inf", "d0", "phi", "test_energy_share", "sigma", "Emax_over_E50", "gamma", "A",
+                     "b_prime", "k", "kappa"):
+            g.scalar(self, name, real, m)
+        g.scalar(self, "seed", ti.u32, ())
+        g.scalar(self, "min_event_energy", real, ())   # J/kg: events below are not evaluated
+        g.scalar(self, "end_fraction", real, ())       # event ends when ΣF_n ≤ end_fraction · peak
+        g.scalar(self, "replace_at", ti.i32, ())
+        g.scalar(self, "damage_tolerance", real, ())
+        g.finalize()
+
+
+@ti.data_oriented
+class BreakageState:
+    """Event state per particle **id** (ids are stable; slots move at every rebuild).
+
+    ``in_event``, ``peak_force`` [N] (largest ΣF_n of the event),
+    ``work_at_last_check`` [J] (to see whether loading goes on),
+    ``will_break`` (eEk reached E; replaced at the end of loading),
+    ``event_count`` (events evaluated), ``surface_mass_lost`` [kg] (Eq. 15,
+    summed per particle so the total needs no float atomics),
+    ``material_of_id``.  The broken list (slot, id, eEk, E, t10) is filled
+    through an integer atomic counter; the host sorts it by id.
+    """
+
+    def __init__(self, id_capacity: int):
+        self.id_capacity = int(id_capacity)
+        real = real_type()
+        g = self.group = FieldGroup()
+        cap = self.id_capacity
+        for name in ("in_event", "will_break", "event_count", "material_of_id"):
+            g.scalar(self, name, ti.i32, cap)
+        for name in ("peak_force", "work_at_last_check", "surface_mass_lost"):
+            g.scalar(self, name, real, cap)
+        g.scalar(self, "n_broken", ti.i32, ())
+        g.scalar(self, "broken_slot", ti.i32, cap)
+        for name in ("broken_energy", "broken_fracture_energy", "broken_t10"):
+            g.scalar(self, name, real, cap)
+        g.scalar(self, "n_damaged", ti.i32, ())        # events ended below E (damage, Eq. 15)
+        g.finalize()
+
+    names = ("in_event", "will_break", "event_count", "material_of_id", "peak_force", "work_at_last_check",
+             "surface_mass_lost")
+
+
+# ---------------------------------------------------------------------------
+# random numbers
+# ---------------------------------------------------------------------------
+@ti.func
+def hash_u32(x):
+    """Chris Wellons' ``lowbias32`` integer hash (32-bit, wrapping arithmetic)."""
+    h = ti.cast(x, ti.u32)
+    h ^= h >> ti.u32(16)
+    h *= ti.u32(0x7FEB352D)
+    h ^= h >> ti.u32(15)
+    h *= ti.u32(0x846CA68B)
+    h ^= h >> ti.u32(16)
+    return h
+
+
+@ti.func
+def counter_uniform(seed, particle_id, counter):
+    """A uniform number in (0, 1) from (seed, particle id, counter): 53 bits of two hashes."""
+    key = hash_u32(ti.cast(seed, ti.u32) ^ hash_u32(ti.cast(particle_id, ti.u32)))
+    high = hash_u32(key ^ hash_u32(ti.u32(2) * ti.cast(counter, ti.u32)))
+    low = hash_u32(key ^ hash_u32(ti.u32(2) * ti.cast(counter, ti.u32) + ti.u32(1)))
+    hi = ti.cast(high >> ti.u32(5), ti.f64)
+    lo = ti.cast(low >> ti.u32(6), ti.f64)
+    return (hi * 67108864.0 + lo + 0.5) / 9007199254740992.0
+
+
+# ---------------------------------------------------------------------------
+# laws (Tavares 2022)
+# ---------------------------------------------------------------------------
+@ti.func
+def standard_normal_quantile(p):
+    """z with Φ(z) = p, 0 < p < 1: Acklam's algorithm (relative error < 1.15e-9)."""
+    a0, a1, a2 = -3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02
+    a3, a4, a5 = 1.383577518672690e+02, -3.066479806614716e+01, 2.506628277459239e+00
+    b0, b1, b2 = -5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02
+    b3, b4 = 6.680131188771972e+01, -1.328068155288572e+01
+    c0, c1, c2 = -7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00
+    c3, c4, c5 = -2.549732539343734e+00, 4.374664141464968e+00, 2.938163982698783e+00
+    d0, d1, d2, d3 = 7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00, 3.754408661907416e+00
+    p_low = 0.02425
+    z = 0.0
+    if p < p_low:
+        q = ti.sqrt(-2.0 * ti.log(p))
+        z = (((((c0 * q + c1) * q + c2) * q + c3) * q + c4) * q + c5) / ((((d0 * q + d1) * q + d2) * q + d3) * q + 1.0)
+    elif p <= 1.0 - p_low:
+        q = p - 0.5
+        r = q * q
+        z = (((((a0 * r + a1) * r + a2) * r + a3) * r + a4) * r + a5) * q / \
+            (((((b0 * r + b1) * r + b2) * r + b3) * r + b4) * r + 1.0)
+    else:
+        q = ti.sqrt(-2.0 * ti.log(1.0 - p))
+        z = -(((((c0 * q + c1) * q + c2) * q + c3) * q + c4) * q + c5) / ((((d0 * q + d1) * q + d2) * q + d3) * q + 1.0)
+    return z
+
+
+@ti.func
+def fracture_energy_inverse_cdf(probability, E50, sigma, Emax_over_E50):
+    """E [J/kg] where Eqs. 7-8 reach ``probability``: E* = E50 exp(σ z), E = E*/(1 + E*/Emax).
+
+    ``Emax_over_E50`` ≤ 0 means no upper truncation (the plain lognormal).
+    Twin: :func:`breakdem.model.fracture_energy_inverse_cdf`.
+    """
+    e_star = E50 * ti.exp(sigma * standard_normal_quantile(probability))
+    energy = e_star
+    if Emax_over_E50 > 0.0:
+        energy = e_star / (1.0 + e_star / (Emax_over_E50 * E50))
+    return energy
+
+
+@ti.func
+def median_fracture_energy(size, E_inf, d0, phi, energy_share):
+    """E50(d) = E∞ e [1 + (d0/d)^φ] [J/kg], e = 1/(1 + kp/ks) of the test device (Tavares 2022, Eq. 10)."""
+    return E_inf * energy_share * (1.0 + ti.pow(d0 / size, phi))
+
+
+@ti.func
+def damage(energy_ratio, gamma, tolerance):
+    """Damage D of one event, root of Eq. 12 (Tavares 2022): twin of :func:`breakdem.model.damage`.
+
+    r = eEk/E in [0, 1); D = 0 for r ≤ 0 or where the first iterate
+    (p r/(p + 1))^p underflows, 1 for r ≥ 1.  Safeguarded Newton on
+    h(D) = ln D − p ln(p r) + p ln(p + 1 − D), p = 2γ/5, from below.
+    """
+    p = 0.4 * gamma
+    r = energy_ratio
+    result = 0.0
+    if r >= 1.0:
+        result = 1.0
+    elif r > 0.0:
+        lo = ti.pow(p * r / (p + 1.0), p)
+        if lo > 0.0:
+            log_pr = ti.log(p * r)
+            hi = 1.0
+            d = lo
+            for _ in range(DAMAGE_MAX_ITERATIONS):
+                h = ti.log(d) - p * log_pr + p * ti.log(p + 1.0 - d)
+                dh = 1.0 / d - p / (p + 1.0 - d)
+                if h < 0.0:
+                    lo = d
+                if h > 0.0:
+                    hi = d
+                newton = d - h / dh
+                d_next = 0.5 * (lo + hi)
+                if newton >= lo and newton < hi:
+                    d_next = newton
+                step = ti.abs(d_next - d)
+                d = d_next
+                if step <= tolerance * d:
+                    break
+            result = d
+    return result
+
+
+@ti.func
+def one_minus_exp(x):
+    """1 − exp(−x) without cancellation for small x (Kahan's expm1 trick)."""
+    u = ti.exp(-x)
+    result = x
+    if u != 1.0:
+        result = (1.0 - u) * x / -ti.log(u)
+    return result
+
+
+@ti.func
+def t10_particle(absorbed_specific_energy, fracture_energy, A, b_prime, k):
+    """t10 = A [1 − exp(−b' k eEk / E)] (fraction), Tavares 2022 Eq. 21 (per particle)."""
+    return A * one_minus_exp(b_prime * k * absorbed_specific_energy / fracture_energy)
+
+
+@ti.func
+def surface_mass_loss(size, absorbed_specific_energy, kappa):
+    """ξ = κ d[mm] eEk / 100, capped at 1 (Tavares 2022, Eq. 15 as read in shared MODEL.md); d in m."""
+    return ti.min(kappa * size * 1000.0 * absorbed_specific_energy / 100.0, 1.0)
+
+
+# ---------------------------------------------------------------------------
+# kernels
+# ---------------------------------------------------------------------------
+@ti.func
+def total_normal_force(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.template(),
+                       H: ti.template(), i):
+    """Σ max(F_n, 0) over particle i's contacts of the last step [N] (pairs and walls)."""
+    total = 0.0
+    for s in range(G.row_start[i], G.row_start[i + 1]):
+        if L.delta_prev[s] > 0.0:
+            total += ti.max(L.normal_force_prev[s], 0.0)
+    for w in range(S.n_walls[None]):
+        if H.delta_prev[w, i] > 0.0:
+            total += ti.max(H.normal_force_prev[w, i], 0.0)
+    return total
+
+
+@ti.kernel
+def evaluate_breakage(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.template(),
+                      H: ti.template(), M: ti.template(), B: ti.template()):
+    """Fracture energies of new particles, stressing events, damage, surface loss; the broken list.
+
+    Inputs: particles ``P``, list ``G``/``L``, walls ``S``/``H``, parameters
+    ``M``.  Writes: ``P.fracture_energy`` (sampled where 0: Eqs. 7-10 with
+    the particle's diameter), ``P.damage``, ``P.mass``/``radius``/``inertia``
+    (Eq. 15), ``P.normal_work_loading`` (reset at each event end), the
+    per-id event state and the broken list of ``B``.
+    """
+    for i in range(P.n_live[None]):
+        m = P.material[i]
+        if P.alive[i] == 1 and M.breakable[m] == 1:
+            pid = P.id[i]
+            B.material_of_id[pid] = m
+            size = 2.0 * P.radius[i]
+            if P.fracture_energy[i] <= 0.0:
+                u = counter_uniform(M.seed[None], pid, 0)
+                e50 = median_fracture_energy(size, M.E_inf[m], M.d0[m], M.phi[m], M.test_energy_share[m])
+                P.fracture_energy[i] = fracture_energy_inverse_cdf(u, e50, M.sigma[m], M.Emax_over_E50[m])
+            work = P.normal_work_loading[i]
+            if B.in_event[pid] == NO_EVENT and work > 0.0:
+                B.in_event[pid] = IN_EVENT
+                B.peak_force[pid] = 0.0
+                B.work_at_last_check[pid] = 0.0
+                B.will_break[pid] = 0
+            if B.in_event[pid] == IN_EVENT:
+                force = total_normal_force(P, G, L, S, H, i)
+                B.peak_force[pid] = ti.max(B.peak_force[pid], force)
+                mass = P.mass[i]
+                energy = work / mass                        # eEk [J/kg] of the event so far
+                E = P.fracture_energy[i]
+                loading = work > B.work_at_last_check[pid]
+                B.work_at_last_check[pid] = work
+                if energy >= E:
+                    B.will_break[pid] = 1
+                ended = force <= M.end_fraction[None] * B.peak_force[pid]
+                replace = B.will_break[pid] == 1 and (M.replace_at[None] == REPLACE_AT_FRACTURE
+                                                      or not loading or ended)
+                if replace:
+                    k = ti.atomic_add(B.n_broken[None], 1)
+                    B.broken_slot[k] = i
+                    B.broken_energy[k] = energy
+                    B.broken_fracture_energy[k] = E
+                    B.broken_t10[k] = t10_particle(energy, E, M.A[m], M.b_prime[m], M.k[m])
+                    B.in_event[pid] = NO_EVENT
+                elif ended:
+                    if energy >= M.min_event_energy[None]:
+                        D = damage(energy / E, M.gamma[m], M.damage_tolerance[None])
+                        P.fracture_energy[i] = E * (1.0 - D)                 # Eq. 11
+                        P.damage[i] = 1.0 - (1.0 - P.damage[i]) * (1.0 - D)  # accumulated
+                        xi = surface_mass_loss(size, energy, M.kappa[m])
+                        if xi > 0.0:
+                            new_mass = mass * (1.0 - xi)
+                            radius = P.radius[i] * ti.pow(1.0 - xi, 1.0 / 3.0)
+                            B.surface_mass_lost[pid] += mass - new_mass
+                            P.mass[i] = new_mass
+                            P.radius[i] = radius
+                            P.inertia[i] = 0.4 * new_mass * radius * radius
+                        B.event_count[pid] += 1
+                        ti.atomic_add(B.n_damaged[None], 1)
+                    P.normal_work_loading[i] = 0.0
+                    B.in_event[pid] = NO_EVENT

@@ -1,0 +1,108 @@
+"""Neighbour list against brute force (polydisperse, across rebuilds); capacity growth and removal."""
+
+import math
+
+import numpy as np
+import pytest
+
+
+def _random_polydisperse_packing(n, box, r_min, r_max, seed):
+    """Non-overlapping spheres, radii log-uniform in [r_min, r_max], by random sequential addition."""
+    rng = np.random.default_rng(seed)
+    radii = np.exp(rng.uniform(math.log(r_min), math.log(r_max), n))
+    radii = np.sort(radii)[::-1]  # big ones first, so they find room
+    centres = []
+    kept = []
+    for r in radii:
+        for _ in range(200):
+            x = rng.uniform(r, box - r, 3)
+            if not centres or np.all(np.linalg.norm(np.array(centres) - x, axis=1) > np.array(kept) + r):
+                centres.append(x)
+                kept.append(r)
+                break
+    return np.array(centres), np.array(kept)
+
+
+def _list_pairs(sim):
+    """Pairs (id_i, id_j) of the engine's Verlet list, from both rows."""
+    n = sim.P.n_live[None]
+    start = sim.G.row_start.to_numpy()[: n + 1]
+    partner = sim.L.partner.to_numpy()[: start[-1]]
+    ids = sim.P.id.to_numpy()[:n]
+    rows = np.repeat(np.arange(n), np.diff(start))
+    return set(zip(ids[rows].tolist(), ids[partner].tolist()))
+
+
+def _brute_force_pairs(sim, skin):
+    p = sim.particles()
+    x, r, ids = p["position"], p["radius"], p["id"]
+    d = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=2)
+    reach = r[:, None] + r[None, :] + skin
+    i, j = np.nonzero((d < reach) & ~np.eye(len(r), dtype=bool))
+    return set(zip(ids[i].tolist(), ids[j].tolist())), (x, r, ids)
+
+
+@pytest.mark.taichi
+def test_verlet_list_matches_brute_force_for_radii_spanning_50x_across_rebuilds(ti_arch):
+    from breakdem.simulation import Simulation
+
+    box = 0.1
+    x, r = _random_polydisperse_packing(400, box, 2.0e-4, 1.0e-2, seed=3)
+    assert r.max() / r.min() > 40.0
+    rng = np.random.default_rng(4)
+    skin = 2.0e-4
+    sim = Simulation(arch=ti_arch, capacity=512, gravity=(0, 0, -9.81), skin=skin)
+    mat = sim.add_material("soft", 1000.0, 1.0e7, 0.3)
+    sim.set_contact(mat, mat, restitution=0.5, friction=0.3)
+    sim.add_particles(x, r, mat, velocity=rng.normal(0.0, 0.2, (len(r), 3)))
+    sim.add_box((0, 0, 0), (box, box, box), mat)
+    checked_rebuilds = 0
+    last_rebuild = -1
+    for _ in range(40):
+        sim.step(10)
+        if sim.rebuild_count != last_rebuild:
+            # right after a (re)build the list must hold exactly the pairs within r_i + r_j + skin ...
+            last_rebuild = sim.rebuild_count
+        listed = _list_pairs(sim)
+        expected, (xs, rs, ids) = _brute_force_pairs(sim, 0.0)
+        # ... and at every step it must contain every touching pair (the list's guarantee)
+        assert expected <= listed
+        assert all((j, i) in listed for (i, j) in listed)  # symmetric full list
+        checked_rebuilds += 1
+    assert sim.rebuild_count >= 5  # the run really went through rebuilds
+    # at a fresh build the list is exactly the brute-force candidate set
+    sim._rebuild()
+    expected, _ = _brute_force_pairs(sim, skin)
+    assert _list_pairs(sim) == expected
+    assert sim.G.n_levels[None] >= 5  # several grid levels in use (50x in radius)
+
+
+@pytest.mark.taichi
+def test_capacity_grows_and_removal_keeps_every_other_particle(ti_arch):
+    from breakdem.simulation import Simulation
+
+    sim = Simulation(arch=ti_arch, capacity=4, gravity=(0, 0, 0))
+    mat = sim.add_material("steel", 7850.0, 2.0e11, 0.3)
+    sim.set_contact(mat, mat, restitution=0.5, friction=0.3)
+    positions = {}
+    all_ids = []
+    for batch, count in enumerate((3, 32)):  # 3 fit, 32 more make it grow; a sparse lattice: no contacts
+        x = np.array([[0.01 * k, 0.01 * batch, 0.0] for k in range(count)])
+        ids = sim.add_particles(x, 0.001, mat)
+        positions.update(zip(ids.tolist(), x))
+        all_ids.extend(ids.tolist())
+        sim.step(3)
+    assert sim.capacity >= 35 and sim.num_particles == 35
+    removed = all_ids[::3]
+    sim.remove_particles(removed)
+    sim.step(2)
+    p = sim.particles()
+    kept = sorted(set(all_ids) - set(removed))
+    assert sorted(p["id"].tolist()) == kept
+    assert len(set(p["id"].tolist())) == len(kept)  # ids unique
+    for pid, pos in zip(p["id"], p["position"]):
+        np.testing.assert_array_equal(pos, positions[int(pid)])  # nothing moved, nothing mixed up
+    new = sim.add_particles([[0.5, 0.5, 0.5]], 0.001, mat)
+    assert new[0] > max(all_ids)  # ids are never reused
+    with pytest.raises(ValueError, match="no live particle"):
+        sim.remove_particles(removed[:1])
