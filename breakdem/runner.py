@@ -68,6 +68,7 @@ class LoopState:
     impacts_done: int = 0
     in_impact: bool = False
     striker_parked: bool = False
+    rest_since: float | None = None   # time from which everything has been slower than rest_speed
     events: int = 0
     striker_log: list = field(default_factory=list)
 
@@ -163,25 +164,31 @@ class Runner:
         return self.sim.particles()
 
     def snapshot(self):
-        if self.sim.time == getattr(self, "_last_snapshot_time", None):
-            return          # already written at this time (a final snapshot on a scheduled one)
-        self._last_snapshot_time = self.sim.time
-        p = self._particles_with_mass()
-        self.output.snapshot(self.sim.time, p, self.built.surfaces())
-        self.output.record_size_distribution(self.sim.time, 2 * p["radius"], p["mass"])
-
-    def table_row(self):
+        """VTK snapshot, energy row and product size distribution (the costlier records)."""
         sim = self.sim
-        if sim.time == getattr(self, "_last_table_time", None):
-            return
-        self._last_table_time = sim.time
+        if sim.time == getattr(self, "_last_snapshot_time", None):
+            return          # already written at this time (a final snapshot on a scheduled one)
+        self._last_snapshot_time = sim.time
+        p = self._particles_with_mass()
+        self.output.snapshot(sim.time, p, self.built.surfaces())
+        self.output.record_size_distribution(sim.time, 2 * p["radius"], p["mass"])
         energy = sim.energy()
         if self.built.striker_handle is not None:
             body = sim.body(self.built.striker_handle)
             v = body["velocity"]
             energy = dict(energy, striker_kinetic=0.5 * body["mass"] * float(v @ v))
-            self.output.record_striker(sim.time, body["position"][2], v[2], body["force"][2])
         self.output.record_energy(sim.time, energy)
+
+    def table_row(self):
+        """A row of the striker table (cheap: every table interval)."""
+        sim = self.sim
+        if sim.time == getattr(self, "_last_table_time", None):
+            return
+        self._last_table_time = sim.time
+        if self.built.striker_handle is not None:
+            body = sim.body(self.built.striker_handle)
+            v = body["velocity"]
+            self.output.record_striker(sim.time, body["position"][2], v[2], body["force"][2])
 
     def checkpoint(self):
         from breakdem import checkpoint
@@ -196,8 +203,24 @@ class Runner:
 
     # -- conditions ----------------------------------------------------------
     def _particles_at_rest(self) -> bool:
+        """True once every particle has stayed slower than rest_speed for the rest window.
+
+        A bouncing particle is slow near the top of each bounce, for 2 v_rest / g; the window
+        (the longer of four times that and five table intervals) tells a bounce from rest.
+        """
+        stop, st = self.scene.stop, self.state
         v = self.sim.particles()["velocity"]
-        return len(v) == 0 or float(np.max(np.linalg.norm(v, axis=1))) < self.scene.stop.rest_speed
+        slow = len(v) == 0 or float(np.max(np.linalg.norm(v, axis=1))) < stop.rest_speed
+        if not slow:
+            st.rest_since = None
+            return False
+        if st.rest_since is None:
+            st.rest_since = self.sim.time
+        g = float(np.linalg.norm(self.scene.simulation.gravity))
+        window = max(4.0 * 2.0 * stop.rest_speed / g if g > 0 else 0.0, 5.0 * self._intervals()[1])
+        if not math.isfinite(window):
+            window = 0.0
+        return self.sim.time - st.rest_since >= window
 
     def _watch_striker(self) -> str | None:
         """Follow impacts and rebounds; return a stop reason or None."""
@@ -213,6 +236,7 @@ class Runner:
             if st.impacts_done < striker.impacts and self._particles_at_rest():
                 self.built.launch_striker()
                 st.striker_parked = False
+                st.rest_since = None
             elif st.impacts_done >= striker.impacts and stop.until_rest and self._particles_at_rest():
                 return f"striker rebounded {st.impacts_done} time(s) and everything is at rest"
             return None

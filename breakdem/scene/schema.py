@@ -393,8 +393,10 @@ STOP = TableSpec(
     "`max_duration_s` bounds condition-driven runs).",
     (
         Key("duration_s", FLOAT, "simulated time to run", unit="s", minimum=0.0, exclusive_minimum=True),
-        Key("until_rest", BOOL, "stop when every particle (and a striker) is slower than rest_speed_m_s "
-            "(after at least one impact when there is a striker or target)", default=False),
+        Key("until_rest", BOOL, "stop when every particle has stayed slower than rest_speed_m_s for "
+            "the rest window (the longer of 8 rest_speed/g, which tells a bounce from rest, and 5 table "
+            "intervals); with a striker, after its last impact (the parked striker does not count)",
+            default=False),
         Key("until_striker_rebound", BOOL, "stop when the striker has rebounded (moves up after its "
             "last impact)", default=False),
         Key("rest_speed_m_s", FLOAT, "speed below which a body counts as at rest", unit="m/s",
@@ -415,8 +417,9 @@ OUTPUT = TableSpec(
             "`--out` overrides it; when not set, runs/<scene name>", default=None),
         Key("snapshot_interval_s", FLOAT, "time between VTK snapshots (0: first and last only)",
             unit="s", default=0.0, minimum=0.0),
-        Key("table_interval_s", FLOAT, "time between rows of the striker and energy tables "
-            "(0: every snapshot)", unit="s", default=0.0, minimum=0.0),
+        Key("table_interval_s", FLOAT, "time between rows of the striker table and checks of the "
+            "stop conditions (0: every snapshot); energies and the size distribution are written "
+            "with every snapshot", unit="s", default=0.0, minimum=0.0),
         Key("checkpoint_interval_s", FLOAT, "time between checkpoints for --resume (0: none)",
             unit="s", default=0.0, minimum=0.0),
         Key("sieves_mm", FLOAT_LIST, "sieve series of the product size distribution table, coarsest "
