@@ -5,7 +5,7 @@ import pytest
 
 from breakdem.mesh import load_mesh, mesh_sphere_contacts
 
-from test_triangle_contacts import cube, flat_fan, inside_corner
+from test_triangle_contacts import _tolerance_for_precision, at_kernel_precision, cube, flat_fan, inside_corner
 
 MESHES = "scenes/meshes"
 
@@ -19,7 +19,7 @@ def test_slots_list_the_accepted_contacts_in_triangle_order(ti_arch):
 
     repo = pathlib.Path(__file__).resolve().parents[1]
     ball = load_mesh(repo / MESHES / "ball_striker_r25mm.stl")
-    meshes = [cube(), inside_corner(), flat_fan(), ball]
+    meshes = [at_kernel_precision(m) for m in (cube(), inside_corner(), flat_fan(), ball)]
     slots = [3, 3, 1, 2]
     first_walls = [2, 5, 8, 9]  # as if two planes came first
     radius = 0.1
@@ -56,14 +56,18 @@ def test_slots_list_the_accepted_contacts_in_triangle_order(ti_arch):
     assert walls.overflow[None] == 0
     assert np.all(got_overlap[[0, 1, 11]] == 0.0)  # not mesh slots
     checked = 0
+    rtol = _tolerance_for_precision()
     for i in range(n):
         m = owner[i]
         expected = mesh_sphere_contacts(meshes[m], centres[i], radii[i])
         for k in range(slots[m]):
             w = first_walls[m] + k
             if k < len(expected):
-                assert got_overlap[w, i] == pytest.approx(expected[k]["overlap"], rel=1e-12)
-                np.testing.assert_allclose(got_normal[w, i], expected[k]["normal"], rtol=1e-12, atol=1e-12)
+                assert got_overlap[w, i] == pytest.approx(expected[k]["overlap"], rel=rtol, abs=rtol * radii[i])
+                # in f32 the snapping band (~1e-6 m here) can pick a neighbouring feature
+                # whose normal differs by band/distance ~ 3e-4; f64 agrees to round-off
+                np.testing.assert_allclose(got_normal[w, i], expected[k]["normal"], rtol=rtol,
+                                           atol=rtol if rtol < 1e-6 else 1e-3)
                 checked += 1
             else:
                 assert got_overlap[w, i] == 0.0
