@@ -264,6 +264,24 @@ def warm_up(nside, steps=20, arch="cpu", precision="f64"):
     gc.collect()
 
 
+def engine_fingerprint():
+    """sha1 of the engine sources (kernels/*.py, simulation.py, engine_views.py) this run used.
+
+    The engine is developed in the same working tree while benchmarks run: the fingerprint
+    tells which runs used the same code.
+    """
+    import glob
+    import hashlib
+
+    digest = hashlib.sha1()
+    paths = sorted(glob.glob(os.path.join(REPO, "kernels", "*.py")))
+    paths += [os.path.join(REPO, "breakdem", name) for name in ("simulation.py", "engine_views.py")]
+    for path in paths:
+        with open(path, "rb") as f:
+            digest.update(os.path.basename(path).encode() + b"\0" + f.read())
+    return digest.hexdigest()[:12]
+
+
 def breakdem_run(nside, phase, settle_steps=SETTLE_STEPS, steps=TIMED_STEPS, warm=True):
     """One breakdem run in this process (Taichi must not be initialised yet with other threads)."""
     from breakdem import backend
@@ -283,7 +301,7 @@ def breakdem_run(nside, phase, settle_steps=SETTLE_STEPS, steps=TIMED_STEPS, war
     t_setup = time.perf_counter() - t0
     out = {"code": "breakdem", "phase": phase, "n": len(lattice_positions(nside)), "nside": nside,
            "threads": threads, "arch": "cpu", "precision": "f64", "settle_steps": 0 if phase == "early" else settle_steps,
-           "init_s": t_init, "compile_warmup_s": t_warm, "setup_s": t_setup}
+           "init_s": t_init, "compile_warmup_s": t_warm, "setup_s": t_setup, "engine_sha1": engine_fingerprint()}
     early, rows = timed_window(sim, steps)
     thermo += rows
     if phase == "early":
