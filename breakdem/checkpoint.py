@@ -24,14 +24,13 @@ import numpy as np
 from breakdem.output.atomic import write_bytes_atomic
 
 CONTAINERS = ("P", "G", "L", "S", "H", "T", "C")
-HOST_SCALARS = ("time", "step_count", "rebuild_count", "_parity", "dt", "rayleigh_time", "skin_in_use",
+HOST_SCALARS = ("time", "step_count", "rebuild_count", "_parity", "_dt", "rayleigh_time", "skin_in_use",
                 "_n_levels", "capacity")
 
 
 def state_arrays(sim) -> dict[str, np.ndarray]:
     """Every field of every engine container, as ``"<container>.<field>"`` -> array."""
-    if sim._dirty:
-        sim._set_up()   # what the next step would do first: checkpoint the set-up state
+    sim.dt          # runs a pending set-up (what the next step would do first)
     arrays = {}
     for container in CONTAINERS:
         owner = getattr(sim, container)
@@ -60,8 +59,7 @@ def load_into(sim, path) -> None:
     with np.load(path) as data:
         arrays = {k: data[k] for k in data.files}
     host = json.loads(arrays.pop("host").tobytes().decode())
-    if sim._dirty:
-        sim._set_up()
+    sim.dt          # the set-up of the rebuilt scene, then overwritten
     if host["capacity"] != sim.capacity:
         sim._allocate_particle_buffers(int(host["capacity"]), (sim.P, sim.G, sim.L, sim.H))
     while sim.S.max_walls < host["max_walls"]:

@@ -272,8 +272,6 @@ class Runner:
         interrupted = False
         with _Interrupt() as interrupt:
             while reason is None:
-                if sim._dirty:
-                    sim._set_up()          # sets dt (what the next step would do first)
                 targets = [st.next_snapshot, st.next_table, st.next_checkpoint, self.end_time]
                 if st.phase == "settle":
                     targets.append(settle)

@@ -71,11 +71,13 @@ def test_bundled_scene_runs_and_writes_its_output(path, tmp_path, ti_arch):
     assert not list(tmp_path.rglob(".*.tmp*"))      # every file renamed into place
 
 
-def test_drop_weight_speed_at_impact_is_the_free_fall_speed(tmp_path):
+@pytest.mark.taichi
+def test_drop_weight_speed_at_impact_is_the_free_fall_speed(tmp_path, ti_arch):
     """The striker starts just above the particle and arrives with sqrt(2 g h) (Eq. 2)."""
     from breakdem.runner import run_scene
 
     run_scene(ROOT / "scenes" / "drop_weight_single.toml", out=tmp_path, small=True, progress=False,
+              arch=ti_arch,
               overrides=["stop.max_duration_s=1e-4", "output.table_interval_s=0"])
     rows = _rows(tmp_path / "striker.csv")
     scene = load_scene(ROOT / "scenes" / "drop_weight_single.toml")
@@ -99,11 +101,17 @@ def _run_cli(args, **kwargs):
                           text=True, timeout=600, **kwargs)
 
 
-def test_interrupt_and_resume_matches_the_uninterrupted_run(tmp_path):
+CPU_ONLY = "resume determinism and the command line are checked on the CPU (the scenes' backend)"
+
+
+@pytest.mark.taichi
+def test_interrupt_and_resume_matches_the_uninterrupted_run(tmp_path, ti_arch):
     """CPU, fixed seed: a run interrupted at t = 0.4 ms and resumed from its checkpoint in a new
     process ends bit-identical to the uninterrupted run (same kernels on the same restored state)."""
     from breakdem.runner import run_scene
 
+    if ti_arch != "cpu":
+        pytest.skip(CPU_ONLY)
     scene = ROOT / "scenes" / "drop_weight_single.toml"
     whole = run_scene(scene, out=tmp_path / "whole", small=True, progress=False)
     part = run_scene(scene, out=tmp_path / "part", small=True, progress=False, interrupt_at_time=4e-4)
@@ -121,7 +129,10 @@ def test_interrupt_and_resume_matches_the_uninterrupted_run(tmp_path):
     np.testing.assert_array_equal(last_a.point_data["velocity_m_s"], last_b.point_data["velocity_m_s"])
 
 
-def test_ctrl_c_stops_cleanly_and_the_output_is_complete(tmp_path):
+@pytest.mark.taichi
+def test_ctrl_c_stops_cleanly_and_the_output_is_complete(tmp_path, ti_arch):
+    if ti_arch != "cpu":
+        pytest.skip(CPU_ONLY)
     out = tmp_path / "run"
     process = subprocess.Popen(
         [sys.executable, "-c", CLI, str(ROOT / "scenes" / "drop_weight_single.toml"), "--out", str(out),
