@@ -33,6 +33,7 @@ import numpy as np
 from breakdem.mesh import TriangleMesh, as_mesh
 
 DEFAULT_CONTACTS_PER_PARTICLE = 3
+_EMPTY = {}  # (arch, precision) -> the MeshWalls placeholder of simulations without meshes or spheres
 
 
 @dataclass(frozen=True)
@@ -81,8 +82,6 @@ def add_mesh(sim, path_or_mesh, material, *, velocity=None, body=None, kinematic
     surfaces = getattr(sim, "_mesh_surfaces", [])
     surfaces.append((mesh, walls[0].index, slots))
     sim._mesh_surfaces = surfaces
-    if getattr(sim, "M", None) is not None:
-        sim._retired.append(sim.M)  # compiled kernels may still refer to its fields
     sim.M = None  # rebuilt (with the new mesh) at the next set-up
     sim._dirty = True
     return MeshSurface(tuple(walls), handle, mesh)
@@ -129,8 +128,6 @@ def add_sphere(sim, center, radius, material, *, velocity=None, body=None, kinem
     spheres = getattr(sim, "_sphere_surfaces", [])
     spheres.append((w, center - displacement, float(radius)))
     sim._sphere_surfaces = spheres
-    if getattr(sim, "M", None) is not None:
-        sim._retired.append(sim.M)
     sim.M = None
     sim._dirty = True
     return Wall(w, handle)
@@ -148,8 +145,9 @@ def wall_effective_radius(sim, wall, particle_radius):
 def mesh_walls(sim, reach):
     """The :class:`~breakdem.kernels.mesh_contacts.MeshWalls` of ``sim`` for particles up to ``reach`` [m].
 
-    Re-made only when a mesh was added or the largest radius grew (a new
-    instance: compiled kernels keep the fields of the one they saw).
+    Re-made only when a surface was added or the largest radius grew (a new
+    instance: compiled kernels keep the fields of the one they saw; the
+    fields are plain Taichi fields, never freed, so old kernels stay valid).
     """
     from breakdem.kernels.mesh_contacts import MeshWalls
 
@@ -159,8 +157,12 @@ def mesh_walls(sim, reach):
     if current is not None and current.num_meshes == len(surfaces) and current.num_spheres == len(spheres) \
             and (not surfaces or reach <= current.reach):
         return current
-    if current is not None:
-        sim._retired.append(current)
+    if not surfaces and not spheres:
+        # one shared empty table per backend, so that simulations without meshes
+        # keep reusing the compiled kernels of the engine's container pool
+        from breakdem import backend
+
+        return _EMPTY.setdefault(backend.current(), MeshWalls())
     if not surfaces:
         return MeshWalls(spheres=spheres)
     meshes, first, slots = zip(*surfaces)

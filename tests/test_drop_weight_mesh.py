@@ -12,8 +12,9 @@ the compliance shares.
 
 Checks, every step through the compression and the rebound:
 
-- energy balance: kinetic + gravitational + elastic (engine ``energy()``)
-  + damping dissipation (integrated here from the contacts' normal force
+- energy balance: kinetic + gravitational + elastic (from the contacts'
+  overlaps and tangential springs; the engine's ``energy()`` agrees) +
+  damping dissipation (integrated here from the contacts' normal force
   minus its Hertz part, ∫ F_damp dδ) equals its initial value.  At peak
   compression this says: stored energy = drop energy (initial kinetic
   energy + the weight's work) − dissipation − residual kinetic energy;
@@ -72,21 +73,27 @@ def drop(ti_arch):
     ids = sim.add_particles(np.array([[x, 0.0, RADIUS] for x in columns]), RADIUS, rock)
 
     Y = laws.effective_youngs_modulus(7.0e10, 0.25, 2.08e11, 0.3)
+    G_eff = laws.effective_shear_modulus(7.0e10, 0.25, 2.08e11, 0.3)
     share = laws.energy_share(7.0e10, 0.25, 2.08e11, 0.3)  # the particle's share of a rock–steel contact
     previous = {}        # (particle id, wall) -> (overlap, normal force, damping force)
     host_work = {}       # (particle id, wall) -> ∫ F_n dδ over loading steps (trapezoid, F_n clipped >= 0)
     dissipated = 0.0
     rows = []
-    for _ in range(900):
+    engine_energy = []   # (engine energy(), the same computed here) every 10 steps
+    for step in range(900):
         sim.step(1)
         p = sim.particles()
         c = sim.contacts()
-        e = sim.energy()
         bodies = [sim.body(s) for s in strikers]
+        elastic = 0.0
         for k in range(len(c["i"])):
             key = (int(p["id"][c["i"][k]]), int(c["j"][k]))
             delta, fn = float(c["overlap"][k]), float(c["normal_force"][k])
             R_eff = RADIUS * ball_radius / (RADIUS + ball_radius) if key[1] == ball_contact else RADIUS
+            # stored energy: 8/15 Y* √R* δ^(5/2) (normal) + ½ k_t |ξ|² (tangential spring)
+            xi = np.asarray(c["tangential_history"][k])
+            elastic += 8.0 / 15.0 * Y * np.sqrt(R_eff) * delta ** 2.5 \
+                + 0.5 * float(laws.mindlin_tangential_stiffness(G_eff, R_eff, delta)) * float(xi @ xi)
             f_damp = fn - float(laws.hertz_normal_force(Y, R_eff, delta))
             d0, f0, fd0 = previous.get(key, (0.0, 0.0, 0.0))
             dissipated += 0.5 * (f_damp + fd0) * (delta - d0)
@@ -99,15 +106,21 @@ def drop(ti_arch):
             host_work.pop(key, None)
         striker_energy = sum(0.5 * STRIKER_MASS * b["velocity"][2] ** 2 + STRIKER_MASS * G * b["position"][2]
                              for b in bodies)
-        mechanical = (e["kinetic_translational"] + e["kinetic_rotational"] + e["gravitational_potential"]
-                      + e["elastic_normal"] + e["elastic_tangential"] + striker_energy)
+        m, v, w = p["mass"], p["velocity"], p["angular_velocity"]
+        particle_energy = float(np.sum(0.5 * m * np.sum(v * v, axis=1)
+                                       + 0.5 * 0.4 * m * p["radius"] ** 2 * np.sum(w * w, axis=1)
+                                       + m * G * p["position"][:, 2]))
+        mechanical = particle_energy + elastic + striker_energy
+        if step % 10 == 0:
+            e = sim.energy()
+            engine_energy.append((e["elastic_normal"] + e["elastic_tangential"], elastic))
         work_by_particle = {}
         for k in range(len(c["i"])):
             pid = int(p["id"][c["i"][k]])
             work_by_particle[pid] = work_by_particle.get(pid, 0.0) + float(c["normal_work_loading_i"][k])
         order = np.argsort(p["id"])
         rows.append(dict(
-            mechanical=mechanical, dissipated=dissipated, elastic=e["elastic_normal"],
+            mechanical=mechanical, dissipated=dissipated, elastic=elastic,
             striker_velocity=[b["velocity"][2] for b in bodies],
             normal_work_loading=p["normal_work_loading"][order],
             contact_work_sum=np.array([work_by_particle.get(int(i), 0.0) for i in ids]),
@@ -117,7 +130,8 @@ def drop(ti_arch):
         if all(v > 0.0 for v in rows[-1]["striker_velocity"]) and len(rows) > 50 \
                 and rows[-1]["contact_counts"].max() < 2:
             break
-    return dict(rows=rows, speed=speed, particle_mass=particle_mass, share=share, dt=sim.dt)
+    return dict(rows=rows, speed=speed, particle_mass=particle_mass, share=share, dt=sim.dt,
+                engine_energy=np.array(engine_energy))
 
 
 @pytest.mark.taichi
@@ -145,6 +159,11 @@ def test_energy_balance_with_damping(drop):
     # the dissipation have an error of the same order; with ~100 steps per
     # contact that is ~1e-4 of the drop energy (measured: 4.5e-5).  5e-4 is the bound.
     assert np.abs(balance).max() < 5e-4 * drop_energy, np.abs(balance).max() / drop_energy
+    # the engine's energy() (which takes R* of the sphere surface from
+    # breakdem.mesh_bodies) reports the same stored energy as the sum here
+    engine, here = drop["engine_energy"].T
+    assert here.max() > 0.5 * drop_energy
+    np.testing.assert_allclose(engine, here, rtol=1e-12, atol=1e-12 * drop_energy)
 
 
 @pytest.mark.taichi
