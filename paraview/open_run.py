@@ -12,8 +12,9 @@ From a terminal (pvpython, no window needed):
 others: radius_m, fracture_energy_J_kg, damage, generation, family,
 material, id ...).  ``--screenshot`` renders the last time step to a PNG.
 ``--check`` prints, as JSON, every time step of the particle series with
-its particle count and array names, read through ParaView's own readers (the
-output test uses it).
+its particle count and array names, then the time steps and cell counts of
+the surface series, read through ParaView's own readers (the output tests
+use it).
 
 Particles are drawn with the Glyph filter: a sphere of radius 0.5 scaled by
 the array ``diameter_m`` gives each particle its true radius.  The ``walls``
@@ -79,6 +80,24 @@ def check(run_dir):
     return steps
 
 
+def check_surfaces(run_dir):
+    """For each surface series present: its time steps and cell count at each (for tests)."""
+    out = {}
+    for series in ("walls", "striker"):
+        path = os.path.join(run_dir, f"{series}.pvd")
+        if not os.path.isfile(path):
+            continue
+        reader = pv.PVDReader(registrationName=series + "_check", FileName=path)
+        reader.UpdatePipelineInformation()
+        times = list(reader.TimestepValues) if reader.TimestepValues else [0.0]
+        cells = []
+        for time in times:
+            reader.UpdatePipeline(time)
+            cells.append(reader.GetDataInformation().GetNumberOfCells())
+        out[series] = {"times": times, "cells": cells}
+    return out
+
+
 def main(argv):
     parser = argparse.ArgumentParser(description="open a breakdem run in ParaView")
     parser.add_argument("run_dir", nargs="?", default=RUN_DIR)
@@ -90,6 +109,7 @@ def main(argv):
         parser.error("give the run folder (or set BREAKDEM_RUN)")
     if args.check:
         print(json.dumps(check(args.run_dir)))
+        print(json.dumps(check_surfaces(args.run_dir)))
         return 0
     open_run(args.run_dir, color=args.color)
     if args.screenshot:

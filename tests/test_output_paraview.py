@@ -26,7 +26,8 @@ def pvpython_check(run_dir) -> list[dict]:
     result = subprocess.run([PVPYTHON, str(ROOT / "paraview" / "open_run.py"), str(run_dir), "--check"],
                             capture_output=True, text=True, timeout=300, cwd=run_dir)
     assert result.returncode == 0, result.stderr[-3000:]
-    return json.loads(result.stdout.strip().splitlines()[-1])
+    lines = result.stdout.strip().splitlines()
+    return json.loads(lines[-2]), json.loads(lines[-1])
 
 
 @pytest.mark.skipif(PVPYTHON is None, reason="pvpython not installed (apt-get install paraview)")
@@ -39,7 +40,9 @@ def test_paraview_reads_every_time_step(tmp_path):
         snapshots.append(p)
         out.snapshot(t, p, {"walls": [plane_in_box((0, 0, 0), (0, 0, 1), (-1, -1, -1), (2, 2, 2), 0)],
                             "striker": [square((0, 0, 1.2), (0, 0, -1), 0.3, 1)]})
-    steps = pvpython_check(tmp_path)
+    steps, surfaces = pvpython_check(tmp_path)
+    assert surfaces["walls"] == {"times": times, "cells": [1, 1, 1]}
+    assert surfaces["striker"] == {"times": times, "cells": [1, 1, 1]}
     assert [s["time"] for s in steps] == [t for t, _ in read_pvd(tmp_path / "particles.pvd")] == times
     assert [s["points"] for s in steps] == counts
     for step, p in zip(steps, snapshots):
@@ -51,3 +54,22 @@ def test_paraview_reads_every_time_step(tmp_path):
         z_low = (p["position"][:, 2] - p["radius"]).min()
         z_high = (p["position"][:, 2] + p["radius"]).max()
         assert step["glyph_bounds"][4:] == pytest.approx([z_low, z_high], rel=1e-6, abs=1e-7)
+
+
+@pytest.mark.taichi
+@pytest.mark.skipif(PVPYTHON is None, reason="pvpython not installed (apt-get install paraview)")
+def test_paraview_opens_a_real_drop_weight_run(tmp_path, ti_arch):
+    pytest.importorskip("breakdem.simulation", reason="the DEM engine is missing")
+    from breakdem.runner import run_scene
+
+    run_scene(ROOT / "scenes" / "drop_weight_single.toml", out=tmp_path, arch=ti_arch, small=True,
+              progress=False)
+    steps, surfaces = pvpython_check(tmp_path)
+    times = [t for t, _ in read_pvd(tmp_path / "particles.pvd")]
+    assert len(times) >= 5 and [s["time"] for s in steps] == times
+    assert all(s["points"] == 1 and REQUIRED_ARRAYS <= set(s["arrays"]) for s in steps)
+    # the 28.9 mm particle: diameter 2 x 14.45 mm (float32 in ParaView)
+    assert all(s["diameter_range"] == pytest.approx([0.0289, 0.0289], rel=1e-6) for s in steps)
+    # the anvil square at every time; the striker face at every time, moving
+    assert surfaces["walls"]["times"] == times and set(surfaces["walls"]["cells"]) == {1}
+    assert surfaces["striker"]["times"] == times and set(surfaces["striker"]["cells"]) == {1}
