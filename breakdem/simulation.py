@@ -607,7 +607,7 @@ class Simulation:
         nb.bin_particles_by_bucket(P, G, parity)
         n_before = P.n_live[None]
         nb.sort_particles_by_bucket(P, G, parity)
-        sort_wall_history(self.H, G, n_before)
+        sort_wall_history(self.H, self.S, G, n_before)
         total = nb.count_neighbors(P, G, self.L, parity)
         if total > self.L.list_capacity:
             self._grow_list(total)

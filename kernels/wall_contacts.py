@@ -33,12 +33,15 @@ class WallContactHistory:
         g.scalar(self, "work", real, shape)
         g.vector(self, "tangential_force", real, shape)
         g.vector(self, "force", real, shape)          # total force of wall w on particle i [N]
-        g.vector(self, "scratch_vector", real, shape)
-        g.scalar(self, "scratch_real", real, shape)
+        for name in self.vector_names:
+            g.vector(self, "scratch_" + name, real, shape)
+        for name in self.real_names:
+            g.scalar(self, "scratch_" + name, real, shape)
         g.vector(self, "partial", real, (self.max_walls, self.n_chunks))
         g.finalize()
-        self.vector_fields = tuple(getattr(self, n) for n in self.vector_names)
-        self.real_fields = tuple(getattr(self, n) for n in self.real_names)
+        names = self.vector_names + self.real_names
+        self.sorted_fields = tuple(getattr(self, n) for n in names)
+        self.scratch_fields = tuple(getattr(self, "scratch_" + n) for n in names)
 
     vector_names = ("xi", "tangential_force", "force")
     real_names = ("delta_prev", "normal_force_prev", "work")
@@ -121,18 +124,15 @@ def sum_wall_forces_on_bodies(P: ti.template(), S: ti.template(), H: ti.template
 
 
 @ti.kernel
-def sort_wall_history(H: ti.template(), G: ti.template(), n_before_sort: ti.i32):
+def sort_wall_history(H: ti.template(), S: ti.template(), G: ti.template(), n_before_sort: ti.i32):
     """Apply the rebuild's permutation (``G.order``) to the per-(wall, particle) history."""
-    for f in ti.static(H.vector_fields):
-        for w, a in ti.ndrange(H.max_walls, n_before_sort):
-            H.scratch_vector[w, a] = f[w, G.order[a]]
-        for w, a in ti.ndrange(H.max_walls, n_before_sort):
-            f[w, a] = H.scratch_vector[w, a]
-    for f in ti.static(H.real_fields):
-        for w, a in ti.ndrange(H.max_walls, n_before_sort):
-            H.scratch_real[w, a] = f[w, G.order[a]]
-        for w, a in ti.ndrange(H.max_walls, n_before_sort):
-            f[w, a] = H.scratch_real[w, a]
+    for w, a in ti.ndrange(S.n_walls[None], n_before_sort):
+        old = G.order[a]
+        for f, tmp in ti.static(zip(H.sorted_fields, H.scratch_fields)):
+            tmp[w, a] = f[w, old]
+    for w, a in ti.ndrange(S.n_walls[None], n_before_sort):
+        for f, tmp in ti.static(zip(H.sorted_fields, H.scratch_fields)):
+            f[w, a] = tmp[w, a]
 
 
 @ti.kernel

@@ -1,0 +1,58 @@
+"""A bed of 2000 spheres poured into a box comes to rest, reproducibly (bit for bit on the CPU)."""
+
+import numpy as np
+import pytest
+
+EDGE, HEIGHT = 0.022, 0.06
+
+
+def _pour(ti_arch, n_side=10, layers=20):
+    from breakdem.simulation import Simulation
+
+    rng = np.random.default_rng(7)
+    spacing = EDGE / n_side
+    i, j, k = np.meshgrid(np.arange(n_side), np.arange(n_side), np.arange(layers), indexing="ij")
+    centres = (np.stack([i, j, k], axis=-1).reshape(-1, 3) + 0.5) * spacing
+    centres[:, 2] += 0.002
+    centres += rng.uniform(-0.05, 0.05, centres.shape) * spacing
+    radius = rng.uniform(0.85, 1.0, len(centres)) * 0.45 * spacing  # gaps > 0: no initial overlap
+    # skin 0.4 mm (~0.45 r): falling at up to 1 m/s the list then lasts ~10 steps
+    sim = Simulation(arch=ti_arch, capacity=2048, gravity=(0.0, 0.0, -9.81), skin=4.0e-4,
+                     domain=((-0.01, -0.01, -0.01), (EDGE + 0.01, EDGE + 0.01, HEIGHT + 0.01)))
+    glass = sim.add_material("soft glass", 2500.0, 2.0e6, 0.3)
+    sim.set_contact(glass, glass, restitution=0.3, friction=0.5)
+    sim.add_particles(centres, radius, glass)
+    sim.add_box((0.0, 0.0, 0.0), (EDGE, EDGE, HEIGHT), glass)
+    kinetic = []
+    for _ in range(50):
+        sim.run(0.005)
+        kinetic.append(sim.energy()["kinetic_translational"])
+    return sim, np.array(kinetic)
+
+
+@pytest.mark.taichi
+@pytest.mark.slow
+def test_poured_bed_comes_to_rest_inside_the_box_reproducibly(ti_arch):
+    sim, kinetic = _pour(ti_arch)
+    p = sim.particles()
+    # at rest: the kinetic energy fell to < 0.1 % of its peak (the free-fall peak is ~1e-4 J)
+    assert kinetic[-1] < 1e-3 * kinetic.max()
+    # nobody left the box (centres inside by at least 90 % of the radius: overlaps with the walls are ~1 %)
+    r = p["radius"][:, None]
+    x = p["position"]
+    assert np.all(x >= 0.9 * r) and np.all(x[:, :2] <= EDGE - 0.9 * r) and np.all(x[:, 2] <= HEIGHT)
+    assert sim.num_particles == 2000
+    # a sensible bed: solid fraction between loose random packing of frictional spheres and dense packing
+    height = np.max(x[:, 2] + p["radius"])
+    solid = np.sum(4.0 / 3.0 * np.pi * p["radius"] ** 3) / (EDGE * EDGE * height)
+    assert 0.45 < solid < 0.64, solid
+    # the same pour again: the same bed (bit for bit on the CPU: no float atomics, fixed sum orders)
+    sim2, kinetic2 = _pour(ti_arch)
+    p2 = sim2.particles()
+    order, order2 = np.argsort(p["id"]), np.argsort(p2["id"])
+    if ti_arch == "cpu":
+        for key in ("position", "velocity", "angular_velocity", "force", "normal_work_loading"):
+            np.testing.assert_array_equal(p[key][order], p2[key][order2])
+        np.testing.assert_array_equal(kinetic, kinetic2)
+    else:
+        np.testing.assert_allclose(p["position"][order], p2["position"][order2], rtol=0, atol=1e-9)
