@@ -34,6 +34,7 @@ normal stiffness 2 Y* √(R* δ) would be 26 % too high at a given overlap.
 import numpy as np
 import taichi as ti
 
+from .field_group import FieldGroup, real_type
 from .triangle_contacts import TriangleMeshFields
 
 MESH = 1    # wall kinds (``bodies.PLANE`` = 0)
@@ -58,44 +59,54 @@ class MeshWalls:
 
     def __init__(self, meshes=(), first_walls=(), slots=(), reach=0.0, spheres=()):
         self.meshes = list(meshes)
-        self.spheres = list(spheres)
-        self.num_spheres = len(self.spheres)
-        ns = max(1, self.num_spheres)
-        self.sphere_wall = ti.field(ti.i32, shape=ns)
-        self.sphere_center = ti.Vector.field(3, float, shape=ns)
-        self.sphere_radius = ti.field(float, shape=ns)
-        self.n_spheres = ti.field(ti.i32, shape=())
-        self.n_spheres[None] = self.num_spheres
-        for k, (wall, center, radius) in enumerate(self.spheres):
-            self.sphere_wall[k] = int(wall)
-            self.sphere_center[k] = [float(v) for v in center]
-            self.sphere_radius[k] = float(radius)
         self.first_walls = list(first_walls)
         self.slots = list(slots)
+        self.spheres = list(spheres)
         self.num_meshes = len(self.meshes)
-        n = max(1, self.num_meshes)
-        if self.num_meshes:
-            self.triangles = TriangleMeshFields(self.meshes)
-        else:
-            self.triangles = None
-        self.mesh_first_wall = ti.field(ti.i32, shape=n)
-        self.mesh_slots = ti.field(ti.i32, shape=n)
-        self.grid_origin = ti.Vector.field(3, float, shape=n)
-        self.grid_cell = ti.field(float, shape=n)
-        self.grid_dims = ti.Vector.field(3, ti.i32, shape=n)
-        self.grid_base = ti.field(ti.i32, shape=n)
-        self.n_meshes = ti.field(ti.i32, shape=())
-        self.overflow = ti.field(ti.i32, shape=())
-        self.n_meshes[None] = self.num_meshes
-        for m in range(self.num_meshes):
-            self.mesh_first_wall[m] = int(self.first_walls[m])
-            self.mesh_slots[m] = int(self.slots[m])
+        self.num_spheres = len(self.spheres)
         self.reach = float(reach)
-        if self.num_meshes:
-            self._build_grids(self.reach)
+        self.triangles = TriangleMeshFields(self.meshes) if self.num_meshes else None
+        host = self._host_tables()
+        # fields in one FieldsBuilder tree, 0-d ones in Taichi's default tree (the engine's
+        # FieldGroup): fields created one by one after a kernel ran were seen to alias on Vulkan
+        real = real_type()
+        g = self.group = FieldGroup()
+        for name, dtype in (("sphere_wall", ti.i32), ("sphere_radius", real), ("mesh_first_wall", ti.i32),
+                            ("mesh_slots", ti.i32), ("grid_cell", real), ("grid_base", ti.i32),
+                            ("cell_start", ti.i32), ("cell_triangles", ti.i32)):
+            g.scalar(self, name, dtype, host[name].shape[0])
+        for name, dtype in (("sphere_center", real), ("grid_origin", real), ("grid_dims", ti.i32)):
+            g.vector(self, name, dtype, host[name].shape[0])
+        for name in ("n_meshes", "n_spheres", "overflow"):
+            g.scalar(self, name, ti.i32, ())
+        g.finalize()
+        for name, values in host.items():
+            getattr(self, name).from_numpy(values)
+        self.n_meshes[None] = self.num_meshes
+        self.n_spheres[None] = self.num_spheres
+        self.overflow[None] = 0
 
-    def _build_grids(self, reach):
-        """Broad-phase grids for particles of radius ≤ ``reach`` [m] (host, numpy)."""
+    def _host_tables(self):
+        """numpy arrays of every table (each at least one row, so placeholders compile)."""
+        ns, nm = max(1, self.num_spheres), max(1, self.num_meshes)
+        host = dict(sphere_wall=np.full(ns, -1, np.int32), sphere_center=np.zeros((ns, 3)),
+                    sphere_radius=np.ones(ns), mesh_first_wall=np.full(nm, -1, np.int32),
+                    mesh_slots=np.zeros(nm, np.int32), grid_origin=np.zeros((nm, 3)), grid_cell=np.ones(nm),
+                    grid_dims=np.ones((nm, 3), np.int32), grid_base=np.zeros(nm, np.int32),
+                    cell_start=np.zeros(2, np.int32), cell_triangles=np.zeros(1, np.int32))
+        for k, (wall, center, radius) in enumerate(self.spheres):
+            host["sphere_wall"][k] = int(wall)
+            host["sphere_center"][k] = np.asarray(center, dtype=float)
+            host["sphere_radius"][k] = float(radius)
+        for m in range(self.num_meshes):
+            host["mesh_first_wall"][m] = int(self.first_walls[m])
+            host["mesh_slots"][m] = int(self.slots[m])
+        if self.num_meshes:
+            self._build_grids(self.reach, host)
+        return host
+
+    def _build_grids(self, reach, host):
+        """Broad-phase grids for particles of radius ≤ ``reach`` [m] (host, numpy) into ``host``."""
         starts, entries, base = [np.zeros(1, np.int64)], [], 0
         offsets = self.triangles.triangle_offsets if self.num_meshes else [0]
         for m, mesh in enumerate(self.meshes):
@@ -124,17 +135,14 @@ class MeshWalls:
             counts = np.bincount(cell_ids, minlength=int(np.prod(dims)))
             starts.append(np.cumsum(counts) + starts[-1][-1])
             entries.append(tri_ids[order])
-            self.grid_origin[m] = origin.tolist()
-            self.grid_cell[m] = cell
-            self.grid_dims[m] = dims.tolist()
-            self.grid_base[m] = base
+            host["grid_origin"][m] = origin
+            host["grid_cell"][m] = cell
+            host["grid_dims"][m] = dims
+            host["grid_base"][m] = base
             base += int(np.prod(dims))
-        start = np.concatenate(starts).astype(np.int32)
-        entry = np.concatenate(entries).astype(np.int32) if entries else np.zeros(1, np.int32)
-        self.cell_start = ti.field(ti.i32, shape=start.size)
-        self.cell_triangles = ti.field(ti.i32, shape=max(1, entry.size))
-        self.cell_start.from_numpy(start)
-        self.cell_triangles.from_numpy(entry if entry.size else np.zeros(1, np.int32))
+        host["cell_start"] = np.concatenate(starts).astype(np.int32)
+        entry = np.concatenate(entries).astype(np.int32)
+        host["cell_triangles"] = entry if entry.size else np.zeros(1, np.int32)
 
     @ti.func
     def slot_of_wall(self, w):

@@ -15,6 +15,8 @@ the contact forces onto its body.
 import numpy as np
 import taichi as ti
 
+from .field_group import FieldGroup, real_type
+
 FACE = 0
 VERTEX_A, VERTEX_B, VERTEX_C = 1, 2, 3
 EDGE_AB, EDGE_BC, EDGE_CA = 4, 5, 6
@@ -200,20 +202,21 @@ class TriangleMeshFields:
                     vertex_triangles=np.concatenate(vert_tris).astype(np.int32))
         self.host = host
         T = t0
-        self.corners = ti.Vector.field(3, float, shape=(T, 3))
-        self.normals = ti.Vector.field(3, float, shape=T)
-        self.triangle_vertex = ti.field(ti.i32, shape=(T, 3))
-        self.triangle_edge = ti.field(ti.i32, shape=(T, 3))
-        self.tolerance = ti.field(float, shape=T)
-        self.body = ti.field(ti.i32, shape=T)
-        self.edge_offsets = ti.field(ti.i32, shape=host["edge_offsets"].size)
-        self.edge_triangles = ti.field(ti.i32, shape=host["edge_triangles"].size)
-        self.vertex_offsets = ti.field(ti.i32, shape=host["vertex_offsets"].size)
-        self.vertex_triangles = ti.field(ti.i32, shape=host["vertex_triangles"].size)
-        self.corners.from_numpy(host["corners"])
-        for name in ("normals", "triangle_vertex", "triangle_edge", "tolerance", "body", "edge_offsets",
-                     "edge_triangles", "vertex_offsets", "vertex_triangles"):
-            getattr(self, name).from_numpy(host[name])
+        # one FieldsBuilder tree (the engine's FieldGroup): fields created one by one
+        # after a kernel ran were seen to alias on Vulkan
+        real = real_type()
+        g = self.group = FieldGroup()
+        g.vector(self, "corners", real, (T, 3))
+        g.vector(self, "normals", real, T)
+        g.scalar(self, "triangle_vertex", ti.i32, (T, 3))
+        g.scalar(self, "triangle_edge", ti.i32, (T, 3))
+        g.scalar(self, "tolerance", real, T)
+        g.scalar(self, "body", ti.i32, T)
+        for name in ("edge_offsets", "edge_triangles", "vertex_offsets", "vertex_triangles"):
+            g.scalar(self, name, ti.i32, host[name].size)
+        g.finalize()
+        for name, values in host.items():
+            getattr(self, name).from_numpy(values)
 
     @ti.func
     def contact(self, center, radius, t):

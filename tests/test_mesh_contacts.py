@@ -72,3 +72,60 @@ def test_slots_list_the_accepted_contacts_in_triangle_order(ti_arch):
             else:
                 assert got_overlap[w, i] == 0.0
     assert checked > 150
+
+
+@pytest.mark.taichi
+def test_read_out_of_mesh_and_sphere_walls(ti_arch):
+    """slot_geometry (what contacts() reads) on stand-ins of the engine's particle and wall tables."""
+    import taichi as ti
+    from breakdem.kernels.mesh_contacts import MESH, SPHERE, MeshWalls
+
+    from breakdem.kernels.field_group import FieldGroup, real_type
+
+    @ti.data_oriented
+    class Particles:  # the fields of the engine's ParticleState that slot_geometry reads
+        def __init__(self, x, r):
+            g = self.group = FieldGroup()
+            g.vector(self, "x", real_type(), (2, len(r)))
+            g.scalar(self, "radius", real_type(), len(r))
+            g.finalize()
+            self.x.from_numpy(np.stack([x, x]))
+            self.radius.from_numpy(r)
+
+    @ti.data_oriented
+    class Walls:  # the fields of the engine's WallSet that slot_geometry reads
+        def __init__(self, kinds, bodies, displacement):
+            n = len(kinds)
+            g = self.group = FieldGroup()
+            g.scalar(self, "n_walls", ti.i32, ())
+            g.scalar(self, "wall_kind", ti.i32, n)
+            g.scalar(self, "wall_body", ti.i32, n)
+            g.vector(self, "displacement", real_type(), len(displacement))
+            g.finalize()
+            self.n_walls[None] = n
+            self.wall_kind.from_numpy(np.array(kinds, dtype=np.int32))
+            self.wall_body.from_numpy(np.array(bodies, dtype=np.int32))
+            self.displacement.from_numpy(np.array(displacement, dtype=float))
+
+    # wall 0 a plane (not read here), walls 1-2 the cube's slots (body 0, moved by +1 in x),
+    # wall 3 a sphere of radius 0.5 at (0, 3, 0) in body 1's frame (body moved by +1 in z)
+    shift = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    walls = MeshWalls([cube()], [1], [2], reach=0.2, spheres=[(3, (0.0, 3.0, 0.0), 0.5)])
+    S = Walls([0, MESH, MESH, SPHERE], [0, 0, 0, 1], shift)
+    x = np.array([[1.5, 0.5, 1.1], [0.0, 3.0, 1.6], [5.0, 5.0, 5.0]])
+    r = np.array([0.2, 0.15, 0.1])
+    P = Particles(x, r)
+    overlap = np.zeros((4, 3))
+    normal = np.zeros((4, 3, 3))
+    walls.slot_geometry(P, S, 1, 3, overlap, normal)
+    rtol = _tolerance_for_precision()
+    # particle 0 sits 0.1 above the top face of the moved cube: one contact, slot 0
+    assert overlap[1, 0] == pytest.approx(0.1, rel=rtol * 1e3)
+    np.testing.assert_allclose(normal[1, 0], [0, 0, 1], atol=rtol * 10)
+    # particle 1 is 0.6 above the sphere's centre: δ = 0.15 + 0.5 − 0.6
+    assert overlap[3, 1] == pytest.approx(0.05, rel=rtol * 1e3)
+    np.testing.assert_allclose(normal[3, 1], [0, 0, 1], atol=rtol * 10)
+    # nothing else touches: no second cube slot, no plane read-out, particle 2 far away
+    mask = np.ones_like(overlap, dtype=bool)
+    mask[1, 0] = mask[3, 1] = False
+    assert np.all(overlap[mask] <= 0.0)
