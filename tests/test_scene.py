@@ -264,14 +264,9 @@ def test_loading_a_scene_does_not_import_taichi():
 
 
 def _validate_cli(argv, capsys):
-    import argparse
+    from breakdem.cli import main
 
-    from breakdem import cli_run
-
-    parser = argparse.ArgumentParser()
-    cli_run.add_validate_arguments(parser)
-    args = parser.parse_args(argv)
-    code = args.func(args)
+    code = main(["validate"] + argv)
     return code, capsys.readouterr()
 
 

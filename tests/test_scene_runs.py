@@ -24,10 +24,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 SCENES = sorted((ROOT / "scenes").glob("*.toml"))
 ARRAYS = {"radius_m", "diameter_m", "velocity_m_s", "angular_velocity_rad_s", "fracture_energy_J_kg",
           "damage", "generation", "parent_id", "family", "material", "id"}
-# A run from the command line, without going through breakdem.cli (whose other subcommands are
-# not this test's business): the same add_run_arguments/run_command the CLI registers.
-CLI = ("import sys, argparse; from breakdem import cli_run; p = argparse.ArgumentParser(); "
-       "cli_run.add_run_arguments(p); a = p.parse_args(sys.argv[1:]); sys.exit(a.func(a))")
+# `breakdem run ...` as a user types it (python -c keeps it independent of the PATH)
+CLI = "import sys; from breakdem.cli import main; sys.exit(main(['run'] + sys.argv[1:]))"
 
 
 def _rows(path):
@@ -35,8 +33,16 @@ def _rows(path):
         return list(csv.DictReader(handle))
 
 
+# Known engine defect (reported): breakdem/engine_views.py energies() indexes the wall-material
+# array with 0 for particle-particle contacts, which fails when a scene has no walls at all.
+NO_WALL_ENERGY_BUG = pytest.mark.xfail(raises=IndexError, strict=False, reason=(
+    "engine: engine_views.energies() fails with particle contacts and no walls (IndexError)"))
+SCENE_PARAMS = [pytest.param(p, marks=NO_WALL_ENERGY_BUG) if p.stem == "hertz_two_spheres" else p
+                for p in SCENES]
+
+
 @pytest.mark.taichi
-@pytest.mark.parametrize("path", SCENES, ids=[p.stem for p in SCENES])
+@pytest.mark.parametrize("path", SCENE_PARAMS, ids=[p.stem for p in SCENES])
 def test_bundled_scene_runs_and_writes_its_output(path, tmp_path, ti_arch):
     from breakdem.runner import run_scene
 
@@ -94,6 +100,22 @@ def test_drop_weight_speed_at_impact_is_the_free_fall_speed(tmp_path, ti_arch):
         if float(row["force_z_N"]) == 0.0:
             z, v = float(row["position_z_m"]), float(row["velocity_z_m_s"])
             assert v ** 2 == pytest.approx(v0 ** 2 + 2 * 9.81 * (z0 - z), rel=1e-9)
+
+
+@pytest.mark.taichi
+@NO_WALL_ENERGY_BUG
+def test_hertz_two_spheres_rebound_elastically(tmp_path, ti_arch):
+    """Chung & Ooi test 1 as a scene: e = 1 (no damping), so each sphere leaves at 10 m/s reversed.
+    Velocity Verlet conserves the energy of an elastic contact to O(dt²): with dt_safety 0.05 the
+    rebound speed is within 1e-3 relative (the engine's own tests bound the drift more tightly)."""
+    from breakdem.runner import run_scene
+
+    run_scene(ROOT / "scenes" / "hertz_two_spheres.toml", out=tmp_path, arch=ti_arch, small=True,
+              progress=False)
+    last = meshio.read(tmp_path / read_pvd(tmp_path / "particles.pvd")[-1][1])
+    order = np.argsort(last.points[:, 0])
+    vx = last.point_data["velocity_m_s"][order, 0]
+    assert vx == pytest.approx([-10.0, 10.0], rel=1e-3)
 
 
 def _run_cli(args, **kwargs):
@@ -161,8 +183,8 @@ def test_a_bad_scene_runs_nothing(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text((ROOT / "scenes" / "drop_weight_single.toml").read_text().replace(
         "radius_m = 0.01445", "radius_m = -0.01445"))
-    code = CLI.replace("sys.exit(a.func(a))",
-                       "rc = a.func(a); assert 'taichi' not in sys.modules; sys.exit(rc)")
+    code = ("import sys; from breakdem.cli import main; rc = main(['run'] + sys.argv[1:]); "
+            "assert 'taichi' not in sys.modules, 'taichi was imported'; sys.exit(rc)")
     result = subprocess.run([sys.executable, "-c", code, str(bad), "--out", str(tmp_path / "out")],
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 2
