@@ -694,6 +694,7 @@ def main(argv=None):
     ap.add_argument("--sizes", type=int, nargs="+", default=[20, 40], help="lattice edges nside (N = nside³)")
     ap.add_argument("--phases", nargs="+", default=["early", "dense"], choices=("early", "dense"))
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--first-repeat", type=int, default=1, help="first repeat number (append repeats to --out)")
     ap.add_argument("--dense-repeats", type=int, nargs="+", default=None,
                     help="dense repeats per size, in --sizes order (default: --repeats)")
     ap.add_argument("--early-only-sizes", type=int, nargs="*", default=[],
@@ -718,7 +719,7 @@ def main(argv=None):
     if not a.report_only:
         dense_repeats = dict(zip(a.sizes, a.dense_repeats or [a.repeats] * len(a.sizes)))
         sizes = list(a.sizes) + [s for s in a.early_only_sizes if s not in a.sizes]
-        for rep in range(1, a.repeats + 1):
+        for rep in range(a.first_repeat, a.repeats + 1):
             for nside in sizes:
                 for phase in a.phases:
                     if phase == "dense" and (nside not in dense_repeats or rep > dense_repeats[nside]):
