@@ -42,7 +42,7 @@ class BreakageParameters:
         g = self.group = FieldGroup()
         m = MAX_BREAKAGE_MATERIALS
         g.scalar(self, "breakable", ti.i32, m)
-        for name in ("E_inf", "d0", "phi", "test_energy_share", "sigma", "Emax_over_E50", "gamma", "A",
+        for name in ("density", "E_inf", "d0", "phi", "test_energy_share", "sigma", "Emax_over_E50", "gamma", "A",
                      "b_prime", "k", "kappa"):
             g.scalar(self, name, real, m)
         g.scalar(self, "seed", ti.u32, ())
@@ -60,7 +60,9 @@ class BreakageState:
     ``in_event``, ``peak_force`` [N] (largest ΣF_n of the event),
     ``work_at_last_check`` [J] (to see whether loading goes on),
     ``will_break`` (eEk reached E; replaced at the end of loading),
-    ``event_count`` (events evaluated), ``surface_mass_lost`` [kg] (Eq. 15,
+    ``event_count`` (events evaluated), ``last_event_energy`` eEk and
+    ``last_event_fracture_energy`` E before it [J/kg] of the last evaluated
+    event, ``surface_mass_lost`` [kg] (Eq. 15,
     summed per particle so the total needs no float atomics),
     ``material_of_id``.  The broken list (slot, id, eEk, E, t10) is filled
     through an integer atomic counter; the host sorts it by id.
@@ -73,7 +75,8 @@ class BreakageState:
         cap = self.id_capacity
         for name in ("in_event", "will_break", "event_count", "material_of_id"):
             g.scalar(self, name, ti.i32, cap)
-        for name in ("peak_force", "work_at_last_check", "surface_mass_lost"):
+        for name in ("peak_force", "work_at_last_check", "surface_mass_lost", "last_event_energy",
+                     "last_event_fracture_energy"):
             g.scalar(self, name, real, cap)
         g.scalar(self, "n_broken", ti.i32, ())
         g.scalar(self, "broken_slot", ti.i32, cap)
@@ -83,7 +86,7 @@ class BreakageState:
         g.finalize()
 
     names = ("in_event", "will_break", "event_count", "material_of_id", "peak_force", "work_at_last_check",
-             "surface_mass_lost")
+             "surface_mass_lost", "last_event_energy", "last_event_fracture_energy")
 
 
 # ---------------------------------------------------------------------------
@@ -254,7 +257,9 @@ def evaluate_breakage(P: ti.template(), G: ti.template(), L: ti.template(), S: t
         if P.alive[i] == 1 and M.breakable[m] == 1:
             pid = P.id[i]
             B.material_of_id[pid] = m
-            size = 2.0 * P.radius[i]
+            # size: the mass-equivalent diameter (= 2 r, except for a fragment whose contact
+            # radius was reduced to avoid a sibling overlap)
+            size = ti.pow(6.0 * P.mass[i] / (3.141592653589793 * M.density[m]), 1.0 / 3.0)
             if P.fracture_energy[i] <= 0.0:
                 u = counter_uniform(M.seed[None], pid, 0)
                 e50 = median_fracture_energy(size, M.E_inf[m], M.d0[m], M.phi[m], M.test_energy_share[m])
@@ -287,8 +292,11 @@ def evaluate_breakage(P: ti.template(), G: ti.template(), L: ti.template(), S: t
                     B.in_event[pid] = NO_EVENT
                 elif ended:
                     if energy >= M.min_event_energy[None]:
+                        B.last_event_energy[pid] = energy
+                        B.last_event_fracture_energy[pid] = E
                         D = damage(energy / E, M.gamma[m], M.damage_tolerance[None])
-                        P.fracture_energy[i] = E * (1.0 - D)                 # Eq. 11
+                        # Eq. 11; kept > 0 (0 means "not assigned yet") should D round to 1
+                        P.fracture_energy[i] = ti.max(E * (1.0 - D), E * 1e-30)
                         P.damage[i] = 1.0 - (1.0 - P.damage[i]) * (1.0 - D)  # accumulated
                         xi = surface_mass_loss(size, energy, M.kappa[m])
                         if xi > 0.0:

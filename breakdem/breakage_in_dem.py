@@ -1,0 +1,543 @@
+"""Breakage inside the DEM (Tavares 2022): stressing events, damage, replacement by progeny.
+
+:class:`DemBreakage` attaches the Tavares model to a :class:`breakdem.simulation.Simulation`.
+Every ``interval`` steps it launches :func:`breakdem.kernels.breakage.evaluate_breakage`
+and replaces the particles that broke.  The definitions it implements:
+
+Fracture energy at creation
+    A breakable particle without one (``fracture_energy`` = 0: a feed
+    particle, or a fragment just created) gets E = F⁻¹(u) of Eqs. 7-8 with
+    the median of Eq. 10 for its own diameter, u = :func:`counter_uniform`
+    (seed, particle id, 0).  Eq. 10 takes the factor 1/(1 + kp/ks) of the
+    device the parameters were measured with (``test_surface``, steel by
+    default), the same e the engine gives a particle against such a surface
+    (the compliance split of the contact table, Eq. 9), so that in a
+    particle–steel contact the share cancels in eEk/E as in the test.
+
+Stressing event
+    A particle's event starts at the first check where its accumulated
+    normal loading work W (``normal_work_loading``: its compliance share,
+    Eq. 9, of F_n dδ over every step in which a contact of it loaded, the
+    DEM counterpart of Eq. 5) is above zero.  Its specific energy is
+    eEk = W / m.  The event ends at the first check where the particle's
+    total normal force ΣF_n (pairs + walls, last step) is at most
+    ``end_fraction`` (0.1) of the event's peak, which includes "no contact
+    left": one collision ends as the particle leaves; a bed loading-
+    unloading cycle with several contacts ends when the load has gone.
+    At the end W is reset to 0.
+
+Outcomes
+    - Body breakage: as soon as eEk ≥ E at a check during the event.  With
+      ``replace_at = "fracture"`` (default) the particle is replaced at that
+      check: E is the energy absorbed up to fracture (Eq. 5), so eEk at
+      replacement is E plus what one check interval adds; its progeny take
+      the rest of the event's load and can break again.  With
+      ``replace_at = "end_of_loading"`` it is replaced at the first check
+      where its loading work stopped growing (or the event ended), with eEk
+      the whole loading work: the single-event reading of Eq. 21 used by the
+      model's batch form (Eq. 23).  t10 = Eq. 21 at that eEk and E.
+    - Otherwise, at the end of the event, when eEk ≥ ``min_event_energy``:
+      D from Eq. 12 and E ← E (1 − D) (Eq. 11); ``damage`` keeps
+      1 − Π(1 − D); surface breakage Eq. 15: mass m ← m (1 − ξ), radius
+      r (1 − ξ)^(1/3), inertia 0.4 m r², and the mass lost kept per particle
+      (fines with Eq. 19's distribution).  The mass change is applied when
+      the load has dropped (event end): shrinking the radius only lowers the
+      overlaps, so it cannot release elastic energy into a contact (tested).
+    - Minimum event energy: events with eEk below it are dropped unevaluated
+      (speed only; the model has no threshold).  The damage skipped per
+      event is at most D(e_min/E), which ``skipped_damage_bound`` reports.
+
+Replacement (host, at the check where the particle broke)
+    Progeny sizes for the t10 from a :class:`ProgenyFamilyTable` (nearest
+    grid t10) or built for the exact t10 (``families = "on_the_fly"``),
+    cut at ``min_resolved_diameter`` and capped at ``max_progeny_per_parent``
+    and by ``max_particles`` (the rest: fines).  Placed inside the parent
+    shrunk by the parent's current deepest overlap (bounded by
+    max δ/r_min × R), rotated by a random rotation drawn from
+    ``numpy.random.default_rng([seed, parent id])``: no fragment starts in
+    contact with the walls, striker or neighbours that were loading the
+    parent, whose contact forces end with it.  Velocities v + ω × s (rigid
+    motion, :mod:`breakdem.breakage.kinematics`); masses exactly m (D/d)³ of
+    the family, fines = the exact remainder (added with their distribution
+    to a :class:`FinesAccumulator`), so resolved + fines = parent; momentum
+    conserved, ΔKE = ½ ωᵀ (I_family − I_p) ω.  Siblings' initial overlaps
+    are handed to the engine to neutralise (``Simulation.add_sibling_overlaps``,
+    ratchet of :mod:`breakdem.breakage.placement`) where the engine has it;
+    otherwise ``unneutralised_sibling_pairs`` counts them.  Fragments get
+    generation + 1, parent id, family = parent id, fresh fracture energies
+    at the next check (they can break again).
+
+Determinism: all random numbers are keyed by (seed, particle id), and the
+broken particles of a check are processed in id order, so a run does not
+depend on thread order.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from breakdem.breakage.family_table import ProgenyFamilyTable, ScaledFamily
+from breakdem.breakage.fines import FinesAccumulator
+from breakdem.breakage.kinematics import fragment_velocities
+from breakdem.breakage.placement import allowed_radius, place_fragments, sibling_overlaps
+from breakdem.breakage.progeny import fragment_sizes, material_distribution
+from breakdem.model.damage import DAMAGE_TOLERANCE, damage
+from breakdem.model.fracture_energy import (STEEL_POISSON_RATIO, STEEL_YOUNG_MODULUS, energy_share,
+                                            stiffness_ratio)
+from breakdem.model.sieves import root2_series
+
+REPLACE_AT = {"fracture": 0, "end_of_loading": 1}
+FAMILY_SOURCES = ("table", "on_the_fly")
+REFERENCE = ("Tavares (2022) KONA 39, 62-83: Eqs. 7-10 (fracture energy), 11-12 (damage), "
+             "15/19 (surface breakage), 16-18/21 (progeny)")
+
+
+# ---------------------------------------------------------------------------
+# numpy twin of the kernel's counter-based random numbers
+# ---------------------------------------------------------------------------
+def hash_u32(x):
+    """Chris Wellons' ``lowbias32`` (twin of :func:`breakdem.kernels.breakage.hash_u32`)."""
+    h = np.asarray(x).astype(np.uint32)
+    with np.errstate(over="ignore"):
+        h = h ^ (h >> np.uint32(16))
+        h = h * np.uint32(0x7FEB352D)
+        h = h ^ (h >> np.uint32(15))
+        h = h * np.uint32(0x846CA68B)
+        h = h ^ (h >> np.uint32(16))
+    return h
+
+
+def counter_uniform(seed, particle_id, counter):
+    """Uniform number in (0, 1) keyed by (seed, id, counter) (twin of the kernel's)."""
+    with np.errstate(over="ignore"):
+        key = hash_u32(np.asarray(seed).astype(np.uint32) ^ hash_u32(particle_id))
+        c = np.asarray(counter).astype(np.uint32) * np.uint32(2)
+        high = hash_u32(key ^ hash_u32(c))
+        low = hash_u32(key ^ hash_u32(c + np.uint32(1)))
+    return ((high >> np.uint32(5)).astype(np.float64) * 67108864.0
+            + (low >> np.uint32(6)).astype(np.float64) + 0.5) / 9007199254740992.0
+
+
+def skipped_damage_bound(min_event_energy, fracture_energy, gamma):
+    """Largest damage an event below ``min_event_energy`` [J/kg] would have done (Eq. 12 at e_min/E)."""
+    return float(damage(min(float(min_event_energy) / float(fracture_energy), 1.0), gamma))
+
+
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class BreakageEvent:
+    """One body-breakage event (SI): time [s], parent id, diameter [m], mass [kg],
+    eEk and E [J/kg], t10 (fraction, Eq. 21), progeny count, fines mass [kg],
+    generation of the parent, material id, family t10 (the grid value used)."""
+
+    time: float
+    particle_id: int
+    diameter: float
+    mass: float
+    energy: float
+    fracture_energy: float
+    t10: float
+    progeny: int
+    fines_mass: float
+    generation: int
+    material: int
+    t10_family: float
+    progeny_ids: tuple = ()
+    velocity: tuple = (0.0, 0.0, 0.0)            # parent's v and ω at replacement
+    angular_velocity: tuple = (0.0, 0.0, 0.0)
+    kinetic_energy_before: float = 0.0           # [J] parent; after: fragments + fines at v
+    kinetic_energy_after: float = 0.0
+
+
+@dataclass
+class BreakageSettings:
+    """Scene settings of breakage (SI).
+
+    ``min_resolved_diameter`` [m], ``max_progeny_per_parent``, ``max_particles``
+    (None: no cap), ``min_event_energy`` [J/kg], ``end_fraction`` of the peak
+    ΣF_n that ends an event, ``replace_at`` ("fracture" | "end_of_loading"),
+    ``interval`` steps between checks, ``families`` ("table" | "on_the_fly"),
+    ``t10_grid`` of the table (fractions; default 40 values from 0.5 % to A),
+    ``bins_per_decade`` of the progeny series, ``sieves`` [m] of the fines and
+    product distribution (default √2 series from the largest particle down
+    to d_min/64), ``test_surface`` (Young's modulus [Pa], Poisson ratio) of
+    the device the Eq. 10 parameters were measured with.
+    """
+
+    min_resolved_diameter: float
+    max_progeny_per_parent: int = 20
+    max_particles: int | None = None
+    min_event_energy: float = 0.0
+    end_fraction: float = 0.1
+    replace_at: str = "fracture"
+    interval: int = 1
+    families: str = "table"
+    t10_grid: np.ndarray | None = None
+    bins_per_decade: int = 20
+    sieves: np.ndarray | None = None
+    test_surface: tuple = (STEEL_YOUNG_MODULUS, STEEL_POISSON_RATIO)
+
+    def check(self):
+        problems = []
+        if not (self.min_resolved_diameter > 0.0 and math.isfinite(self.min_resolved_diameter)):
+            problems.append(f"min_resolved_diameter must be > 0 m, got {self.min_resolved_diameter!r}")
+        if not (isinstance(self.max_progeny_per_parent, (int, np.integer)) and self.max_progeny_per_parent >= 1):
+            problems.append(f"max_progeny_per_parent must be an integer >= 1, got {self.max_progeny_per_parent!r}")
+        if self.max_particles is not None and not (self.max_particles >= 1):
+            problems.append(f"max_particles must be >= 1 or None, got {self.max_particles!r}")
+        if not (self.min_event_energy >= 0.0):
+            problems.append(f"min_event_energy must be >= 0 J/kg, got {self.min_event_energy!r}")
+        if not (0.0 <= self.end_fraction < 1.0):
+            problems.append(f"end_fraction must lie in [0, 1), got {self.end_fraction!r}")
+        if self.replace_at not in REPLACE_AT:
+            problems.append(f"replace_at must be one of {sorted(REPLACE_AT)}, got {self.replace_at!r}")
+        if not (isinstance(self.interval, (int, np.integer)) and self.interval >= 1):
+            problems.append(f"interval must be an integer >= 1 (steps), got {self.interval!r}")
+        if self.families not in FAMILY_SOURCES:
+            problems.append(f"families must be one of {FAMILY_SOURCES}, got {self.families!r}")
+        if problems:
+            raise ValueError("breakage settings: " + "; ".join(problems))
+
+
+@dataclass
+class _MaterialModel:
+    material: object          # breakdem.materials.Material
+    table: ProgenyFamilyTable | None = None
+    surface_products: tuple | None = None   # (dA, λ) where κ > 0
+
+
+class DemBreakage:
+    """The Tavares model attached to a simulation (see the module docstring).
+
+    ``sim``: a :class:`breakdem.simulation.Simulation` whose particles are
+    in place; ``materials``: {engine material id: :class:`breakdem.materials.Material`}
+    for the breakable materials (others never break); ``settings``: a
+    :class:`BreakageSettings`; ``seed``: drives every random number
+    (default ``sim.seed``).  Advance with :meth:`step` / :meth:`run`
+    instead of ``sim.step``.
+    """
+
+    def __init__(self, sim, materials, settings: BreakageSettings, seed=None):
+        from breakdem.kernels.breakage import MAX_BREAKAGE_MATERIALS, BreakageParameters
+
+        settings.check()
+        self.sim = sim
+        self.settings = settings
+        self.seed = int(sim.seed if seed is None else seed) & 0xFFFFFFFF
+        self.models: dict[int, _MaterialModel] = {}
+        self.event_log: list[BreakageEvent] = []
+        self.unneutralised_sibling_pairs = 0
+        self.fines_body_mass = 0.0
+        self.damage_events = 0
+        from breakdem.kernels.field_group import acquire
+
+        # containers from the engine's pool (compiled kernels are reused), given back with this object
+        self._held = []
+        weakref.finalize(self, _release_all, self._held)
+        self.M = acquire(BreakageParameters)
+        self._held.append(self.M)
+        self.B = None
+        parts = sim.particles()
+        top = float(parts["radius"].max() * 2.0) if len(parts["radius"]) else 1.0
+        sieves = settings.sieves
+        if sieves is None:
+            sieves = root2_series(top * (1.0 + 1e-9), settings.min_resolved_diameter / 64.0)
+        self.fines = FinesAccumulator(sieves)
+        M = self.M
+        M.seed[None] = self.seed
+        M.min_event_energy[None] = float(settings.min_event_energy)
+        M.end_fraction[None] = float(settings.end_fraction)
+        M.replace_at[None] = REPLACE_AT[settings.replace_at]
+        M.damage_tolerance[None] = DAMAGE_TOLERANCE if sim.precision == "f64" else 1e-6
+        for material_id, material in materials.items():
+            m = int(material_id)
+            if not 0 <= m < MAX_BREAKAGE_MATERIALS:
+                raise ValueError(f"material id must lie in 0..{MAX_BREAKAGE_MATERIALS - 1}, got {material_id!r}")
+            values = material.require("E_inf", "d0", "phi", "sigma", "gamma", "A", "b_prime", "k")
+            E_inf, d0, phi, sigma, gamma, A, b_prime, k = values
+            kappa = material.kappa or 0.0
+            surface = material.require("dA", "lambda_") if kappa > 0.0 else None
+            ratio = stiffness_ratio(sim._materials[m].young_modulus, sim._materials[m].poisson_ratio,
+                                    *settings.test_surface)
+            M.breakable[m] = 1
+            M.density[m] = sim._materials[m].density
+            M.E_inf[m], M.d0[m], M.phi[m] = E_inf, d0, phi
+            M.test_energy_share[m] = float(energy_share(ratio))
+            M.sigma[m], M.gamma[m], M.A[m], M.b_prime[m], M.k[m] = sigma, gamma, A, b_prime, k
+            emax = material.Emax_over_E50
+            M.Emax_over_E50[m] = 0.0 if emax is None or math.isinf(emax) else float(emax)
+            M.kappa[m] = kappa
+            model = _MaterialModel(material, surface_products=surface)
+            if settings.families == "table":
+                model.table = self._build_table(material, parts, m)
+            self.models[m] = model
+        self.initial_mass = self.total_mass()
+
+    # ------------------------------------------------------------------
+    def _build_table(self, material, parts, m):
+        s = self.settings
+        of_material = parts["material"] == m
+        d_max = float(2.0 * parts["radius"][of_material].max()) if np.any(of_material) else 1.0
+        grid = s.t10_grid
+        if grid is None:
+            grid = np.linspace(0.005, min(float(material.A), 0.99), 40)
+        x_min = min(s.min_resolved_diameter / d_max, 0.5)
+        return ProgenyFamilyTable.for_material(material, grid, x_min, int(s.max_progeny_per_parent),
+                                               bins_per_decade=s.bins_per_decade, seed=self.seed)
+
+    def _ensure_state(self):
+        """Per-id state covering every id the engine has handed out (grows by copy)."""
+        from breakdem.kernels.breakage import BreakageState
+        from breakdem.kernels.field_group import acquire, copy_into, release
+
+        needed = int(self.sim.P.next_id[None])
+        if self.B is not None and self.B.id_capacity >= needed:
+            return
+        # power-of-two sizes from the container pool: a new run of a similar size reuses the
+        # compiled kernels (kernels/field_group.py)
+        size = 1 << max(12, int(math.ceil(math.log2(2 * max(needed, 1)))))
+        new = acquire(BreakageState, size)
+        if self.B is not None:
+            copy_into(self.B, new, BreakageState.names)
+            release(self.B)
+            self._held.remove(self.B)
+        self._held.append(new)
+        self.B = new
+
+    # ------------------------------------------------------------------
+    def step(self, n=1):
+        """Advance ``n`` steps, checking for breakage every ``interval`` steps (and at the end)."""
+        n = int(n)
+        interval = self.settings.interval
+        while n > 0:
+            k = min(interval, n)
+            self.sim.step(k)
+            n -= k
+            self.evaluate()
+
+    def run(self, duration):
+        """Advance by ``duration`` seconds (whole steps)."""
+        self.step(max(1, int(round(float(duration) / self.sim.dt))))
+
+    def evaluate(self):
+        """One check: events, damage, surface loss (kernel), then replacement of the broken."""
+        from breakdem.kernels.breakage import evaluate_breakage
+
+        sim = self.sim
+        if sim._dirty:
+            sim._set_up()
+        self._ensure_state()
+        evaluate_breakage(sim.P, sim.G, sim.L, sim.S, sim.H, self.M, self.B)
+        broken = int(self.B.n_broken[None])
+        if broken:
+            self._replace(broken)
+            self.B.n_broken[None] = 0
+
+    # ------------------------------------------------------------------
+    def _family(self, model, material_id, t10, parent_diameter, parent_mass, margin, rng, cap):
+        s = self.settings
+        d, m = parent_diameter, parent_mass
+        rotation = _random_rotation(rng)
+        if s.families == "table":
+            plain = model.table.scaled(t10, d, m, s.min_resolved_diameter, max_fragments=cap)
+            if plain.count:
+                margin = min(margin, 0.5 * d - float(plain.radii.max()))
+            return model.table.scaled(t10, d, m, s.min_resolved_diameter, margin=max(margin, 0.0),
+                                      rotation=rotation, max_fragments=cap)
+        distribution = material_distribution(model.material, t10, d)
+        sizes = fragment_sizes(d, m, distribution, s.min_resolved_diameter, cap,
+                               bins_per_decade=s.bins_per_decade)
+        radii = sizes.diameters / 2.0
+        if radii.size:
+            margin = min(margin, 0.5 * d - float(radii.max()))
+            offsets = place_fragments(radii, 0.5 * d, margin=max(margin, 0.0), rng=rng) @ rotation.T
+        else:
+            offsets = np.zeros((0, 3))
+        pairs, overlaps = sibling_overlaps(offsets, radii) if radii.size else (np.zeros((0, 2), int), np.zeros(0))
+        return ScaledFamily(
+            parent_diameter=d, parent_mass=m, t10_requested=float(t10), t10_family=float(t10),
+            offsets=offsets, diameters=sizes.diameters, masses=sizes.masses, fines_mass=sizes.fines_mass,
+            fines_lump_diameters=sizes.fines_lump_diameters, fines_lump_masses=sizes.fines_lump_masses,
+            fines_below_cut=sizes.fines_below_cut, cut_diameter=sizes.cut_diameter, cut_raised=False,
+            built_on_the_fly=True, cap_reached=sizes.cap_reached, sibling_pairs=pairs,
+            sibling_overlaps=overlaps)
+
+    def _replace(self, count):
+        sim, B, P = self.sim, self.B, self.sim.P
+        slots = B.broken_slot.to_numpy()[:count]
+        energy = B.broken_energy.to_numpy()[:count]
+        fracture = B.broken_fracture_energy.to_numpy()[:count]
+        t10 = B.broken_t10.to_numpy()[:count]
+        ids = P.id.to_numpy()[slots].astype(np.int64)
+        order = np.argsort(ids, kind="stable")
+        x = P.x.to_numpy()[sim._parity]
+        v, w = P.v.to_numpy(), P.w.to_numpy()
+        mass = P.mass.to_numpy()
+        material, generation = P.material.to_numpy(), P.generation.to_numpy()
+        radius = self._mass_equivalent_radius(mass, material)
+        ratio = P.max_overlap_ratio.to_numpy()
+        live = sim.num_particles
+        cap_total = self.settings.max_particles
+        new = {k: [] for k in ("position", "radius", "true_radius", "mass", "velocity", "angular_velocity", "material",
+                               "generation", "parent_id")}
+        families = []
+        for k in order:
+            i = int(slots[k])
+            pid = int(ids[k])
+            m_id = int(material[i])
+            model = self.models[m_id]
+            R, m = float(radius[i]), float(mass[i])
+            cap = int(self.settings.max_progeny_per_parent)
+            if cap_total is not None:
+                cap = max(0, min(cap, int(cap_total) - (live - 1)))
+            rng = np.random.default_rng([self.seed, pid])
+            family = self._family(model, m_id, float(t10[k]), 2.0 * R, m, float(ratio[i]) * R, rng, cap)
+            kin = fragment_velocities(v[i], w[i], m, R, family.offsets, family.masses, family.radii,
+                                      family.fines_mass)
+            self.fines.add_family_fines(family, material_distribution(model.material, family.t10_family, 2.0 * R))
+            self.fines_body_mass = math.fsum([self.fines_body_mass, family.fines_mass])
+            live += family.count - 1
+            n = family.count
+            new["position"].append(x[i] + family.offsets)
+            contact = family.radii
+            if family.sibling_pairs.size and not hasattr(sim, "add_sibling_overlaps"):
+                contact = contact_radii_without_sibling_overlaps(family.offsets, family.radii,
+                                                                 family.sibling_pairs)
+                self.unneutralised_sibling_pairs += int(len(family.sibling_overlaps))
+            new["radius"].append(contact)
+            new["true_radius"].append(family.radii)
+            new["mass"].append(family.masses)
+            new["velocity"].append(kin.velocities)
+            new["angular_velocity"].append(kin.angular_velocities)
+            new["material"].append(np.full(n, m_id))
+            new["generation"].append(np.full(n, int(generation[i]) + 1))
+            new["parent_id"].append(np.full(n, pid))
+            families.append((family, pid, i, k, kin))
+        sim.remove_particles(ids[order])
+        arrays = {key: np.concatenate(value) if value else np.zeros(0) for key, value in new.items()}
+        total = arrays["radius"].size
+        new_ids = np.zeros(0, dtype=np.int64)
+        if total:
+            first_slot = int(P.n_live[None])
+            new_ids = sim.add_particles(arrays["position"].reshape(-1, 3), arrays["radius"],
+                                        arrays["material"].astype(np.int64),
+                                        arrays["velocity"].reshape(-1, 3),
+                                        arrays["angular_velocity"].reshape(-1, 3))
+            P = sim.P   # add_particles may have grown the buffers
+            sl = slice(first_slot, first_slot + total)
+            for name, value in (("mass", arrays["mass"]),
+                                ("inertia", 0.4 * arrays["mass"] * arrays["true_radius"] ** 2),
+                                ("generation", arrays["generation"]), ("parent_id", arrays["parent_id"]),
+                                ("family", arrays["parent_id"])):
+                f = getattr(P, name)
+                a = f.to_numpy()
+                a[sl] = value
+                f.from_numpy(a)
+        start = 0
+        for family, pid, i, k, kin in families:
+            n = family.count
+            fragment_ids = new_ids[start:start + n]
+            if family.sibling_pairs.size and hasattr(sim, "add_sibling_overlaps"):
+                sim.add_sibling_overlaps(fragment_ids[family.sibling_pairs[:, 0]],
+                                         fragment_ids[family.sibling_pairs[:, 1]], family.sibling_overlaps)
+            start += n
+            self.event_log.append(BreakageEvent(
+                time=sim.time, particle_id=pid, diameter=2.0 * float(radius[i]), mass=float(mass[i]),
+                energy=float(energy[k]), fracture_energy=float(fracture[k]), t10=float(t10[k]),
+                progeny=n, fines_mass=float(family.fines_mass), generation=int(generation[i]),
+                material=int(material[i]), t10_family=float(family.t10_family),
+                progeny_ids=tuple(int(j) for j in fragment_ids), velocity=tuple(v[i].tolist()),
+                angular_velocity=tuple(w[i].tolist()), kinetic_energy_before=kin.kinetic_energy_before,
+                kinetic_energy_after=kin.kinetic_energy_after))
+
+    # ------------------------------------------------------------------
+    # read-out
+    # ------------------------------------------------------------------
+    def _mass_equivalent_radius(self, mass, material):
+        density = np.array([m.density for m in self.sim._materials])[np.asarray(material)]
+        return np.cbrt(3.0 * np.asarray(mass) / (4.0 * math.pi * density))
+
+    def sizes(self):
+        """(ids, mass-equivalent diameters [m], masses [kg]) of the live particles."""
+        parts = self.sim.particles()
+        return parts["id"], 2.0 * self._mass_equivalent_radius(parts["mass"], parts["material"]), parts["mass"]
+
+    def last_events(self, ids):
+        """Per particle id: (events evaluated, eEk [J/kg] and E before it [J/kg] of the last one)."""
+        ids = np.asarray(ids, dtype=np.int64)
+        B = self.B
+        return (B.event_count.to_numpy()[ids], B.last_event_energy.to_numpy()[ids],
+                B.last_event_fracture_energy.to_numpy()[ids])
+
+    def surface_mass_lost(self):
+        """{material id: mass [kg] lost by surface breakage (Eq. 15) so far}."""
+        if self.B is None:
+            return {m: 0.0 for m in self.models}
+        n = int(self.sim.P.next_id[None])
+        lost = self.B.surface_mass_lost.to_numpy()[:n]
+        material = self.B.material_of_id.to_numpy()[:n]
+        return {m: math.fsum(lost[material == m]) for m in self.models}
+
+    def total_mass(self):
+        """Resolved particles + body-breakage fines + surface-breakage fines [kg] (constant)."""
+        parts = self.sim.particles()
+        return math.fsum([math.fsum(parts["mass"]), self.fines.total_mass,
+                          *self.surface_mass_lost().values()])
+
+    def product_size_distribution(self, sieves=None):
+        """(sieves [m], fraction passing): resolved particles + fines (body Eqs. 16-18, surface Eq. 19)."""
+        product = FinesAccumulator(self.fines.sieves if sieves is None else sieves)
+        if sieves is None:
+            product.masses = self.fines.masses.copy()
+        elif self.fines.total_mass > 0:
+            raise ValueError("a sieve series other than the run's needs the fines re-binned; "
+                             "give it in BreakageSettings(sieves=...)")
+        for m, lost in self.surface_mass_lost().items():
+            if lost > 0:
+                dA, lam = self.models[m].surface_products
+                product.add_surface_products(lost, dA, lam)
+        _, diameters, masses = self.sizes()
+        return product.product_size_distribution(diameters, masses)
+
+    def event_table(self):
+        """The event log as a dict of numpy columns (one row per body-breakage event)."""
+        names = ("time", "particle_id", "diameter", "mass", "energy", "fracture_energy", "t10", "progeny",
+                 "fines_mass", "generation", "material", "t10_family")
+        return {name: np.array([getattr(e, name) for e in self.event_log]) for name in names}
+
+
+def _release_all(held):
+    from breakdem.kernels.field_group import release
+
+    while held:
+        release(held.pop())
+
+
+def contact_radii_without_sibling_overlaps(offsets, radii, pairs):
+    """Contact radii ρ_k ≤ r_k with ρ_i + ρ_j ≤ |c_i − c_j| for every overlapping sibling pair [m].
+
+    The interim treatment of sibling overlaps while the engine has no
+    sibling-contact ratchet: each fragment of an overlapping pair takes the
+    radius r_k · min_j |c_k − c_j| / (r_k + r_j) over its overlapping
+    siblings, so no sibling contact starts loaded (no elastic energy is
+    released); its mass and inertia stay those of its true size.
+    """
+    c = np.asarray(offsets, dtype=float)
+    r = np.asarray(radii, dtype=float)
+    factor = np.ones(r.size)
+    i, j = np.asarray(pairs, dtype=np.int64).T
+    scale = np.linalg.norm(c[i] - c[j], axis=1) / (r[i] + r[j]) * (1.0 - 1e-9)
+    np.minimum.at(factor, i, scale)
+    np.minimum.at(factor, j, scale)
+    return r * factor
+
+
+def _random_rotation(rng):
+    """A uniformly random rotation matrix (scipy), from the parent's own generator."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.random(random_state=rng).as_matrix()

@@ -1,0 +1,224 @@
+"""Breakage inside the DEM: events through real contacts, damage, replacement, statistics.
+
+Every energy here reaches a particle through a DEM contact (a sphere hitting a
+steel plane at the speed Eq. 1 gives for the wanted eEk, with the particle's
+share e of Eq. 9), never by calling the model directly.  Statistical checks
+use the binomial interval of Tavares 2022 Eq. 4 at z = 3.09 (α = 0.002 per
+energy: with 5 energies, under 1 % chance that a correct implementation fails
+one; the seeds are fixed, so each outcome is deterministic anyway).
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from breakdem import materials, model
+
+pytestmark = pytest.mark.taichi
+
+Z = 3.09
+RADIUS = 0.005
+YOUNG, POISSON = 1.0e10, 0.25      # stiff enough for δ/r < 6 % at 28 m/s
+CAPACITY = 8192                     # one size for every test: compiled kernels are reused
+SHARE = float(model.energy_share(model.stiffness_ratio(YOUNG, POISSON)))   # against steel
+
+
+def granulite(**values):
+    base = materials.fig17_case()["material"]
+    return base.with_values(gamma=3.5, young_modulus=YOUNG, poisson_ratio=POISSON, **values)
+
+
+def median_energy(material, diameter=2 * RADIUS):
+    return float(model.median_fracture_energy(diameter, material.E_inf, material.d0, material.phi,
+                                              stiffness_ratio=model.stiffness_ratio(YOUNG, POISSON)))
+
+
+def impact_scene(material, absorbed_energies, settings, seed=11, ceiling=False, restitution=0.5,
+                 spacing=3.0):
+    """Spheres spaced apart just above a steel plane, moving down at v = √(2 eEk / e) (Eqs. 1, 9)."""
+    from breakdem.breakage_in_dem import DemBreakage
+    from breakdem.simulation import Simulation
+
+    energies = np.asarray(absorbed_energies, dtype=float)
+    n = energies.size
+    sim = Simulation(arch="cpu" if _arch() == "cpu" else _arch(), gravity=(0, 0, 0), capacity=CAPACITY,
+                     dt_safety=0.1, seed=seed)
+    m = sim.add_material("granulite", material.density, YOUNG, POISSON)
+    steel = sim.add_material("steel", 7800.0, model.fracture_energy.STEEL_YOUNG_MODULUS,
+                             model.fracture_energy.STEEL_POISSON_RATIO)
+    sim.set_contact(m, steel, restitution=restitution)
+    sim.set_contact(m, m, restitution=restitution)
+    sim.add_plane((0, 0, 0), (0, 0, 1), steel)
+    if ceiling:
+        sim.add_plane((0, 0, 2.2 * RADIUS), (0, 0, -1), steel)
+    side = int(math.ceil(math.sqrt(n)))
+    k = np.arange(n)
+    d = 2 * RADIUS
+    position = np.c_[(k % side) * spacing * d, (k // side) * spacing * d, np.full(n, 1.02 * RADIUS)]
+    velocity = np.zeros((n, 3))
+    velocity[:, 2] = -np.sqrt(2.0 * energies / SHARE)
+    ids = sim.add_particles(position, RADIUS, m, velocity=velocity)
+    return sim, DemBreakage(sim, {m: material}, settings), ids
+
+
+def _arch():
+    import os
+
+    return os.environ.get("BREAKDEM_TEST_ARCH", "cpu")
+
+
+def settings(**values):
+    from breakdem.breakage_in_dem import BreakageSettings
+
+    base = dict(min_resolved_diameter=0.8 * RADIUS, max_progeny_per_parent=8, replace_at="end_of_loading",
+                interval=5)
+    base.update(values)
+    return BreakageSettings(**base)
+
+
+def broken_parents(breakage, ids):
+    table = breakage.event_table()
+    if not len(breakage.event_log):
+        return np.zeros(len(ids), dtype=bool)
+    return np.isin(ids, table["particle_id"][table["generation"] == 0])
+
+
+# ---------------------------------------------------------------------------
+def test_one_impact_below_fracture_energy_damages_by_eq12_and_loses_surface_mass_by_eq15(ti_arch):
+    material = granulite()
+    e50 = median_energy(material)
+    ek = 0.2 * e50
+    # a fracture energy far above ek for every particle: σ small makes E ≈ E50
+    sim, breakage, ids = impact_scene(material.with_values(sigma=0.05), [ek] * 4, settings(interval=1))
+    breakage.evaluate()
+    before = sim.particles()
+    order = np.argsort(before["id"])
+    E0 = before["fracture_energy"][order]
+    mass0 = before["mass"][order]
+    breakage.step(600)
+    after = sim.particles()
+    order = np.argsort(after["id"])
+    count, measured, E_before = breakage.last_events(ids)
+    assert np.all(count == 1) and len(breakage.event_log) == 0
+    np.testing.assert_array_equal(E_before, E0)
+    # the engine's loading work of one impact is ½ m v² e up to its time discretisation: 1.45 %
+    # low at dt = 0.1 Rayleigh times (0.58 % at 0.05, observed); the model laws below use it
+    np.testing.assert_allclose(measured, ek, rtol=0.025)
+    D = model.damage(measured / E0, material.gamma)
+    # Eq. 11 with Eq. 12 solved in the kernel: equal to the numpy model to round-off
+    np.testing.assert_allclose(after["fracture_energy"][order], E0 * (1.0 - D), rtol=1e-12)
+    np.testing.assert_allclose(after["damage"][order], D, rtol=1e-12)
+    xi = model.surface_mass_loss(2 * RADIUS, measured, material.kappa)
+    np.testing.assert_allclose(after["mass"][order], mass0 * (1.0 - xi), rtol=1e-14)
+    np.testing.assert_allclose(after["radius"][order], RADIUS * (1.0 - xi) ** (1 / 3), rtol=1e-14)
+    # mass: resolved + surface fines constant to round-off
+    assert abs(breakage.total_mass() - breakage.initial_mass) <= 1e-14 * breakage.initial_mass
+
+
+def test_minimum_event_energy_skips_only_negligible_damage(ti_arch):
+    from breakdem.breakage_in_dem import skipped_damage_bound
+
+    material = granulite(sigma=0.05)
+    e50 = median_energy(material)
+    ek = 0.004 * e50
+    results = {}
+    for e_min in (0.0, 0.01 * e50):
+        sim, breakage, ids = impact_scene(material, [ek] * 3, settings(interval=1, min_event_energy=e_min))
+        breakage.evaluate()
+        E0 = np.sort(sim.particles()["fracture_energy"])
+        breakage.step(600)
+        results[e_min] = (E0, np.sort(sim.particles()["fracture_energy"]))
+    E0, skipped = results[0.01 * e50]
+    np.testing.assert_array_equal(skipped, E0)                    # below e_min: not evaluated
+    _, evaluated = results[0.0]
+    change = 1.0 - evaluated / E0
+    assert np.all(change > 0.0)                                   # the event did damage …
+    bound = skipped_damage_bound(0.01 * e50, E0.min(), material.gamma)
+    assert np.all(change <= bound) and bound < 1e-3               # … less than the stated bound
+
+
+@pytest.mark.parametrize("mode", ["end_of_loading", "fracture"])
+def test_proportion_broken_follows_eq7_through_dem_impacts(ti_arch, mode):
+    material = granulite()
+    e50 = median_energy(material)
+    probabilities = np.array([0.1, 0.3, 0.5, 0.7, 0.9]) if mode == "end_of_loading" else np.array([0.3, 0.7])
+    per_energy = 200 if mode == "end_of_loading" else 100
+    ek = model.fracture_energy_inverse_cdf(probabilities, e50, material.sigma)
+    # fracture mode: fragments keep moving into the plane; a larger cut keeps them few
+    extra = {} if mode == "end_of_loading" else dict(min_resolved_diameter=1.2 * RADIUS, max_progeny_per_parent=4)
+    sim, breakage, ids = impact_scene(material, np.repeat(ek, per_energy),
+                                      settings(replace_at=mode, interval=2, **extra))
+    breakage.step(400)
+    broken = broken_parents(breakage, ids).reshape(probabilities.size, per_energy).mean(axis=1)
+    # the parents' loading work is e v²/2 to 1.5 % (see above): P moves by < 0.007 from that
+    expected = model.fracture_energy_cdf(ek, e50, material.sigma)
+    half_width = Z * np.sqrt(expected * (1 - expected) / per_energy)      # Eq. 4
+    assert np.all(np.abs(broken - expected) <= half_width), (broken, expected, half_width)
+    table = breakage.event_table()
+    first = table["generation"] == 0
+    # body breakage only where eEk ≥ E, and never with more than the impact brought
+    assert np.all(table["energy"] >= table["fracture_energy"])
+    assert np.all(table["energy"][first] <= 1.01 * np.repeat(ek, per_energy).max())
+    if mode == "fracture":
+        # replaced as soon as eEk ≥ E: within what two steps of loading add (interval = 2)
+        assert np.median(table["energy"][first] / table["fracture_energy"][first]) < 1.2
+    # mass: resolved + fines constant to round-off through every event
+    assert first.sum() > 0.3 * probabilities.size * per_energy
+    assert abs(breakage.total_mass() - breakage.initial_mass) <= 1e-13 * breakage.initial_mass
+
+
+def test_replacement_conserves_mass_and_momentum_and_bounds_kinetic_energy(ti_arch):
+    """A spinning, moving sphere broken by its own contact: the fragments take over its motion."""
+    material = granulite(sigma=0.2)
+    e50 = median_energy(material)
+    ek = 4.0 * e50                          # P(4 E50) = 1 - 3e-12 at σ = 0.2: all break
+    sim, breakage, ids = impact_scene(material, [ek] * 6, settings(min_resolved_diameter=0.3 * RADIUS,
+                                                                   max_progeny_per_parent=30,
+                                                                   replace_at="fracture", interval=1),
+                                      spacing=6.0)
+    # give each a sideways velocity and a spin, so v + ω × r matters
+    rng = np.random.default_rng(5)
+    P = sim.P
+    n = sim.num_particles
+    v = P.v.to_numpy()
+    v[:n, 0] += rng.uniform(-2, 2, n)
+    w = P.w.to_numpy()
+    w[:n] = rng.uniform(-500, 500, (n, 3))
+    P.v.from_numpy(v)
+    P.w.from_numpy(w)
+    breakage.evaluate()
+    for _ in range(2000):
+        if len(breakage.event_log) >= 6:
+            break
+        events = len(breakage.event_log)
+        breakage.step(1)
+        if len(breakage.event_log) == events:
+            continue
+        after = sim.particles()
+        for event in breakage.event_log[events:]:
+            kids = after["parent_id"] == event.particle_id
+            assert kids.sum() == event.progeny > 1
+            mk = after["mass"][kids]
+            # mass: resolved + fines = parent (fines are the exact remainder)
+            assert math.fsum(mk) + event.fines_mass == pytest.approx(event.mass, rel=1e-15, abs=0)
+            # momentum: fragments + fines (moving with v) = parent
+            v = np.array(event.velocity)
+            momentum = (mk[:, None] * after["velocity"][kids]).sum(axis=0) + event.fines_mass * v
+            np.testing.assert_allclose(momentum, event.mass * v, rtol=1e-12, atol=1e-12 * event.mass)
+            # velocities inherit the rigid motion: ω of the parent for every fragment
+            np.testing.assert_allclose(after["angular_velocity"][kids], np.tile(event.angular_velocity,
+                                                                                 (kids.sum(), 1)))
+            # KE just after ≤ KE before + 1 % of the event's energy (ΔKE = ½ ωᵀ(I_f − I_p)ω)
+            assert event.kinetic_energy_after <= event.kinetic_energy_before + 0.01 * event.energy * event.mass
+            assert np.all(after["generation"][kids] == 1) and np.all(after["family"][kids] == event.particle_id)
+    assert len(breakage.event_log) >= 6
+    assert abs(breakage.total_mass() - breakage.initial_mass) <= 1e-14 * breakage.initial_mass
+    # no sibling starts in contact (the interim treatment: reduced contact radii) and none
+    # touches the plane (placed inside the parent shrunk by its overlap), so no elastic energy
+    # is released: the total KE only falls afterwards (contacts dissipate, gravity is off)
+    ke = lambda p: 0.5 * np.sum(p["mass"] * np.sum(p["velocity"] ** 2, axis=1))
+    start = ke(sim.particles())
+    for _ in range(4):
+        breakage.step(5)
+        assert ke(sim.particles()) <= start * (1 + 1e-6)
