@@ -222,3 +222,97 @@ def test_replacement_conserves_mass_and_momentum_and_bounds_kinetic_energy(ti_ar
     for _ in range(4):
         breakage.step(5)
         assert ke(sim.particles()) <= start * (1 + 1e-6)
+
+
+def _break_all_at_once(material, energy, count, **extra):
+    """count identical spheres hit the plane together; step until all parents broke."""
+    sim, breakage, ids = impact_scene(material, [energy] * count,
+                                      settings(interval=1, families="on_the_fly", **extra))
+    for _ in range(400):
+        breakage.step(1)
+        if broken_parents(breakage, ids).all():
+            break
+    return sim, breakage, ids
+
+
+def test_progeny_t10_follows_eq21_and_sizes_follow_eqs16_17(ti_arch):
+    from breakdem.breakage.progeny import material_distribution, relative_edges
+
+    material = granulite(sigma=0.2, b_prime=0.3)        # b' 0.3: t10 ≈ 25 %, a wide distribution
+    e50 = median_energy(material)
+    d = 2 * RADIUS
+    sim, breakage, ids = _break_all_at_once(material, 3.0 * e50, 24, min_resolved_diameter=0.08 * d,
+                                            max_progeny_per_parent=400)
+    assert broken_parents(breakage, ids).all()
+    ident, diameters, masses = breakage.sizes()
+    parent_of = dict(zip(sim.particles()["id"], sim.particles()["parent_id"]))
+    edges = relative_edges(0.08, 20)
+    t10_seen = []
+    for event in breakage.event_log:
+        # the kernel's t10 is Eq. 21 at the event's eEk and the particle's own E
+        assert event.t10 == pytest.approx(float(model.t10_particle(event.energy, event.fracture_energy,
+                                                                   material.A, material.b_prime, material.k)),
+                                          rel=1e-12)
+        kids = np.array([parent_of[i] == event.particle_id for i in ident])
+        x = diameters[kids] / event.diameter
+        m = masses[kids]
+        # F at the family's sieves (fines pass every sieve) vs B of Eqs. 16-17 at that t10:
+        # whole spheres make F exceed B by less than one sphere of the bin above (progeny docs)
+        passing = np.array([(math.fsum(m[x <= e * (1 + 1e-12)]) + event.fines_mass) / event.mass
+                            for e in edges[1:]])
+        target = material_distribution(material, event.t10, event.diameter)(edges[1:])
+        bound = edges[:-1] ** 3
+        assert np.all(passing - target >= -1e-12) and np.all(passing - target < bound)
+        t10_seen.append(passing[19])                 # edges[20] = 1/10: the t10 sieve
+    t10_seen = np.array(t10_seen)
+    expected = np.array([e.t10 for e in breakage.event_log])
+    assert np.all((t10_seen - expected >= -1e-12) & (t10_seen - expected < edges[19] ** 3))
+    assert expected.mean() > 0.15                    # the case tests a wide distribution
+
+
+def test_deterministic_for_a_fixed_seed(ti_arch):
+    material = granulite()
+    e50 = median_energy(material)
+    runs = []
+    for seed in (3, 3, 4):
+        sim, breakage, ids = impact_scene(material, np.linspace(0.5, 3.0, 40) * e50,
+                                          settings(replace_at="fracture", min_resolved_diameter=1.2 * RADIUS,
+                                                   max_progeny_per_parent=4, interval=2), seed=seed)
+        breakage.step(200)
+        p = sim.particles()
+        order = np.argsort(p["id"])
+        runs.append((breakage.event_table(), {k: v[order] for k, v in p.items()}))
+    (t1, p1), (t2, p2), (t3, p3) = runs
+    assert len(t1["time"]) > 5
+    for key in t1:
+        np.testing.assert_array_equal(t1[key], t2[key])
+    for key in p1:
+        np.testing.assert_array_equal(p1[key], p2[key])
+    assert not np.array_equal(p1["fracture_energy"][:40], p3["fracture_energy"][:40])
+
+
+def test_repeated_impacts_follow_eqs13_14(ti_arch):
+    material = granulite()
+    e50 = median_energy(material)
+    ek = float(model.fracture_energy_inverse_cdf(0.2, e50, material.sigma))   # sub-median
+    count, impacts = 300, 4
+    # elastic bounces (restitution 1) between two steel planes: the same energy at every impact
+    sim, breakage, ids = impact_scene(material, [ek] * count, settings(interval=2), ceiling=True,
+                                      restitution=1.0)
+    observed = []
+    for k in range(1, impacts + 1):
+        for _ in range(2000):
+            breakage.step(10)
+            broken = broken_parents(breakage, ids)
+            events, _, _ = breakage.last_events(ids)
+            if np.all(events[~broken] >= k):
+                break
+        observed.append(broken.mean())
+    _, measured, _ = breakage.last_events(ids[~broken])
+    energy = float(np.mean(measured))                     # within 1.5 % of ek, see above
+    expected = model.proportion_broken_repeated_impacts(
+        impacts, energy, lambda E: model.fracture_energy_cdf(E, e50, material.sigma), material.gamma)
+    half_width = Z * np.sqrt(expected * (1 - expected) / count)
+    print("repeated impacts: observed", observed, "expected", expected, "±", half_width)
+    assert np.all(np.abs(np.array(observed) - expected) <= half_width), (observed, expected)
+    assert expected[-1] > expected[0] + 3 * half_width[0] / Z   # damage matters in this case
