@@ -178,13 +178,17 @@ class MeshWalls:
                     found = 0
                     for k in range(self.cell_start[linear], self.cell_start[linear + 1]):
                         t = self.cell_triangles[k]
-                        o, n, q, feature = self.triangles.contact(center, radius, t)
-                        if o > 0.0:
-                            if self.triangles.accepts_contact(center, t, feature):
-                                if found == slot:
-                                    overlap = o
-                                    normal = n
-                                found += 1
+                        # cheap rejection first: a sphere farther than its radius from the
+                        # triangle's plane cannot touch the triangle
+                        height = (center - self.triangles.corners[t, 0]).dot(self.triangles.normals[t])
+                        if ti.abs(height) < radius:
+                            o, n, q, feature = self.triangles.contact(center, radius, t)
+                            if o > 0.0:
+                                if self.triangles.accepts_contact(center, t, feature):
+                                    if found == slot:
+                                        overlap = o
+                                        normal = n
+                                    found += 1
                     if found > self.mesh_slots[m]:
                         self.overflow[None] = 1
         return overlap, normal
