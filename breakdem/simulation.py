@@ -151,6 +151,7 @@ class Simulation:
         self._wall_materials: list[int] = []
         self._box_bounds: list[tuple[np.ndarray, np.ndarray]] = []
         self._parity = 0
+        self._n_levels = 1
         self._dirty = True
         # containers come from a pool so that a new simulation of the same sizes reuses the
         # compiled kernels (see kernels/field_group.py); they go back when this object dies
@@ -206,7 +207,8 @@ class Simulation:
         self.capacity = capacity
 
     def _grow_particles(self, needed):
-        new_capacity = max(2 * self.capacity, int(needed))
+        # powers of two: few distinct sizes, so pooled containers (compiled kernels) get reused
+        new_capacity = 1 << int(math.ceil(math.log2(max(2 * self.capacity, int(needed)))))
         self._allocate_particle_buffers(new_capacity, (self.P, self.G, self.L, self.H))
 
     def _grow_list(self, needed):
@@ -345,6 +347,8 @@ class Simulation:
         velocity = np.zeros((n_new, 3)) if velocity is None else np.asarray(velocity, float).reshape(n_new, 3)
         angular_velocity = (np.zeros((n_new, 3)) if angular_velocity is None
                             else np.asarray(angular_velocity, float).reshape(n_new, 3))
+        from breakdem.kernels.run_control import NO_EVENT
+
         n = self.P.n_live[None]
         if n + n_new > self.capacity:
             self._grow_particles(n + n_new)
@@ -356,7 +360,8 @@ class Simulation:
         values = {"id": ids, "alive": 1, "material": material, "radius": radius, "mass": mass,
                   "inertia": 0.4 * mass * radius ** 2, "v": velocity, "w": angular_velocity, "force": 0.0,
                   "torque": 0.0, "normal_work_loading": 0.0, "fracture_energy": 0.0, "damage": 0.0,
-                  "generation": 0, "parent_id": -1, "family": 0, "x_build": position}
+                  "generation": 0, "parent_id": -1, "family": 0, "x_build": position,
+                  "overlap_step": NO_EVENT, "nonfinite_step": NO_EVENT, "outside_step": NO_EVENT}
         for name, value in values.items():
             f = getattr(P, name)
             a = f.to_numpy()
@@ -608,13 +613,22 @@ class Simulation:
         n_before = P.n_live[None]
         nb.sort_particles_by_bucket(P, G, parity)
         sort_wall_history(self.H, self.S, G, n_before)
-        total = nb.count_neighbors(P, G, self.L, parity)
-        if total > self.L.list_capacity:
-            self._grow_list(total)
-        nb.fill_neighbors(P, G, self.L, parity, int(self._n_levels > 1))
+        multilevel = int(self._n_levels > 1)
+        nb.count_neighbors(P, G, self.L, parity)
+        self._ensure_list_capacity(G.total_entries[None])
+        if multilevel:
+            # fill the own rows once to credit cross-level finds to the bigger particles
+            nb.fill_neighbors(P, G, self.L, parity, 0)
+            nb.count_reverse_neighbors(P, G, self.L)
+            self._ensure_list_capacity(G.total_entries[None])
+        nb.fill_neighbors(P, G, self.L, parity, multilevel)
         nb.carry_over_history(P, G, self.L, parity)
         self.C.rebuild_needed[None] = 0
         self.rebuild_count += 1
+
+    def _ensure_list_capacity(self, total):
+        if total > self.L.list_capacity:
+            self._grow_list(total)
 
     # ------------------------------------------------------------------
     # stepping
@@ -671,15 +685,29 @@ class Simulation:
             ("outside", "a particle left the declared domain",
              "check the walls and dt, or enlarge Simulation(domain=...)"),
         ]
+        if not C.event_flag[None]:
+            return
+        n = self.P.n_live[None]
+        ids = self.P.id.to_numpy()[:n]
         for event, what, advice in checks:
-            step_at = getattr(C, event + "_step")[None]
-            if step_at != NO_EVENT:
-                particle = getattr(C, event + "_id")[None]
+            steps = getattr(self.P, event + "_step").to_numpy()[:n]
+            hit = steps != NO_EVENT
+            if np.any(hit):
+                step_at = int(steps[hit].min())
+                particle = int(ids[hit & (steps == step_at)].min())
                 t = self.time + (step_at - self.step_count) * self._dt if step_at <= step_now else self.time
-                C.clear_events()  # reported once; the state is left as it was for inspection
+                self._clear_events()  # reported once; the state is left as it was for inspection
                 raise SimulationUnstable(
                     f"unstable run: {what} (particle id {particle}, first at step {step_at}, t = {t:.6g} s, "
                     f"dt = {self._dt:.6g} s); {advice}")
+        C.event_flag[None] = 0
+
+    def _clear_events(self):
+        from breakdem.kernels.run_control import EVENTS, NO_EVENT
+
+        for event in EVENTS:
+            getattr(self.P, event + "_step").fill(NO_EVENT)
+        self.C.event_flag[None] = 0
 
     # ------------------------------------------------------------------
     # read-out

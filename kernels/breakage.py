@@ -83,6 +83,7 @@ class BreakageState:
         for name in ("broken_energy", "broken_fracture_energy", "broken_t10"):
             g.scalar(self, name, real, cap)
         g.scalar(self, "n_damaged", ti.i32, ())        # events ended below E (damage, Eq. 15)
+        g.scalar(self, "id_overflow", ti.i32, ())
         g.finalize()
 
     names = ("in_event", "will_break", "event_count", "material_of_id", "peak_force", "work_at_last_check",
@@ -243,18 +244,24 @@ def total_normal_force(P: ti.template(), G: ti.template(), L: ti.template(), S: 
 
 @ti.kernel
 def evaluate_breakage(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.template(),
-                      H: ti.template(), M: ti.template(), B: ti.template()):
+                      H: ti.template(), M: ti.template(), B: ti.template()) -> ti.i32:
     """Fracture energies of new particles, stressing events, damage, surface loss; the broken list.
 
     Inputs: particles ``P``, list ``G``/``L``, walls ``S``/``H``, parameters
     ``M``.  Writes: ``P.fracture_energy`` (sampled where 0: Eqs. 7-10 with
     the particle's diameter), ``P.damage``, ``P.mass``/``radius``/``inertia``
     (Eq. 15), ``P.normal_work_loading`` (reset at each event end), the
-    per-id event state and the broken list of ``B``.
+    per-id event state and the broken list of ``B``.  Returns the number of
+    broken particles listed, or −1 (and nothing changed) if an id is beyond
+    ``B``'s capacity: the host grows it and calls again.
     """
+    B.id_overflow[None] = 0
+    for i in range(P.n_live[None]):
+        if P.id[i] >= B.id_capacity:
+            B.id_overflow[None] = 1
     for i in range(P.n_live[None]):
         m = P.material[i]
-        if P.alive[i] == 1 and M.breakable[m] == 1:
+        if B.id_overflow[None] == 0 and P.alive[i] == 1 and M.breakable[m] == 1:
             pid = P.id[i]
             B.material_of_id[pid] = m
             # size: the mass-equivalent diameter (= 2 r, except for a fragment whose contact
@@ -310,3 +317,7 @@ def evaluate_breakage(P: ti.template(), G: ti.template(), L: ti.template(), S: t
                         ti.atomic_add(B.n_damaged[None], 1)
                     P.normal_work_loading[i] = 0.0
                     B.in_event[pid] = NO_EVENT
+    result = B.n_broken[None]
+    if B.id_overflow[None] == 1:
+        result = -1
+    return result

@@ -30,10 +30,10 @@ def kick_and_drift(P: ti.template(), C: ti.template(), i, parity, step):
         C.rebuild_needed[None] = 1
     check = x.sum() + vh.sum() + wh.sum()
     if not (ti.abs(check) < 1e30):  # NaN or inf in position or velocity
-        record_event(C.nonfinite_step, C.nonfinite_id, step, P.id[i])
+        record_event(C, P.nonfinite_step, i, step)
     if C.use_domain[None] == 1:
         if any(x < C.domain_lower[None]) or any(x > C.domain_upper[None]):
-            record_event(C.outside_step, C.outside_id, step, P.id[i])
+            record_event(C, P.outside_step, i, step)
 
 
 @ti.func

@@ -109,13 +109,15 @@ class NeighborSlots:
 
 @ti.func
 def level_of_radius(G: ti.template(), radius) -> ti.i32:
-    """Grid level of a sphere: ℓ = ⌊log2(r_ref / r)⌋, clipped to the levels in use."""
-    ratio = G.reference_radius[None] / radius
-    level = ti.cast(ti.floor(ti.log(ratio) / ti.log(2.0)), ti.i32)
-    level = ti.max(0, ti.min(level, G.n_levels[None] - 1))
-    # guard against rounding: a member must not exceed its level's radius bound
-    if level > 0 and radius > G.reference_radius[None] / (2.0 ** level):
-        level -= 1
+    """Grid level of a sphere: the largest ℓ with r ≤ r_ref/2^ℓ, clipped to the levels in use.
+
+    Found by halving (no log or pow: exact, and SPIR-V has no 64-bit log).
+    """
+    level = 0
+    bound = 0.5 * G.reference_radius[None]
+    while level < G.n_levels[None] - 1 and radius <= bound:
+        level += 1
+        bound *= 0.5
     return level
 
 
@@ -248,13 +250,15 @@ def visit_candidates(P: ti.template(), G: ti.template(), L: ti.template(), parit
     for level in range(la + 1):
         if G.population[level] > 0:
             centre = search_cell(G, level, xa)
+            hashed = G.linear[level] == 0
             for k in range(27):
                 bucket = bucket_of_cell(G, level, centre + stencil_offset(k))
-                if bucket >= 0 and G.linear[level] == 0:
+                duplicate = 0
+                if hashed and bucket >= 0:
                     for k2 in range(k):  # a hashed level may map two cells to one bucket
                         if bucket == bucket_of_cell(G, level, centre + stencil_offset(k2)):
-                            bucket = -1
-                if bucket >= 0:
+                            duplicate = 1
+                if bucket >= 0 and duplicate == 0:
                     for q in range(G.bucket_start[bucket], G.bucket_start[bucket + 1]):
                         if q != a and P.level[q] == level:
                             d = xa - P.x[parity, q]
@@ -262,27 +266,49 @@ def visit_candidates(P: ti.template(), G: ti.template(), L: ti.template(), parit
                             if d.dot(d) < reach * reach:
                                 if ti.static(fill):
                                     L.partner[G.row_start[a] + found] = q
-                                elif level < la:
-                                    ti.atomic_add(G.reverse_count[q], 1)
                                 found += 1
     return found
 
 
 @ti.kernel
-def count_neighbors(P: ti.template(), G: ti.template(), L: ti.template(), parity: ti.i32) -> ti.i32:
-    """Row lengths (own finds + finds by smaller particles) and their prefix sum; returns the total."""
+def count_neighbors(P: ti.template(), G: ti.template(), L: ti.template(), parity: ti.i32):
+    """Own row lengths (finds in own and coarser levels) and the row offsets; total in ``total_entries``.
+
+    No atomics here: on Vulkan (Taichi 1.7.4) an atomic inside the search
+    loop made the stores of the same task vanish.  The finds of smaller
+    particles are credited to the bigger one by :func:`count_reverse_neighbors`.
+    """
     n = P.n_live[None]
     for i in range(n):
         G.reverse_count[i] = 0
         G.reverse_cursor[i] = 0
-    for i in range(n):
         G.own_count[i] = visit_candidates(P, G, L, parity, i, False)
+    row_offsets(P, G)
+
+
+@ti.func
+def row_offsets(P: ti.template(), G: ti.template()):
+    """Prefix sum of the row lengths own + reverse (serial: O(N), at rebuilds only)."""
+    n = P.n_live[None]
     G.row_start[0] = 0
     ti.loop_config(serialize=True)
     for i in range(n):
         G.row_start[i + 1] = G.row_start[i] + G.own_count[i] + G.reverse_count[i]
     G.total_entries[None] = G.row_start[n]
-    return G.row_start[n]
+
+
+@ti.kernel
+def count_reverse_neighbors(P: ti.template(), G: ti.template(), L: ti.template()):
+    """After a fill of the own rows: count, for each particle, the smaller ones that found it (serial,
+    deterministic), then recompute the row offsets with room for them."""
+    n = P.n_live[None]
+    ti.loop_config(serialize=True)
+    for i in range(n):
+        for s in range(G.row_start[i], G.row_start[i] + G.own_count[i]):
+            j = L.partner[s]
+            if P.level[j] < P.level[i]:
+                G.reverse_count[j] = G.reverse_count[j] + 1
+    row_offsets(P, G)
 
 
 @ti.kernel
@@ -297,7 +323,7 @@ def fill_neighbors(P: ti.template(), G: ti.template(), L: ti.template(), parity:
             j = L.partner[s]
             if P.level[j] < P.level[i]:
                 L.partner[G.row_start[j] + G.own_count[j] + G.reverse_cursor[j]] = i
-                G.reverse_cursor[j] += 1
+                G.reverse_cursor[j] = G.reverse_cursor[j] + 1
 
 
 @ti.kernel

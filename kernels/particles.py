@@ -23,7 +23,9 @@ import taichi as ti
 from .field_group import FieldGroup, real_type
 
 # per-particle fields that follow a particle when the rebuild sorts slots
-INT_FIELDS = ("id", "material", "generation", "parent_id", "family", "level", "bucket")
+# overlap/nonfinite/outside_step: first step of a stability event (NO_EVENT = none)
+INT_FIELDS = ("id", "material", "generation", "parent_id", "family", "level", "bucket", "overlap_step",
+              "nonfinite_step", "outside_step")
 REAL_FIELDS = ("radius", "mass", "inertia", "normal_work_loading", "fracture_energy", "damage")
 VECTOR_FIELDS = ("v", "w", "force", "torque")
 PARITY_FIELDS = ("x", "vh", "wh")
@@ -70,6 +72,8 @@ class ParticleState:
 
     def initialise(self):
         self.parent_id.fill(-1)
+        for name in ("overlap_step", "nonfinite_step", "outside_step"):
+            getattr(self, name).fill(2147483647)
 
     # names copied when the capacity grows (everything but the scratch)
     @property

@@ -3,9 +3,11 @@
 Flags are written by kernels and read by the host only every few hundred
 steps (stability) or once per step (the rebuild flag: reading one int costs
 about 10 µs on the CPU backend, less than launching the gated rebuild tasks
-every step would).  Where several particles raise a flag, the lowest step
-and particle id win (``atomic_min`` on integers, so the report is
-deterministic).
+every step would).  Stability events are recorded per particle (the first
+step it happened, in ``P.<event>_step``) with plain stores plus one global
+``event_flag``; the host then reports the earliest step and the lowest id
+among those particles, so the report is deterministic.  (No atomics: on
+Vulkan, Taichi 1.7.4 corrupted other loads of a task that held one.)
 """
 
 import taichi as ti
@@ -29,23 +31,16 @@ class RunControl:
         g.scalar(self, "use_domain", ti.i32, ())
         g.vector(self, "domain_lower", real, ())
         g.vector(self, "domain_upper", real, ())
-        for event in ("overlap", "nonfinite", "outside"):
-            g.scalar(self, event + "_step", ti.i32, ())
-            g.scalar(self, event + "_id", ti.i32, ())
+        g.scalar(self, "event_flag", ti.i32, ())       # 1: some particle recorded an event
         g.finalize()
-        self.clear_events()
 
-    def initialise(self):
-        self.clear_events()
 
-    def clear_events(self):
-        for event in ("overlap", "nonfinite", "outside"):
-            getattr(self, event + "_step")[None] = NO_EVENT
-            getattr(self, event + "_id")[None] = NO_EVENT
+EVENTS = ("overlap", "nonfinite", "outside")
 
 
 @ti.func
-def record_event(step_field: ti.template(), id_field: ti.template(), step, particle_id):
-    """Remember the earliest step and the lowest particle id of an event (deterministic)."""
-    ti.atomic_min(step_field[None], step)
-    ti.atomic_min(id_field[None], particle_id)
+def record_event(C: ti.template(), step_field: ti.template(), i, step):
+    """Remember the first step particle slot i had this event; raise the global flag."""
+    if step_field[i] == NO_EVENT:
+        step_field[i] = step
+    C.event_flag[None] = 1

@@ -49,7 +49,7 @@ def compute_forces_and_advance(P: ti.template(), G: ti.template(), L: ti.templat
         ratio = ti.max(ratio_pair, ratio_wall)
         P.max_overlap_ratio[i] = ratio
         if ratio > C.max_overlap_fraction[None]:
-            record_event(C.overlap_step, C.overlap_id, step, P.id[i])
+            record_event(C, P.overlap_step, i, step)
         if mode != SETUP:
             finish_kick(P, C, i, parity)
         if mode == CONTINUE:

@@ -46,7 +46,7 @@ def test_rigid_body_falls_freely_and_a_prescribed_plane_moves_at_its_velocity(ti
     weight = sim.add_plane((0.0, 0.0, 1.0), (0.0, 0.0, -1.0), steel, kinematics="rigid", mass=2.0)
     piston = sim.add_plane((1.0, 0.0, 0.0), (-1.0, 0.0, 0.0), steel, velocity=(-0.5, 0.0, 0.0))
     sim.add_particles([[-1.0, 0.0, 0.0]], 0.01, rock)  # far from both
-    sim.step(1000)
+    sim.step(1000 if ti_arch == "cpu" else 50)
     t = sim.time
     # velocity Verlet is exact for a constant acceleration
     np.testing.assert_allclose(sim.body(weight)["displacement"], [0.0, 0.0, -0.5 * 9.81 * t * t], rtol=1e-9)

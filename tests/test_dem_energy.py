@@ -27,6 +27,8 @@ def test_total_energy_drift_of_elastic_bouncing_below_0_1_percent(ti_arch):
     oscillates within a contact, O(dt²)) and does not accumulate.  dt =
     0.05 T_R gives ~45 steps per contact (at 0.1 T_R the drift is 0.13 %) at the impact speed of 0.63 m/s.
     """
+    if ti_arch != "cpu":
+        pytest.skip("30000 steps: CPU only (lavapipe runs ~60 ms per step); the kernels are the same")
     sim = _bouncing_sphere(ti_arch, dt_safety=0.05)
     e0 = sim.energy()["total"]
     bounce_period = 2.0 * math.sqrt(2.0 * 0.02 / 9.81)
@@ -98,7 +100,7 @@ def test_per_particle_loading_work_sums_to_the_contacts_work(ti_arch):
     sim.add_plane((0, 0, 0), (0, 0, 1), rigid)
     R = 0.005
     sim.add_particles([[0, 0, R], [0, 0, 3 * R], [0, 0, 5 * R]], R, soft)
-    sim.step(2000)
+    sim.step(2000 if ti_arch == "cpu" else 300)
     c = sim.contacts()
     assert len(c["i"]) == 3  # two pair contacts and one wall contact, all still closed
     p = sim.particles()

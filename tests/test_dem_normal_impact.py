@@ -71,6 +71,8 @@ MG_ALLOY = ("Mg alloy", 4.0e10, 0.35, 1800.0)
     (MG_ALLOY, True, 0.10, 0.2),
 ])
 def test_hertz_peak_force_overlap_and_duration(ti_arch, material, wall, R, speed):
+    if ti_arch != "cpu" and material in (LIMESTONE, MG_ALLOY):
+        pytest.skip("one material per configuration off the CPU (lavapipe runs ~60 ms per step)")
     force, overlap, duration, Y, R_eff, m_eff, v0 = _impact(ti_arch, material, R, speed, wall)
     delta_max = hertz_peak_overlap(Y, R_eff, m_eff, v0)
     force_max = 4.0 / 3.0 * Y * math.sqrt(R_eff) * delta_max ** 1.5

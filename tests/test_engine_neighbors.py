@@ -58,7 +58,7 @@ def test_verlet_list_matches_brute_force_for_radii_spanning_50x_across_rebuilds(
     sim.add_box((0, 0, 0), (box, box, box), mat)
     checked_rebuilds = 0
     last_rebuild = -1
-    for _ in range(40):
+    for _ in range(40 if ti_arch == "cpu" else 8):
         sim.step(10)
         if sim.rebuild_count != last_rebuild:
             # right after a (re)build the list must hold exactly the pairs within r_i + r_j + skin ...
@@ -69,7 +69,7 @@ def test_verlet_list_matches_brute_force_for_radii_spanning_50x_across_rebuilds(
         assert expected <= listed
         assert all((j, i) in listed for (i, j) in listed)  # symmetric full list
         checked_rebuilds += 1
-    assert sim.rebuild_count >= 5  # the run really went through rebuilds
+    assert sim.rebuild_count >= (5 if ti_arch == "cpu" else 2)  # the run really went through rebuilds
     # at a fresh build the list is exactly the brute-force candidate set
     sim._rebuild()
     expected, _ = _brute_force_pairs(sim, skin)
@@ -86,13 +86,15 @@ def test_capacity_grows_and_removal_keeps_every_other_particle(ti_arch):
     sim.set_contact(mat, mat, restitution=0.5, friction=0.3)
     positions = {}
     all_ids = []
-    for batch, count in enumerate((3, 32)):  # 3 fit, 32 more make it grow; a sparse lattice: no contacts
-        x = np.array([[0.01 * k, 0.01 * batch, 0.0] for k in range(count)])
+    # 3 fit, 509 more make it grow (to 512, the size of the test above: its compiled kernels are reused);
+    # a sparse lattice: no contacts
+    for batch, count in enumerate((3, 509)):
+        x = np.array([[0.01 * (k % 23), 0.01 * (k // 23), 0.01 * batch] for k in range(count)])
         ids = sim.add_particles(x, 0.001, mat)
         positions.update(zip(ids.tolist(), x))
         all_ids.extend(ids.tolist())
         sim.step(3)
-    assert sim.capacity >= 35 and sim.num_particles == 35
+    assert sim.capacity == 512 and sim.num_particles == 512
     removed = all_ids[::3]
     sim.remove_particles(removed)
     sim.step(2)
