@@ -145,6 +145,10 @@ def build_simulation(scene: model.Scene, arch: str | None = None) -> BuiltScene:
     from breakdem.simulation import Simulation
 
     settings = scene.simulation
+    if scene.breakage.enabled:
+        # Never run a scene that asks for breakage as if it had none.
+        raise RunSetupError("breakage.enabled = true: breakage inside the DEM is not wired into the "
+                            "runner yet (set breakage.enabled = false to run without breakage)")
     placed = place_particles(scene)
     capacity = max(len(placed), 1)
     if settings.capacity is not None:

@@ -75,6 +75,18 @@ def test_bundled_scene_runs_and_writes_its_output(path, tmp_path, ti_arch):
     assert {"breakdem", "taichi", "numpy", "meshio"} <= set(record["versions"])
     assert record["scene"]["scene"]["name"] == scene.name and record["references"]
     assert not list(tmp_path.rglob(".*.tmp*"))      # every file renamed into place
+    if path.stem == "hertz_two_spheres":
+        _check_elastic_rebound(tmp_path)
+
+
+def _check_elastic_rebound(run_dir):
+    """Chung & Ooi test 1 as a scene: e = 1 (no damping), so each sphere leaves at 10 m/s reversed.
+    Velocity Verlet conserves the energy of an elastic contact to O(dt²): with dt_safety 0.05 the
+    rebound speed is within 1e-3 relative (the engine's own tests bound the drift more tightly)."""
+    last = meshio.read(run_dir / read_pvd(run_dir / "particles.pvd")[-1][1])
+    order = np.argsort(last.points[:, 0])
+    vx = last.point_data["velocity_m_s"][order, 0]
+    assert vx == pytest.approx([-10.0, 10.0], rel=1e-3)
 
 
 @pytest.mark.taichi
@@ -102,35 +114,14 @@ def test_drop_weight_speed_at_impact_is_the_free_fall_speed(tmp_path, ti_arch):
             assert v ** 2 == pytest.approx(v0 ** 2 + 2 * 9.81 * (z0 - z), rel=1e-9)
 
 
-@pytest.mark.taichi
-@NO_WALL_ENERGY_BUG
-def test_hertz_two_spheres_rebound_elastically(tmp_path, ti_arch):
-    """Chung & Ooi test 1 as a scene: e = 1 (no damping), so each sphere leaves at 10 m/s reversed.
-    Velocity Verlet conserves the energy of an elastic contact to O(dt²): with dt_safety 0.05 the
-    rebound speed is within 1e-3 relative (the engine's own tests bound the drift more tightly)."""
-    from breakdem.runner import run_scene
-
-    run_scene(ROOT / "scenes" / "hertz_two_spheres.toml", out=tmp_path, arch=ti_arch, small=True,
-              progress=False)
-    last = meshio.read(tmp_path / read_pvd(tmp_path / "particles.pvd")[-1][1])
-    order = np.argsort(last.points[:, 0])
-    vx = last.point_data["velocity_m_s"][order, 0]
-    assert vx == pytest.approx([-10.0, 10.0], rel=1e-3)
-
-
-def _run_cli(args, **kwargs):
-    return subprocess.run([sys.executable, "-c", CLI] + [str(a) for a in args], capture_output=True,
-                          text=True, timeout=600, **kwargs)
-
-
 CPU_ONLY = "resume determinism and the command line are checked on the CPU (the scenes' backend)"
 
 
 @pytest.mark.taichi
 def test_interrupt_and_resume_matches_the_uninterrupted_run(tmp_path, ti_arch):
-    """CPU, fixed seed: a run interrupted at t = 0.4 ms and resumed from its checkpoint in a new
-    process ends bit-identical to the uninterrupted run (same kernels on the same restored state)."""
-    from breakdem.runner import run_scene
+    """CPU, fixed seed: a run interrupted at t = 0.4 ms and resumed from its folder's checkpoint
+    ends bit-identical to the uninterrupted run (same kernels on the same restored state)."""
+    from breakdem.runner import resume_run, run_scene
 
     if ti_arch != "cpu":
         pytest.skip(CPU_ONLY)
@@ -138,9 +129,10 @@ def test_interrupt_and_resume_matches_the_uninterrupted_run(tmp_path, ti_arch):
     whole = run_scene(scene, out=tmp_path / "whole", small=True, progress=False)
     part = run_scene(scene, out=tmp_path / "part", small=True, progress=False, interrupt_at_time=4e-4)
     assert part.interrupted and part.time < whole.time
-    resumed = _run_cli(["--resume", tmp_path / "part", "--quiet"])
-    assert resumed.returncode == 0, resumed.stderr[-2000:]
-    assert "striker rebounded" in resumed.stdout
+    # everything the resumed run knows comes from the folder: run.json and the checkpoint
+    resumed = resume_run(tmp_path / "part", progress=False)
+    assert not resumed.interrupted and resumed.stop_reason.startswith("striker rebounded")
+    assert (resumed.steps, resumed.time) == (whole.steps, whole.time)
     for table in ("striker.csv", "energy.csv", "size_distribution.csv"):
         assert (tmp_path / "part" / table).read_text() == (tmp_path / "whole" / table).read_text(), table
     a, b = read_pvd(tmp_path / "whole" / "particles.pvd"), read_pvd(tmp_path / "part" / "particles.pvd")
@@ -190,3 +182,12 @@ def test_a_bad_scene_runs_nothing(tmp_path):
     assert result.returncode == 2
     assert "bad.toml: particles[0].radius_m: expected a number > 0 [m], got -0.01445" in result.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_breakage_on_is_refused_until_the_dem_has_it(tmp_path):
+    from breakdem.build import RunSetupError
+    from breakdem.runner import run_scene
+
+    with pytest.raises(RunSetupError, match="breakage.enabled = true"):
+        run_scene(ROOT / "scenes" / "drop_weight_single.toml", out=tmp_path, small=True,
+                  overrides=["breakage.enabled=true"], progress=False)
