@@ -227,8 +227,7 @@ class Runner:
         st, stop = self.state, self.scene.stop
         striker = self.scene.striker()
         if self.built.striker_handle is None or striker is None:
-            if stop.until_rest and self._particles_at_rest() and self.sim.step_count > 0 and \
-                    self.scene.target() is None:
+            if stop.until_rest and self.sim.step_count > 0 and self._particles_at_rest():
                 return "everything at rest"
             return None
         body = self.sim.body(self.built.striker_handle)

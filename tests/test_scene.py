@@ -149,6 +149,8 @@ BAD_SCENES = [
     ("sieves not coarsest first", _set(["output", "sieves_mm"], [1.0, 2.0]), "output.sieves_mm",
      "strictly decreasing"),
     ("integer expected", _set(["simulation", "seed"], 1.5), "simulation.seed", "expected an integer"),
+    ("striker without gravity", _set(["simulation", "gravity_m_s2"], [0.0, 0.0, 0.0]),
+     "simulation.gravity_m_s2", "falls along -z"),
 ]
 
 

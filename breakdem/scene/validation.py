@@ -298,6 +298,10 @@ def check_references(filled: dict, file: str, scene_dir: pathlib.Path) -> list[S
     strikers = [i for i, e in enumerate(filled.get("geometry", [])) if e and e.get("kind") == "striker"]
     if len(strikers) > 1:
         out.add(f"geometry[{strikers[1]}].kind", "expected at most one striker per scene")
+    gravity = (filled.get("simulation") or {}).get("gravity_m_s2")
+    if strikers and isinstance(gravity, list) and len(gravity) == 3 and not gravity[2] < 0:
+        out.add("simulation.gravity_m_s2", f"a drop-weight striker falls along -z: expected a "
+                                           f"negative z component, got {gravity!r}")
     return out.problems
 
 
