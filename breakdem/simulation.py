@@ -157,6 +157,7 @@ class Simulation:
         # compiled kernels (see kernels/field_group.py); they go back when this object dies
         self._held = []
         weakref.finalize(self, _release_all, self._held)
+        self._retired = []  # objects other modules keep alive for the life of the simulation
 
         self.C = self._take(RunControl)
         self.T = self._take(ContactTable, MAX_MATERIALS)

@@ -108,3 +108,45 @@ def test_capacity_grows_and_removal_keeps_every_other_particle(ti_arch):
     assert new[0] > max(all_ids)  # ids are never reused
     with pytest.raises(ValueError, match="no live particle"):
         sim.remove_particles(removed[:1])
+
+
+@pytest.mark.taichi
+def test_kernel_inserted_particles_join_and_overflow_is_loud(ti_arch):
+    """Fragments inserted from a kernel (atomic slot counter) join the run after mark_particles_changed;
+    with no room left the engine raises and names the setting, it never drops one silently."""
+    import taichi as ti
+
+    from breakdem.kernels.particles import allocate_particle_id, allocate_particle_slot
+    from breakdem.simulation import CapacityError, Simulation
+
+    @ti.kernel
+    def insert_copies(P: ti.template(), count: ti.i32, shift: ti.f64):
+        for k in range(count):
+            slot = allocate_particle_slot(P)
+            if slot >= 0:
+                src = k  # copy particle k, shifted along y
+                P.id[slot] = allocate_particle_id(P)
+                P.alive[slot] = 1
+                for name in ti.static(("material", "radius", "mass", "inertia")):
+                    getattr(P, name)[slot] = getattr(P, name)[src]
+                P.x[0, slot] = P.x[0, src] + ti.Vector([0.0, shift, 0.0])
+                P.x[1, slot] = P.x[0, slot]
+                P.parent_id[slot] = P.id[src]
+                P.generation[slot] = 1
+
+    sim = Simulation(arch=ti_arch, capacity=4, gravity=(0, 0, 0))
+    mat = sim.add_material("steel", 7850.0, 2.0e11, 0.3)
+    sim.set_contact(mat, mat, restitution=0.5, friction=0.3)
+    ids = sim.add_particles([[0, 0, 0], [0.01, 0, 0]], 0.001, mat)
+    sim.step(1)
+    sim.reserve(2)
+    insert_copies(sim.P, 2, 0.01)
+    sim.mark_particles_changed()
+    sim.step(1)
+    p = sim.particles()
+    assert sorted(p["id"].tolist()) == [0, 1, 2, 3]
+    assert sorted(p["parent_id"][p["generation"] == 1].tolist()) == sorted(ids.tolist())
+    insert_copies(sim.P, 3, 0.02)  # no room reserved: capacity 4 is full
+    sim.mark_particles_changed()
+    with pytest.raises(CapacityError, match=r"sim.reserve\(count\)"):
+        sim.step(1)
