@@ -217,9 +217,8 @@ class Runner:
         if st.rest_since is None:
             st.rest_since = self.sim.time
         g = float(np.linalg.norm(self.scene.simulation.gravity))
-        window = max(4.0 * 2.0 * stop.rest_speed / g if g > 0 else 0.0, 5.0 * self._intervals()[1])
-        if not math.isfinite(window):
-            window = 0.0
+        check_interval = min(self._intervals()[1], MAX_CHUNK_STEPS * self.sim.dt)
+        window = max(4.0 * 2.0 * stop.rest_speed / g if g > 0 else 0.0, 5.0 * check_interval)
         return self.sim.time - st.rest_since >= window
 
     def _watch_striker(self) -> str | None:
@@ -289,7 +288,8 @@ class Runner:
                 if sim.time >= st.next_table - half:
                     self.table_row()
                     st.next_table += table_dt
-                    reason = self._watch_striker() if st.phase == "main" else None
+                if st.phase == "main":
+                    reason = self._watch_striker()      # after every chunk of steps
                 if sim.time >= self.end_time - half:
                     reason = reason or f"reached t = {self.end_time:g} s"
                 if max_steps is not None and sim.step_count >= max_steps:

@@ -191,3 +191,44 @@ def test_breakage_on_is_refused_until_the_dem_has_it(tmp_path):
     with pytest.raises(RunSetupError, match="breakage.enabled = true"):
         run_scene(ROOT / "scenes" / "drop_weight_single.toml", out=tmp_path, small=True,
                   overrides=["breakage.enabled=true"], progress=False)
+
+
+def test_repeated_impact_control_parks_and_relaunches_the_striker():
+    """The run-loop logic of repeated impacts on scripted striker/particle states (no Taichi):
+    impact (force up) -> rebound (moving up, no force) -> parked -> particles at rest for the rest
+    window -> relaunched; after the last rebound the run stops."""
+    from types import SimpleNamespace
+
+    from breakdem.runner import LoopState, Runner
+
+    scene = load_scene(ROOT / "scenes" / "repeated_impacts.toml",
+                       overrides=["geometry[1].impacts=2", "stop.until_rest=false",
+                                  "stop.until_striker_rebound=true", "output.table_interval_s=1e-3"])
+    calls = []
+    sim = SimpleNamespace(time=0.0, step_count=1, dt=1e-5, body_state=None, particle_speed=1.0)
+    sim.body = lambda handle: sim.body_state
+    sim.particles = lambda: {"velocity": np.array([[0.0, 0.0, sim.particle_speed]]),
+                             "radius": np.array([0.01])}
+    built = SimpleNamespace(sim=sim, scene=scene, striker_handle="striker",
+                            launch_striker=lambda: calls.append(("launch", sim.time)),
+                            park_striker=lambda height: calls.append(("park", sim.time)))
+    runner = Runner(built, output=None, state=LoopState(phase="main"))
+
+    def at(t, force, velocity, speed=1.0):
+        sim.time, sim.body_state, sim.particle_speed = t, {"force": [0, 0, force],
+                                                           "velocity": [0, 0, velocity]}, speed
+        return runner._watch_striker()
+
+    assert at(0.001, 0.0, -0.8) is None                  # falling, no contact
+    assert at(0.002, 500.0, -0.5) is None and runner.state.in_impact
+    assert at(0.003, 10.0, 0.3) is None                   # moving up but still in contact
+    assert at(0.004, 0.0, 0.6) is None and calls == [("park", 0.004)]
+    assert at(0.005, 0.0, 0.0, speed=0.5) is None          # particle still moving: wait
+    # the rest window: the longer of 8 v_rest / g (8.2 ms) and 5 table intervals (5 ms)
+    window = max(8 * scene.stop.rest_speed / 9.81, 5 * 1e-3)
+    assert at(0.006, 0.0, 0.0, speed=1e-3) is None         # slow from now on ...
+    assert at(0.006 + 0.5 * window, 0.0, 0.0, speed=1e-3) is None and len(calls) == 1
+    assert at(0.006 + window, 0.0, 0.0, speed=1e-3) is None   # ... for the whole window: launch
+    assert calls[-1] == ("launch", 0.006 + window) and not runner.state.striker_parked
+    assert at(0.02, 400.0, -0.4) is None
+    assert at(0.021, 0.0, 0.5) == "striker rebounded (2 impact(s))"
