@@ -97,6 +97,10 @@ class BuiltScene:
                 walls.append(vtk.square((0.0, 0.0, entry.height), (0.0, 0.0, 1.0), entry.size, index))
             elif isinstance(entry, model.Target):
                 walls.append(vtk.square(entry.point, entry.normal, entry.size, index))
+            elif isinstance(entry, model.Mesh):
+                # the engine's mesh handle carries the TriangleMesh (metres) and its body
+                moved = self.sim.body(handle.body)["displacement"]
+                walls.append(vtk.mesh_surface(handle.mesh.vertices + moved, handle.mesh.triangles, index))
         striker = []
         if self.striker_handle is not None:
             index = next(i for i, g in enumerate(self.scene.geometry) if isinstance(g, model.Striker))

@@ -172,3 +172,47 @@ def test_run_output_folder(tmp_path):
         "time_s,elastic_normal_J,kinetic_translational_J"
     assert json.loads((tmp_path / "run.json").read_text())["seed"] == 3
     assert not [p for p in tmp_path.rglob(".*tmp*")]      # no temporary files left
+
+
+def test_scene_walls_are_drawn_where_the_bodies_are(tmp_path):
+    """BuiltScene.surfaces on a scripted engine state (no Taichi): the anvil square, a plane clipped
+    to the domain, a box's faces and a mesh moved by its body's displacement."""
+    from types import SimpleNamespace
+
+    from breakdem.build import BuiltScene
+    from breakdem.scene import scene_from_dict
+    from breakdem.scene.placement import place_particles
+
+    points = np.array([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0.0]])
+    meshio.write(tmp_path / "tri.stl", meshio.Mesh(points, [("triangle", np.array([[0, 1, 2]]))]))
+    raw = {"scene": {"name": "walls"}, "stop": {"duration_s": 1.0},
+           "materials": [{"name": "steel", "density_kg_m3": 7850.0, "young_modulus_Pa": 2e11,
+                          "poisson_ratio": 0.3}],
+           "particles": [{"kind": "single", "material": "steel", "position_m": [0, 0, 0.05],
+                          "radius_m": 0.01}],
+           "geometry": [{"kind": "anvil", "material": "steel", "size_m": 0.2},
+                        {"kind": "plane", "material": "steel", "point_m": [0, 0, 0.1], "normal": [0, 0, -1]},
+                        {"kind": "box", "material": "steel", "lower_m": [-0.1, -0.1, 0], "upper_m": [0.1, 0.1, 0.2]},
+                        {"kind": "mesh", "material": "steel", "file": "tri.stl"}],
+           "domain": {"lower_m": [-0.2, -0.2, -0.1], "upper_m": [0.2, 0.2, 0.3]}}
+    scene = scene_from_dict(raw, "walls.toml", tmp_path)
+    from breakdem.mesh import load_mesh
+
+    handles = ["anvil", "plane", "box", SimpleNamespace(body="mesh body", mesh=load_mesh(tmp_path / "tri.stl"))]
+    states = {"plane": {"position": np.array([0, 0, 0.12])},   # the plane body moved up by 2 cm
+              "mesh body": {"displacement": np.array([0, 0, 0.03])}}
+    sim = SimpleNamespace(body=lambda h: states[h])
+    built = BuiltScene(scene=scene, sim=sim, material_ids={"steel": 0}, placed=place_particles(scene),
+                       domain=(np.array(scene.domain.lower), np.array(scene.domain.upper)),
+                       walls=[(i, g, h) for i, (g, h) in enumerate(zip(scene.geometry, handles))])
+    walls = built.surfaces()["walls"]
+    assert [w.body for w in walls] == [0, 1, 2, 3]
+    np.testing.assert_allclose(walls[0].points[:, 2], 0.0)
+    np.testing.assert_allclose(np.ptp(walls[0].points[:, :2], axis=0), [0.2, 0.2])
+    np.testing.assert_allclose(walls[1].points[:, 2], 0.12)                      # where the body is
+    np.testing.assert_allclose(np.ptp(walls[1].points[:, :2], axis=0), [0.4, 0.4])   # the domain's section
+    assert walls[2].cells[0][1].shape == (6, 4)
+    corners = walls[3].points[walls[3].cells[0][1][0]]     # the triangle (vertices merged, reordered)
+    np.testing.assert_allclose(sorted(map(tuple, corners)), sorted(map(tuple, points + [0, 0, 0.03])),
+                               atol=1e-9)                     # STL stores float32
+    assert built.surfaces()["striker"] == []
