@@ -32,7 +32,6 @@ KINEMATICS = {"fixed": FIXED, "prescribed": PRESCRIBED, "rigid": RIGID}
 PLANE = 0
 
 
-@ti.data_oriented
 class WallSet:
     def __init__(self, max_walls: int, max_bodies: int):
         self.max_walls = int(max_walls)

@@ -23,7 +23,6 @@ PAIR_FIELDS = ("youngs_modulus_eff", "shear_modulus_eff", "damping_beta", "frict
                "rolling_friction", "energy_share")
 
 
-@ti.data_oriented
 class ContactTable:
     def __init__(self, max_materials: int):
         self.max_materials = int(max_materials)

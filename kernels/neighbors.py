@@ -42,7 +42,6 @@ from .field_group import FieldGroup, real_type
 HISTORY_FIELDS = ("xi", "delta_prev", "normal_force_prev", "work")
 
 
-@ti.data_oriented
 class NeighborGrid:
     """Per-particle row bookkeeping, grid levels and the bucket table."""
 
@@ -77,7 +76,6 @@ class NeighborGrid:
         g.finalize()
 
 
-@ti.data_oriented
 class NeighborSlots:
     """The list itself and the per-contact history, indexed by slot."""
 

@@ -31,7 +31,6 @@ VECTOR_FIELDS = ("v", "w", "force", "torque")
 PARITY_FIELDS = ("x", "vh", "wh")
 
 
-@ti.data_oriented
 class ParticleState:
     """All per-particle fields of a simulation (capacity axis last)."""
 

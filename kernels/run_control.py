@@ -17,7 +17,6 @@ from .field_group import FieldGroup, real_type
 NO_EVENT = 2147483647  # "no step/id recorded" for atomic_min flags
 
 
-@ti.data_oriented
 class RunControl:
     def __init__(self):
         real = real_type()

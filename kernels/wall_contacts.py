@@ -18,7 +18,6 @@ CHUNK = 256  # particles per partial sum of the body-force reduction
 HISTORY_NAMES = ("xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force")
 
 
-@ti.data_oriented
 class WallContactHistory:
     def __init__(self, capacity: int, max_walls: int):
         self.capacity = int(capacity)
