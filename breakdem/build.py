@@ -203,7 +203,9 @@ def build_simulation(scene: model.Scene, arch: str | None = None) -> BuiltScene:
             if not hasattr(sim, "add_mesh"):
                 raise RunSetupError(f"geometry[{index}]: triangle-mesh walls are not in the DEM engine "
                                     "yet (breakdem.simulation.Simulation has no add_mesh)")
-            handle = sim.add_mesh(entry.file, material, scale=entry.scale, translation=entry.translate)
+            moving = any(v != 0.0 for v in entry.velocity)
+            handle = sim.add_mesh(entry.file, material, scale=entry.scale, translation=entry.translate,
+                                  velocity=entry.velocity if moving else None)
         elif isinstance(entry, model.Striker):
             continue
         else:  # pragma: no cover - the schema admits no other kind

@@ -111,8 +111,8 @@ class _Progress:
         if not self.enabled:
             return
         now = wallclock.monotonic()
-        if self.start_steps is None:
-            self.start_steps = sim.step_count
+        if self.start_steps is None:      # count from the first chunk: kernel compilation excluded
+            self.start_steps, self.start = sim.step_count, now
         if not final and now - self.last < (0.2 if self.tty else 5.0):
             return
         self.last = now
