@@ -95,9 +95,9 @@ def main():
     ref = REFERENCE.get(args.nside)
     print(f"step {sim.step_count}:")
     for key, value in got.items():
-        line = f"  {key:22s} {value:.7g}"
+        line = f"  {key:22s} {value:.10g}"
         if ref is not None and args.steps == 4000:
-            line += f"   LIGGGHTS {ref[key]:.7g}   ratio {value / ref[key]:.4f}"
+            line += f"   LIGGGHTS {ref[key]:.10g}   ratio {value / ref[key]:.5f}"
         print(line)
 
 
