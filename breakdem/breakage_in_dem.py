@@ -40,9 +40,13 @@ Outcomes
       D from Eq. 12 and E ← E (1 − D) (Eq. 11); ``damage`` keeps
       1 − Π(1 − D); surface breakage Eq. 15: mass m ← m (1 − ξ), radius
       r (1 − ξ)^(1/3), inertia 0.4 m r², and the mass lost kept per particle
-      (fines with Eq. 19's distribution).  The mass change is applied when
-      the load has dropped (event end): shrinking the radius only lowers the
-      overlaps, so it cannot release elastic energy into a contact (tested).
+      (fines with Eq. 19's distribution).  The mass change waits (pending)
+      until the particle touches nothing: applied inside a contact that
+      still carries load it deletes the contact's stored elastic energy
+      (measured: 15 % of a sphere's energy at the end of a rebound at
+      end_fraction 0.1) and leaves the last contact force acting for half a
+      step on a contact that no longer exists (the damping misbehaviour the
+      issue warns of; tested).  In a bed that never unloads it stays pending.
     - Minimum event energy: events with eEk below it are dropped unevaluated
       (speed only; the model has no threshold).  The damage skipped per
       event is at most D(e_min/E), which ``skipped_damage_bound`` reports.
@@ -330,12 +334,16 @@ class DemBreakage:
         sim = self.sim
         if sim._dirty:
             sim._set_up()
-        self._ensure_state()
-        evaluate_breakage(sim.P, sim.G, sim.L, sim.S, sim.H, self.M, self.B)
-        broken = int(self.B.n_broken[None])
+        if self.B is None:
+            self._ensure_state()
+        broken = evaluate_breakage(sim.P, sim.G, sim.L, sim.S, sim.H, self.M, self.B)
+        if broken < 0:       # ids beyond the per-id state (nothing was done): grow it, check again
+            self._ensure_state()
+            broken = evaluate_breakage(sim.P, sim.G, sim.L, sim.S, sim.H, self.M, self.B)
         if broken:
             self._replace(broken)
             self.B.n_broken[None] = 0
+            self._ensure_state()      # room for the fragments' ids
 
     # ------------------------------------------------------------------
     def _family(self, model, material_id, t10, parent_diameter, parent_mass, margin, rng, cap):
@@ -457,6 +465,12 @@ class DemBreakage:
     # ------------------------------------------------------------------
     # read-out
     # ------------------------------------------------------------------
+    def reset_events(self):
+        """Forget the open events and the loading work so far (e.g. after a settling phase)."""
+        if self.B is not None:
+            self.B.in_event.fill(0)
+        self.sim.reset_normal_work_loading()
+
     def _mass_equivalent_radius(self, mass, material):
         density = np.array([m.density for m in self.sim._materials])[np.asarray(material)]
         return np.cbrt(3.0 * np.asarray(mass) / (4.0 * math.pi * density))

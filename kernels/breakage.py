@@ -62,7 +62,8 @@ class BreakageState:
     ``will_break`` (eEk reached E; replaced at the end of loading),
     ``event_count`` (events evaluated), ``last_event_energy`` eEk and
     ``last_event_fracture_energy`` E before it [J/kg] of the last evaluated
-    event, ``surface_mass_lost`` [kg] (Eq. 15,
+    event, ``pending_surface_loss`` (fraction ξ of Eq. 15 decided at an event end,
+    applied at the first check without any contact), ``surface_mass_lost`` [kg] (Eq. 15,
     summed per particle so the total needs no float atomics),
     ``material_of_id``.  The broken list (slot, id, eEk, E, t10) is filled
     through an integer atomic counter; the host sorts it by id.
@@ -76,7 +77,7 @@ class BreakageState:
         for name in ("in_event", "will_break", "event_count", "material_of_id"):
             g.scalar(self, name, ti.i32, cap)
         for name in ("peak_force", "work_at_last_check", "surface_mass_lost", "last_event_energy",
-                     "last_event_fracture_energy"):
+                     "last_event_fracture_energy", "pending_surface_loss"):
             g.scalar(self, name, real, cap)
         g.scalar(self, "n_broken", ti.i32, ())
         g.scalar(self, "broken_slot", ti.i32, cap)
@@ -87,7 +88,7 @@ class BreakageState:
         g.finalize()
 
     names = ("in_event", "will_break", "event_count", "material_of_id", "peak_force", "work_at_last_check",
-             "surface_mass_lost", "last_event_energy", "last_event_fracture_energy")
+             "surface_mass_lost", "last_event_energy", "last_event_fracture_energy", "pending_surface_loss")
 
 
 # ---------------------------------------------------------------------------
@@ -272,6 +273,21 @@ def evaluate_breakage(P: ti.template(), G: ti.template(), L: ti.template(), S: t
                 e50 = median_fracture_energy(size, M.E_inf[m], M.d0[m], M.phi[m], M.test_energy_share[m])
                 P.fracture_energy[i] = fracture_energy_inverse_cdf(u, e50, M.sigma[m], M.Emax_over_E50[m])
             work = P.normal_work_loading[i]
+            if B.pending_surface_loss[pid] > 0.0 and B.in_event[pid] == NO_EVENT and work == 0.0:
+                # Eq. 15 applied only once the particle touches nothing: a smaller radius inside
+                # a loaded contact would delete its stored elastic energy and leave the last
+                # (stale) contact force acting for half a step
+                if total_normal_force(P, G, L, S, H, i) == 0.0:
+                    xi = B.pending_surface_loss[pid]
+                    mass = P.mass[i]
+                    new_mass = mass * (1.0 - xi)
+                    radius = P.radius[i] * ti.pow(1.0 - xi, 1.0 / 3.0)
+                    B.surface_mass_lost[pid] += mass - new_mass
+                    P.mass[i] = new_mass
+                    P.radius[i] = radius
+                    # I = 0.4 m r² with m × (1 − ξ) and r² × (1 − ξ)^(2/3)
+                    P.inertia[i] = P.inertia[i] * (1.0 - xi) * ti.pow(1.0 - xi, 2.0 / 3.0)
+                    B.pending_surface_loss[pid] = 0.0
             if B.in_event[pid] == NO_EVENT and work > 0.0:
                 B.in_event[pid] = IN_EVENT
                 B.peak_force[pid] = 0.0
@@ -306,13 +322,8 @@ def evaluate_breakage(P: ti.template(), G: ti.template(), L: ti.template(), S: t
                         P.fracture_energy[i] = ti.max(E * (1.0 - D), E * 1e-30)
                         P.damage[i] = 1.0 - (1.0 - P.damage[i]) * (1.0 - D)  # accumulated
                         xi = surface_mass_loss(size, energy, M.kappa[m])
-                        if xi > 0.0:
-                            new_mass = mass * (1.0 - xi)
-                            radius = P.radius[i] * ti.pow(1.0 - xi, 1.0 / 3.0)
-                            B.surface_mass_lost[pid] += mass - new_mass
-                            P.mass[i] = new_mass
-                            P.radius[i] = radius
-                            P.inertia[i] = 0.4 * new_mass * radius * radius
+                        q = B.pending_surface_loss[pid]
+                        B.pending_surface_loss[pid] = 1.0 - (1.0 - q) * (1.0 - xi)
                         B.event_count[pid] += 1
                         ti.atomic_add(B.n_damaged[None], 1)
                     P.normal_work_loading[i] = 0.0

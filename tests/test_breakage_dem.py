@@ -40,6 +40,9 @@ def impact_scene(material, absorbed_energies, settings, seed=11, ceiling=False, 
     from breakdem.breakage_in_dem import DemBreakage
     from breakdem.simulation import Simulation
 
+    import gc
+
+    gc.collect()    # the previous test's simulation gives its containers back: no recompilation
     energies = np.asarray(absorbed_energies, dtype=float)
     n = energies.size
     sim = Simulation(arch="cpu" if _arch() == "cpu" else _arch(), gravity=(0, 0, 0), capacity=CAPACITY,
@@ -355,3 +358,75 @@ def test_batch_one_impact_each_reproduces_eq23(ti_arch):
     fine = sieves <= 0.3 * d
     assert np.all(passing[fine] <= 1.5 * expected[fine] + half_width[fine])
     assert abs(breakage.total_mass() - breakage.initial_mass) <= 1e-13 * breakage.initial_mass
+
+
+def test_surface_mass_loss_in_a_loaded_contact_releases_no_energy(ti_arch):
+    """A sphere resting on a plane is struck from above; its event ends while it still
+    rebounds from the plane.  Eq. 15 waits until it touches nothing, so no contact energy is
+    deleted and no stale contact force acts."""
+    from breakdem.breakage_in_dem import DemBreakage
+    from breakdem.simulation import Simulation
+
+    import gc
+
+    gc.collect()
+    material = granulite(sigma=0.05, kappa=0.01)        # κ ×25: a visible radius change
+    sim = Simulation(arch=_arch(), capacity=CAPACITY, dt_safety=0.1, seed=2)
+    m = sim.add_material("granulite", material.density, YOUNG, POISSON)
+    steel = sim.add_material("steel", 7800.0, 209e9, 0.3)
+    for a, b in ((m, steel), (m, m), (steel, steel)):
+        sim.set_contact(a, b, restitution=0.3)
+    sim.add_plane((0, 0, 0), (0, 0, 1), steel)
+    sim.add_particles([[0, 0, RADIUS]], RADIUS, m)
+    breakage = DemBreakage(sim, {m: material}, settings(interval=1))
+    breakage.step(3000)                                  # settle onto the plane
+    rest = sim.particles()
+    assert abs(rest["velocity"][0, 2]) < 1e-3
+    breakage.reset_events()                              # settling is not the event under test
+    sim.add_particles([[0, 0, 3.02 * RADIUS]], RADIUS, steel, velocity=[[0, 0, -3.0]])
+    total = lambda: sum(v for k, v in sim.energy().items() if k != "total")
+    changed = False
+    for _ in range(3000):
+        mass_before = sim.particles()["mass"].copy()
+        before = total()
+        on_plane = np.any(sim.contacts()["j"] < 0)
+        events = breakage.last_events([0])[0][0]
+        breakage.step(1)
+        if breakage.last_events([0])[0][0] > events:
+            ended_on_plane = on_plane and np.any(sim.contacts()["j"] < 0)
+        p = sim.particles()
+        if p["mass"][p["material"] == m][0] < mass_before[p["material"] == m][0]:
+            changed = True
+            # applied with no contact on the sphere (a free flight) …
+            index = int(np.flatnonzero(p["material"] == m)[0])
+            c = sim.contacts()
+            assert not (np.any(c["i"] == index) or np.any(c["j"] == index))
+            # … the energy falls only by the lost mass's share (it leaves with the fines) and
+            # never rises afterwards (contacts only dissipate; round-off of the sums allowed)
+            assert total() <= before * (1 + 1e-12)
+            after = total()
+            for _ in range(500):
+                breakage.step(1)
+                assert total() <= after * (1 + 1e-9) + 1e-15
+            break
+    assert changed
+    # the event itself ended while the sphere was still loaded by the plane
+    assert ended_on_plane
+
+
+def test_mass_is_conserved_through_thousands_of_breakage_events(ti_arch):
+    """Generations of breakage in place (every particle loaded beyond E), counted to round-off."""
+    material = granulite()
+    sim, breakage, ids = impact_scene(material, [1.0] * 100, settings(min_resolved_diameter=0.2 * RADIUS,
+                                                                      max_progeny_per_parent=4),
+                                      spacing=4.0)
+    for generation in range(3):
+        P = sim.P
+        n = int(P.n_live[None])
+        work = P.normal_work_loading.to_numpy()
+        work[:n] = P.mass.to_numpy()[:n] * 1e7          # eEk = 1e7 J/kg ≥ every E
+        P.normal_work_loading.from_numpy(work)
+        breakage.evaluate()
+        assert abs(breakage.total_mass() - breakage.initial_mass) <= 1e-13 * breakage.initial_mass
+    assert len(breakage.event_log) > 1800
+    assert sim.num_particles > 0
