@@ -35,7 +35,7 @@ import numpy as np
 import taichi as ti
 
 from .field_group import FieldGroup, real_type
-from .triangle_contacts import TriangleMeshFields
+from .triangle_contacts import TriangleMeshFields, even, padded
 
 MESH = 1    # wall kinds (``bodies.PLANE`` = 0)
 SPHERE = 2
@@ -71,12 +71,13 @@ class MeshWalls:
         # FieldGroup): fields created one by one after a kernel ran were seen to alias on Vulkan
         real = real_type()
         g = self.group = FieldGroup()
-        for name, dtype in (("sphere_wall", ti.i32), ("sphere_radius", real), ("mesh_first_wall", ti.i32),
-                            ("mesh_slots", ti.i32), ("grid_cell", real), ("grid_base", ti.i32),
-                            ("cell_start", ti.i32), ("cell_triangles", ti.i32)):
-            g.scalar(self, name, dtype, host[name].shape[0])
-        for name, dtype in (("sphere_center", real), ("grid_origin", real), ("grid_dims", ti.i32)):
-            g.vector(self, name, dtype, host[name].shape[0])
+        g.vector(self, "sphere_center", real, host["sphere_center"].shape[0])
+        g.vector(self, "grid_origin", real, host["grid_origin"].shape[0])
+        g.scalar(self, "sphere_radius", real, host["sphere_radius"].shape[0])
+        g.scalar(self, "grid_cell", real, host["grid_cell"].shape[0])
+        g.vector(self, "grid_dims", ti.i32, host["grid_dims"].shape[0])
+        for name in ("sphere_wall", "mesh_first_wall", "mesh_slots", "grid_base", "cell_start", "cell_triangles"):
+            g.scalar(self, name, ti.i32, host[name].shape[0])
         for name in ("n_meshes", "n_spheres", "overflow"):
             g.scalar(self, name, ti.i32, ())
         g.finalize()
@@ -88,7 +89,10 @@ class MeshWalls:
 
     def _host_tables(self):
         """numpy arrays of every table (each at least one row, so placeholders compile)."""
-        ns, nm = max(1, self.num_spheres), max(1, self.num_meshes)
+        # even row counts: every i32 table then has an even number of elements (on
+        # Vulkan, Taichi 1.7.4, a tree whose i32 fields hold an odd number of elements
+        # in all corrupts its f64 fields; see triangle_contacts.even)
+        ns = nm = even(max(1, self.num_spheres, self.num_meshes))
         host = dict(sphere_wall=np.full(ns, -1, np.int32), sphere_center=np.zeros((ns, 3)),
                     sphere_radius=np.ones(ns), mesh_first_wall=np.full(nm, -1, np.int32),
                     mesh_slots=np.zeros(nm, np.int32), grid_origin=np.zeros((nm, 3)), grid_cell=np.ones(nm),
@@ -140,9 +144,8 @@ class MeshWalls:
             host["grid_dims"][m] = dims
             host["grid_base"][m] = base
             base += int(np.prod(dims))
-        host["cell_start"] = np.concatenate(starts).astype(np.int32)
-        entry = np.concatenate(entries).astype(np.int32)
-        host["cell_triangles"] = entry if entry.size else np.zeros(1, np.int32)
+        host["cell_start"] = padded(np.concatenate(starts).astype(np.int32))
+        host["cell_triangles"] = padded(np.concatenate(entries).astype(np.int32))
 
     @ti.func
     def slot_of_wall(self, w):

@@ -139,6 +139,27 @@ def sphere_triangle_contact(center, radius, a, b, c, face_normal, tolerance):
     return radius - distance, normal, q, feature
 
 
+def even(n):
+    """n rounded up to an even number.
+
+    Taichi 1.7.4 on Vulkan (lavapipe) corrupted fields of SNode trees mixing
+    f64 fields with i32 fields of odd lengths (seen with [f64 × 1, i32 × 1],
+    [f64 × 5, i32 × 3], [vec3 f64 × 3, i32 × 7, i32 × 6] and in a mesh table
+    set; never with even i32 lengths in these trials), so every i32 table of
+    the mesh kernels gets an even length.
+    """
+    return int(n) + int(n) % 2
+
+
+def padded(values):
+    """``values`` (1-d or rows) padded with zero rows to an even length (see :func:`even`)."""
+    values = np.asarray(values)
+    extra = even(values.shape[0]) - values.shape[0]
+    if extra:
+        values = np.concatenate([values, np.zeros((extra,) + values.shape[1:], dtype=values.dtype)])
+    return values
+
+
 def _f32_floor(mesh):
     """Smallest useful feature tolerance [m] at the running precision.
 
@@ -200,17 +221,18 @@ class TriangleMeshFields:
                     edge_triangles=np.concatenate(edge_tris).astype(np.int32),
                     vertex_offsets=np.concatenate(vert_off).astype(np.int32),
                     vertex_triangles=np.concatenate(vert_tris).astype(np.int32))
-        self.host = host
-        T = t0
+        self.host = host = {name: padded(values) for name, values in host.items()}
+        T = even(t0)
         # one FieldsBuilder tree (the engine's FieldGroup): fields created one by one
         # after a kernel ran were seen to alias on Vulkan
         real = real_type()
         g = self.group = FieldGroup()
+        # every i32 table has an even length (padded rows are never read): see even()
         g.vector(self, "corners", real, (T, 3))
         g.vector(self, "normals", real, T)
+        g.scalar(self, "tolerance", real, T)
         g.scalar(self, "triangle_vertex", ti.i32, (T, 3))
         g.scalar(self, "triangle_edge", ti.i32, (T, 3))
-        g.scalar(self, "tolerance", real, T)
         g.scalar(self, "body", ti.i32, T)
         for name in ("edge_offsets", "edge_triangles", "vertex_offsets", "vertex_triangles"):
             g.scalar(self, name, ti.i32, host[name].size)

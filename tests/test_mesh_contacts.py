@@ -129,3 +129,26 @@ def test_read_out_of_mesh_and_sphere_walls(ti_arch):
     mask = np.ones_like(overlap, dtype=bool)
     mask[1, 0] = mask[3, 1] = False
     assert np.all(overlap[mask] <= 0.0)
+
+
+@pytest.mark.taichi
+def test_surface_tables_read_back_as_written(ti_arch):
+    """Every table of MeshWalls and TriangleMeshFields holds what the host wrote.
+
+    Guards a Taichi 1.7.4 Vulkan fault (kernels/triangle_contacts.even): in
+    trees with i32 fields of odd lengths, fields were corrupted (a ball
+    striker's wall index read back the bits of its radius, which made the
+    sphere surface invisible in a drop-weight run on lavapipe).
+    """
+    from breakdem.kernels.mesh_contacts import MeshWalls
+
+    import pathlib
+
+    # two anvils and a ball: the set in which the fault showed
+    anvil = load_mesh(pathlib.Path(__file__).resolve().parents[1] / MESHES / "anvil_plate_80mm.stl")
+    walls = MeshWalls([anvil, anvil], [0, 1], [1, 1], reach=0.015, spheres=[(2, (0.6, 0.0, 0.0539), 0.025)])
+    for owner in (walls, walls.triangles):
+        host = owner._host_tables() if owner is walls else owner.host
+        for name, values in host.items():
+            np.testing.assert_array_equal(getattr(owner, name).to_numpy(), values, err_msg=name)
+    assert walls.sphere_wall.to_numpy()[0] == 2 and walls.sphere_radius.to_numpy()[0] == 0.025
