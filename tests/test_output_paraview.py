@@ -6,6 +6,7 @@ that reason where it is missing.
 """
 
 import json
+import os
 import pathlib
 import shutil
 import subprocess
@@ -62,8 +63,9 @@ def test_paraview_opens_a_real_drop_weight_run(tmp_path, ti_arch):
     pytest.importorskip("breakdem.simulation", reason="the DEM engine is missing")
     from breakdem.runner import run_scene
 
+    precision = os.environ.get("BREAKDEM_TEST_PRECISION", "f64")   # the session's, see conftest
     run_scene(ROOT / "scenes" / "drop_weight_single.toml", out=tmp_path, arch=ti_arch, small=True,
-              progress=False)
+              progress=False, overrides=[f'simulation.precision="{precision}"'])
     steps, surfaces = pvpython_check(tmp_path)
     times = [t for t, _ in read_pvd(tmp_path / "particles.pvd")]
     assert len(times) >= 5 and [s["time"] for s in steps] == times

@@ -26,6 +26,10 @@ ARRAYS = {"radius_m", "diameter_m", "velocity_m_s", "angular_velocity_rad_s", "f
           "damage", "generation", "parent_id", "family", "material", "id"}
 # `breakdem run ...` as a user types it (python -c keeps it independent of the PATH)
 CLI = "import sys; from breakdem.cli import main; sys.exit(main(['run'] + sys.argv[1:]))"
+# In-process runs use the session's backend and precision (re-initialising Taichi with others
+# would invalidate the fields of other tests): the ti_arch fixture's, BREAKDEM_TEST_PRECISION's.
+PRECISION = os.environ.get("BREAKDEM_TEST_PRECISION", "f64")
+SESSION = [f'simulation.precision="{PRECISION}"']
 
 
 def _rows(path):
@@ -46,7 +50,7 @@ SCENE_PARAMS = [pytest.param(p, marks=NO_WALL_ENERGY_BUG) if p.stem == "hertz_tw
 def test_bundled_scene_runs_and_writes_its_output(path, tmp_path, ti_arch):
     from breakdem.runner import run_scene
 
-    result = run_scene(path, out=tmp_path, arch=ti_arch, small=True, progress=False)
+    result = run_scene(path, out=tmp_path, arch=ti_arch, small=True, progress=False, overrides=SESSION)
     scene = load_scene(path, small=True)
     assert not result.interrupted and result.steps > 0
     entries = read_pvd(tmp_path / "particles.pvd")
@@ -71,7 +75,7 @@ def test_bundled_scene_runs_and_writes_its_output(path, tmp_path, ti_arch):
     sizes = _rows(tmp_path / "size_distribution.csv")
     assert sizes and all(0.0 <= float(v) <= 1.0 for k, v in sizes[0].items() if k != "time_s")
     record = json.loads((tmp_path / "run.json").read_text())
-    assert record["seed"] == scene.simulation.seed and record["precision"] == "f64"
+    assert record["seed"] == scene.simulation.seed and record["precision"] == PRECISION
     assert {"breakdem", "taichi", "numpy", "meshio"} <= set(record["versions"])
     assert record["scene"]["scene"]["name"] == scene.name and record["references"]
     assert not list(tmp_path.rglob(".*.tmp*"))      # every file renamed into place
@@ -96,7 +100,7 @@ def test_drop_weight_speed_at_impact_is_the_free_fall_speed(tmp_path, ti_arch):
 
     run_scene(ROOT / "scenes" / "drop_weight_single.toml", out=tmp_path, small=True, progress=False,
               arch=ti_arch,
-              overrides=["stop.max_duration_s=1e-4", "output.table_interval_s=0"])
+              overrides=["stop.max_duration_s=1e-4", "output.table_interval_s=0"] + SESSION)
     rows = _rows(tmp_path / "striker.csv")
     scene = load_scene(ROOT / "scenes" / "drop_weight_single.toml")
     placed = place_particles(scene)
@@ -126,8 +130,9 @@ def test_interrupt_and_resume_matches_the_uninterrupted_run(tmp_path, ti_arch):
     if ti_arch != "cpu":
         pytest.skip(CPU_ONLY)
     scene = ROOT / "scenes" / "drop_weight_single.toml"
-    whole = run_scene(scene, out=tmp_path / "whole", small=True, progress=False)
-    part = run_scene(scene, out=tmp_path / "part", small=True, progress=False, interrupt_at_time=4e-4)
+    whole = run_scene(scene, out=tmp_path / "whole", small=True, progress=False, overrides=SESSION)
+    part = run_scene(scene, out=tmp_path / "part", small=True, progress=False, interrupt_at_time=4e-4,
+                     overrides=SESSION)
     assert part.interrupted and part.time < whole.time
     # everything the resumed run knows comes from the folder: run.json and the checkpoint
     resumed = resume_run(tmp_path / "part", progress=False)
