@@ -191,7 +191,9 @@ def mesh_contact_parts(sim, x, r, mat, share):
     n = x.shape[0]
     overlap = np.zeros((S.max_walls, max(n, 1)))
     normal = np.zeros((S.max_walls, max(n, 1), 3))
-    M.slot_geometry(P, S, sim._parity, n, overlap, normal)
+    from breakdem.kernels.mesh_contacts import mesh_slot_geometry
+
+    mesh_slot_geometry(M, P, S, sim._parity, n, overlap, normal)
     w_idx, p_idx = np.nonzero(overlap[:, :n] > 0.0)
     wmat = S.wall_material.to_numpy()
     work = H.work.to_numpy()[w_idx, p_idx]

@@ -42,7 +42,6 @@ SPHERE = 2
 MAX_GRID_CELLS = 1 << 21  # per mesh; the cell size grows to respect it
 
 
-@ti.data_oriented
 class MeshWalls:
     """The non-plane surfaces of a simulation: meshes (triangles, topology, broad-phase
     grids, wall slots) and spheres.
@@ -54,7 +53,10 @@ class MeshWalls:
     radius [m]).  Empty lists give a placeholder (kernels compile, no
     surface is tested).
     Immutable once made: kernels compiled for one instance keep its fields,
-    so a change (a new mesh, a larger reach) means a new instance.
+    so a change (a new mesh, a larger reach) means a new instance.  A plain
+    class (not ``ti.data_oriented``, like the engine's containers): it is a
+    template argument keyed by identity, without per-launch attribute
+    wrapping.
     """
 
     def __init__(self, meshes=(), first_walls=(), slots=(), reach=0.0, spheres=()):
@@ -219,20 +221,27 @@ class MeshWalls:
                     R_eff = radius * R_s / (radius + R_s)
         return overlap, normal, R_eff
 
-    @ti.kernel
-    def slot_geometry(self, P: ti.template(), S: ti.template(), parity: ti.i32, n: ti.i32,
-                      overlap: ti.types.ndarray(), normal: ti.types.ndarray()):
-        """Read-out: overlap [m] and unit normal of every (mesh-slot or sphere wall, particle) at ``parity``."""
-        for w, i in ti.ndrange(S.n_walls[None], n):
-            overlap[w, i] = 0.0
-            local = P.x[parity, i] - S.displacement[S.wall_body[w]]
-            o = 0.0
-            nv = ti.Vector([0.0, 0.0, 1.0])
-            if S.wall_kind[w] == MESH:
-                o, nv = self.slot_contact(w, local, P.radius[i])
-            elif S.wall_kind[w] == SPHERE:
-                o, nv, R_eff = self.sphere_contact(w, local, P.radius[i])
-            if S.wall_kind[w] == MESH or S.wall_kind[w] == SPHERE:
-                overlap[w, i] = o
-                for k in ti.static(range(3)):
-                    normal[w, i, k] = nv[k]
+
+@ti.kernel
+def mesh_slot_geometry(M: ti.template(), P: ti.template(), S: ti.template(), parity: ti.i32, n: ti.i32,
+                       overlap: ti.types.ndarray(), normal: ti.types.ndarray()):
+    """Read-out: overlap [m] and unit normal of every (mesh-slot or sphere wall, particle) at ``parity``.
+
+    Inputs: surfaces ``M`` (:class:`MeshWalls`), the engine's particles ``P``
+    and walls ``S``, the parity slot and particle count ``n``; outputs
+    ``overlap`` (walls, n) and ``normal`` (walls, n, 3), left 0 where a wall
+    is not a mesh slot or sphere.
+    """
+    for w, i in ti.ndrange(S.n_walls[None], n):
+        overlap[w, i] = 0.0
+        local = P.x[parity, i] - S.displacement[S.wall_body[w]]
+        o = 0.0
+        nv = ti.Vector([0.0, 0.0, 1.0])
+        if S.wall_kind[w] == MESH:
+            o, nv = M.slot_contact(w, local, P.radius[i])
+        elif S.wall_kind[w] == SPHERE:
+            o, nv, R_eff = M.sphere_contact(w, local, P.radius[i])
+        if S.wall_kind[w] == MESH or S.wall_kind[w] == SPHERE:
+            overlap[w, i] = o
+            for k in ti.static(range(3)):
+                normal[w, i, k] = nv[k]

@@ -174,7 +174,6 @@ def _f32_floor(mesh):
     return 1e-5 * (float(np.linalg.norm(upper - lower)) + float(np.abs(mesh.vertices).max()))
 
 
-@ti.data_oriented
 class TriangleMeshFields:
     """Triangle meshes in Taichi fields, concatenated, with the contact rule.
 

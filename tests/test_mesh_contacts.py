@@ -76,13 +76,12 @@ def test_slots_list_the_accepted_contacts_in_triangle_order(ti_arch):
 
 @pytest.mark.taichi
 def test_read_out_of_mesh_and_sphere_walls(ti_arch):
-    """slot_geometry (what contacts() reads) on stand-ins of the engine's particle and wall tables."""
+    """mesh_slot_geometry (what contacts() reads) on stand-ins of the engine's particle and wall tables."""
     import taichi as ti
-    from breakdem.kernels.mesh_contacts import MESH, SPHERE, MeshWalls
+    from breakdem.kernels.mesh_contacts import MESH, SPHERE, MeshWalls, mesh_slot_geometry
 
     from breakdem.kernels.field_group import FieldGroup, real_type
 
-    @ti.data_oriented
     class Particles:  # the fields of the engine's ParticleState that slot_geometry reads
         def __init__(self, x, r):
             g = self.group = FieldGroup()
@@ -92,7 +91,6 @@ def test_read_out_of_mesh_and_sphere_walls(ti_arch):
             self.x.from_numpy(np.stack([x, x]))
             self.radius.from_numpy(r)
 
-    @ti.data_oriented
     class Walls:  # the fields of the engine's WallSet that slot_geometry reads
         def __init__(self, kinds, bodies, displacement):
             n = len(kinds)
@@ -117,7 +115,7 @@ def test_read_out_of_mesh_and_sphere_walls(ti_arch):
     P = Particles(x, r)
     overlap = np.zeros((4, 3))
     normal = np.zeros((4, 3, 3))
-    walls.slot_geometry(P, S, 1, 3, overlap, normal)
+    mesh_slot_geometry(walls, P, S, 1, 3, overlap, normal)
     rtol = _tolerance_for_precision()
     # particle 0 sits 0.1 above the top face of the moved cube: one contact, slot 0
     assert overlap[1, 0] == pytest.approx(0.1, rel=rtol * 1e3)
