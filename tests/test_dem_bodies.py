@@ -30,7 +30,7 @@ def test_rigid_striker_hits_a_free_sphere_like_a_1d_elastic_collision(ti_arch):
     striker = sim.add_plane((0.0, 0.0, R + 1e-5), (0.0, 0.0, -1.0), steel, kinematics="rigid", mass=M,
                             velocity=(0.0, 0.0, v0), free_axes=(0, 0, 1))
     sim.add_particles([[0.0, 0.0, 0.0]], R, rock)
-    sim.run(2e-3)
+    sim.run(3e-4)  # the contact lasts ~8e-5 s
     assert len(sim.contacts()["i"]) == 0  # the impact is over
     v_striker = sim.body(striker)["velocity"][2]
     v_sphere = sim.particles()["velocity"][0, 2]
