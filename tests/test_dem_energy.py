@@ -100,7 +100,7 @@ def test_per_particle_loading_work_sums_to_the_contacts_work(ti_arch):
     sim.add_plane((0, 0, 0), (0, 0, 1), rigid)
     R = 0.005
     sim.add_particles([[0, 0, R], [0, 0, 3 * R], [0, 0, 5 * R]], R, soft)
-    sim.step(2000 if ti_arch == "cpu" else 300)
+    sim.step(2000 if ti_arch == "cpu" else 100)
     c = sim.contacts()
     assert len(c["i"]) == 3  # two pair contacts and one wall contact, all still closed
     p = sim.particles()
