@@ -82,6 +82,7 @@ def add_mesh(sim, path_or_mesh, material, *, velocity=None, body=None, kinematic
     surfaces = getattr(sim, "_mesh_surfaces", [])
     surfaces.append((mesh, walls[0].index, slots))
     sim._mesh_surfaces = surfaces
+    _retire(sim, getattr(sim, "M", None))
     sim.M = None  # rebuilt (with the new mesh) at the next set-up
     sim._dirty = True
     return MeshSurface(tuple(walls), handle, mesh)
@@ -128,6 +129,7 @@ def add_sphere(sim, center, radius, material, *, velocity=None, body=None, kinem
     spheres = getattr(sim, "_sphere_surfaces", [])
     spheres.append((w, center - displacement, float(radius)))
     sim._sphere_surfaces = spheres
+    _retire(sim, getattr(sim, "M", None))
     sim.M = None
     sim._dirty = True
     return Wall(w, handle)
@@ -146,8 +148,8 @@ def mesh_walls(sim, reach):
     """The :class:`~breakdem.kernels.mesh_contacts.MeshWalls` of ``sim`` for particles up to ``reach`` [m].
 
     Re-made only when a surface was added or the largest radius grew (a new
-    instance: compiled kernels keep the fields of the one they saw; the
-    fields are plain Taichi fields, never freed, so old kernels stay valid).
+    instance: compiled kernels keep the fields of the one they saw, so the
+    old one is kept alive in ``sim._retired``, never destroyed).
     """
     from breakdem.kernels.mesh_contacts import MeshWalls
 
@@ -157,6 +159,7 @@ def mesh_walls(sim, reach):
     if current is not None and current.num_meshes == len(surfaces) and current.num_spheres == len(spheres) \
             and (not surfaces or reach <= current.reach):
         return current
+    _retire(sim, current)
     if not surfaces and not spheres:
         # one shared empty table per backend, so that simulations without meshes
         # keep reusing the compiled kernels of the engine's container pool
@@ -168,6 +171,12 @@ def mesh_walls(sim, reach):
     meshes, first, slots = zip(*surfaces)
     # 5 % margin so a slightly larger fragment does not force a rebuild
     return MeshWalls(meshes, first, slots, reach=1.05 * float(reach), spheres=spheres)
+
+
+def _retire(sim, tables):
+    """Keep replaced surface tables alive for the life of ``sim`` (kernels compiled for them remain)."""
+    if tables is not None:
+        getattr(sim, "_retired", []).append(tables)
 
 
 def check_mesh_overflow(sim):
