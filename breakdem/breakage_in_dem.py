@@ -122,8 +122,8 @@ def counter_uniform(seed, particle_id, counter):
         c = np.asarray(counter).astype(np.uint32) * np.uint32(2)
         high = hash_u32(key ^ hash_u32(c))
         low = hash_u32(key ^ hash_u32(c + np.uint32(1)))
-    return ((high >> np.uint32(5)).astype(np.float64) * 67108864.0
-            + (low >> np.uint32(6)).astype(np.float64) + 0.5) / 9007199254740992.0
+    return ((high >> np.uint32(6)).astype(np.float64) * 67108864.0
+            + (low >> np.uint32(6)).astype(np.float64) + 0.5) * (1.0 / 4503599627370496.0)
 
 
 def skipped_damage_bound(min_event_energy, fracture_energy, gamma):

@@ -92,6 +92,49 @@ class BreakageState:
 
 
 # ---------------------------------------------------------------------------
+# transcendental functions
+# ---------------------------------------------------------------------------
+def transcendentals_in_f32() -> bool:
+    """True on backends whose shaders have no 64-bit log/exp/pow (Vulkan's GLSL.std.450).
+
+    There ``log_``, ``exp_`` and ``pow_`` evaluate in f32 (relative error
+    ~1e-7), which the kernel-vs-twin tests allow for on those backends.
+    """
+    arch = ti.lang.impl.current_cfg().arch
+    return arch in (ti.vulkan, ti.metal, ti.opengl) or real_type() == ti.f32
+
+
+@ti.func
+def log_(x):
+    result = 0.0
+    if ti.static(transcendentals_in_f32()):
+        result = ti.log(ti.cast(x, ti.f32))
+    else:
+        result = ti.log(x)
+    return result
+
+
+@ti.func
+def exp_(x):
+    result = 0.0
+    if ti.static(transcendentals_in_f32()):
+        result = ti.exp(ti.cast(x, ti.f32))
+    else:
+        result = ti.exp(x)
+    return result
+
+
+@ti.func
+def pow_(x, y):
+    result = 0.0
+    if ti.static(transcendentals_in_f32()):
+        result = ti.pow(ti.cast(x, ti.f32), ti.cast(y, ti.f32))
+    else:
+        result = ti.pow(x, y)
+    return result
+
+
+# ---------------------------------------------------------------------------
 # random numbers
 # ---------------------------------------------------------------------------
 @ti.func
@@ -108,13 +151,14 @@ def hash_u32(x):
 
 @ti.func
 def counter_uniform(seed, particle_id, counter):
-    """A uniform number in (0, 1) from (seed, particle id, counter): 53 bits of two hashes."""
+    """A uniform number in (0, 1) from (seed, particle id, counter): (k + ½) 2⁻⁵² with k the
+    52 bits of two hashes (every operation exact in f64, so every backend gives the same bits)."""
     key = hash_u32(ti.cast(seed, ti.u32) ^ hash_u32(ti.cast(particle_id, ti.u32)))
     high = hash_u32(key ^ hash_u32(ti.u32(2) * ti.cast(counter, ti.u32)))
     low = hash_u32(key ^ hash_u32(ti.u32(2) * ti.cast(counter, ti.u32) + ti.u32(1)))
-    hi = ti.cast(high >> ti.u32(5), ti.f64)
+    hi = ti.cast(high >> ti.u32(6), ti.f64)
     lo = ti.cast(low >> ti.u32(6), ti.f64)
-    return (hi * 67108864.0 + lo + 0.5) / 9007199254740992.0
+    return (hi * 67108864.0 + lo + 0.5) * (1.0 / 4503599627370496.0)
 
 
 # ---------------------------------------------------------------------------
@@ -133,7 +177,7 @@ def standard_normal_quantile(p):
     p_low = 0.02425
     z = 0.0
     if p < p_low:
-        q = ti.sqrt(-2.0 * ti.log(p))
+        q = ti.sqrt(-2.0 * log_(p))
         z = (((((c0 * q + c1) * q + c2) * q + c3) * q + c4) * q + c5) / ((((d0 * q + d1) * q + d2) * q + d3) * q + 1.0)
     elif p <= 1.0 - p_low:
         q = p - 0.5
@@ -141,7 +185,7 @@ def standard_normal_quantile(p):
         z = (((((a0 * r + a1) * r + a2) * r + a3) * r + a4) * r + a5) * q / \
             (((((b0 * r + b1) * r + b2) * r + b3) * r + b4) * r + 1.0)
     else:
-        q = ti.sqrt(-2.0 * ti.log(1.0 - p))
+        q = ti.sqrt(-2.0 * log_(1.0 - p))
         z = -(((((c0 * q + c1) * q + c2) * q + c3) * q + c4) * q + c5) / ((((d0 * q + d1) * q + d2) * q + d3) * q + 1.0)
     return z
 
@@ -153,7 +197,7 @@ def fracture_energy_inverse_cdf(probability, E50, sigma, Emax_over_E50):
     ``Emax_over_E50`` ≤ 0 means no upper truncation (the plain lognormal).
     Twin: :func:`breakdem.model.fracture_energy_inverse_cdf`.
     """
-    e_star = E50 * ti.exp(sigma * standard_normal_quantile(probability))
+    e_star = E50 * exp_(sigma * standard_normal_quantile(probability))
     energy = e_star
     if Emax_over_E50 > 0.0:
         energy = e_star / (1.0 + e_star / (Emax_over_E50 * E50))
@@ -163,7 +207,7 @@ def fracture_energy_inverse_cdf(probability, E50, sigma, Emax_over_E50):
 @ti.func
 def median_fracture_energy(size, E_inf, d0, phi, energy_share):
     """E50(d) = E∞ e [1 + (d0/d)^φ] [J/kg], e = 1/(1 + kp/ks) of the test device (Tavares 2022, Eq. 10)."""
-    return E_inf * energy_share * (1.0 + ti.pow(d0 / size, phi))
+    return E_inf * energy_share * (1.0 + pow_(d0 / size, phi))
 
 
 @ti.func
@@ -180,13 +224,13 @@ def damage(energy_ratio, gamma, tolerance):
     if r >= 1.0:
         result = 1.0
     elif r > 0.0:
-        lo = ti.pow(p * r / (p + 1.0), p)
+        lo = pow_(p * r / (p + 1.0), p)
         if lo > 0.0:
-            log_pr = ti.log(p * r)
+            log_pr = log_(p * r)
             hi = 1.0
             d = lo
             for _ in range(DAMAGE_MAX_ITERATIONS):
-                h = ti.log(d) - p * log_pr + p * ti.log(p + 1.0 - d)
+                h = log_(d) - p * log_pr + p * log_(p + 1.0 - d)
                 dh = 1.0 / d - p / (p + 1.0 - d)
                 if h < 0.0:
                     lo = d
@@ -206,11 +250,16 @@ def damage(energy_ratio, gamma, tolerance):
 
 @ti.func
 def one_minus_exp(x):
-    """1 − exp(−x) without cancellation for small x (Kahan's expm1 trick)."""
-    u = ti.exp(-x)
-    result = x
-    if u != 1.0:
-        result = (1.0 - u) * x / -ti.log(u)
+    """1 − exp(−x) for x ≥ 0 without cancellation: Taylor series below x = 0.01.
+
+    Series to x⁵ (relative error < x⁵/720 = 1.4e-13 at 0.01); above, the
+    cancellation in 1 − exp(−x) costs at most ε/x = 1e-14.
+    """
+    result = 0.0
+    if x < 0.01:
+        result = x * (1.0 - x * (0.5 - x * (1.0 / 6.0 - x * (1.0 / 24.0 - x / 120.0))))
+    else:
+        result = 1.0 - exp_(-x)
     return result
 
 
@@ -267,7 +316,7 @@ def evaluate_breakage(P: ti.template(), G: ti.template(), L: ti.template(), S: t
             B.material_of_id[pid] = m
             # size: the mass-equivalent diameter (= 2 r, except for a fragment whose contact
             # radius was reduced to avoid a sibling overlap)
-            size = ti.pow(6.0 * P.mass[i] / (3.141592653589793 * M.density[m]), 1.0 / 3.0)
+            size = pow_(6.0 * P.mass[i] / (3.141592653589793 * M.density[m]), 1.0 / 3.0)
             if P.fracture_energy[i] <= 0.0:
                 u = counter_uniform(M.seed[None], pid, 0)
                 e50 = median_fracture_energy(size, M.E_inf[m], M.d0[m], M.phi[m], M.test_energy_share[m])
@@ -281,12 +330,12 @@ def evaluate_breakage(P: ti.template(), G: ti.template(), L: ti.template(), S: t
                     xi = B.pending_surface_loss[pid]
                     mass = P.mass[i]
                     new_mass = mass * (1.0 - xi)
-                    radius = P.radius[i] * ti.pow(1.0 - xi, 1.0 / 3.0)
+                    radius = P.radius[i] * pow_(1.0 - xi, 1.0 / 3.0)
                     B.surface_mass_lost[pid] += mass - new_mass
                     P.mass[i] = new_mass
                     P.radius[i] = radius
                     # I = 0.4 m r² with m × (1 − ξ) and r² × (1 − ξ)^(2/3)
-                    P.inertia[i] = P.inertia[i] * (1.0 - xi) * ti.pow(1.0 - xi, 2.0 / 3.0)
+                    P.inertia[i] = P.inertia[i] * (1.0 - xi) * pow_(1.0 - xi, 2.0 / 3.0)
                     B.pending_surface_loss[pid] = 0.0
             if B.in_event[pid] == NO_EVENT and work > 0.0:
                 B.in_event[pid] = IN_EVENT

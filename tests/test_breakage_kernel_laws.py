@@ -28,10 +28,11 @@ def _evaluate(law, *columns):
     return out.to_numpy()
 
 
-def _precision():
-    import os
+def f32_math():
+    """True where the kernels evaluate log/exp/pow in f32 (Vulkan has no 64-bit ones)."""
+    from breakdem.kernels.breakage import transcendentals_in_f32
 
-    return os.environ.get("BREAKDEM_TEST_PRECISION", "f64")
+    return transcendentals_in_f32()
 
 
 def test_inverse_cdf_matches_model(ti_arch):
@@ -46,8 +47,9 @@ def test_inverse_cdf_matches_model(ti_arch):
     got = _evaluate(kb.fracture_energy_inverse_cdf, p, e50, sigma, ratio)
     want = model.fracture_energy_inverse_cdf(p, e50, sigma, np.where(ratio > 0, ratio, np.inf))
     # Acklam's quantile has relative error < 1.15e-9 in z; E = E50 exp(σ z) then errs by
-    # σ |z| 1.15e-9 ≤ 1.2 · 7.1 · 1.15e-9 < 1e-8 relative (|z| ≤ 7.1 at p = 1e-12)
-    np.testing.assert_allclose(got, want, rtol=1e-8)
+    # σ |z| 1.15e-9 ≤ 1.2 · 7.1 · 1.15e-9 < 1e-8 relative (|z| ≤ 7.1 at p = 1e-12); with f32
+    # log/exp (Vulkan) the f32 rounding 6e-8 of ln p and of exp(σ z) (|σ z| ≤ 8.5) gives < 2e-6
+    np.testing.assert_allclose(got, want, rtol=2e-6 if f32_math() else 1e-8)
 
 
 def test_median_fracture_energy_matches_model(ti_arch):
@@ -60,7 +62,8 @@ def test_median_fracture_energy_matches_model(ti_arch):
     ratio = rng.uniform(0, 1, n)
     got = _evaluate(kb.median_fracture_energy, d, E_inf, d0, phi, model.energy_share(ratio))
     want = model.median_fracture_energy(d, E_inf, d0, phi, stiffness_ratio=ratio)
-    np.testing.assert_allclose(got, want, rtol=1e-13)   # same formula, a few roundings
+    # same formula, a few roundings (f32 pow on Vulkan: 1e-7 of the size term)
+    np.testing.assert_allclose(got, want, rtol=1e-6 if f32_math() else 1e-13)
 
 
 def test_damage_matches_model_also_near_one(ti_arch):
@@ -78,15 +81,25 @@ def test_damage_matches_model_also_near_one(ti_arch):
     # r → 1 it becomes a near-double root of h, h ≈ ½ h'' (D − D*)², so a rounding ε of h
     # (libm log/pow differ between LLVM and numpy) moves it by ~√(2ε/h''): the two agree
     # only to ~1e-10 relative for 1 − r < 1e-8 (observed: 6e-11 at 1 − r = 5e-12).
-    near_one = 1.0 - r < 1e-8
-    np.testing.assert_allclose(got[~near_one], want[~near_one], rtol=1e-12, atol=1e-300)
-    np.testing.assert_allclose(got[near_one], want[near_one], rtol=1e-9)
+    # With f32 logs (Vulkan's have an absolute error up to 2^-21 near 1) h is known to ~1e-6:
+    # a simple root moves by ~1e-6 relative, the near-double root (1 − r < 1e-3) by up to
+    # √(2 Δh / h'') ~ 1e-3 absolute (observed 2.4e-4).  f64 math: as above.
+    f32 = f32_math()
+    if f32:
+        near_one = 1.0 - r < 1e-3
+        # (f32 pow underflows, and lavapipe flushes subnormals: D < 1e-20 may come out 0)
+        np.testing.assert_allclose(got[~near_one], want[~near_one], rtol=1e-5, atol=1e-20)
+        np.testing.assert_allclose(got[near_one], want[near_one], atol=2e-3)
+    else:
+        near_one = 1.0 - r < 1e-8
+        np.testing.assert_allclose(got[~near_one], want[~near_one], rtol=1e-12, atol=1e-300)
+        np.testing.assert_allclose(got[near_one], want[near_one], rtol=1e-9)
     assert np.all((got >= 0.0) & (got < 1.0))
     # the root satisfies Eq. 12 itself (not only the twin): D = (p r/(p + 1 − D))^p
     p = 0.4 * gamma
-    solved = got > 1e-200
+    solved = (got > 1e-30) & ~(f32 & near_one)
     residual = got[solved] - (p[solved] * r[solved] / (p[solved] + 1.0 - got[solved])) ** p[solved]
-    assert np.max(np.abs(residual) / got[solved]) < 1e-9
+    assert np.max(np.abs(residual) / got[solved]) < (1e-4 if f32 else 1e-9)
 
 
 def test_t10_and_surface_loss_match_model(ti_arch):
@@ -99,7 +112,9 @@ def test_t10_and_surface_loss_match_model(ti_arch):
     A, b, k = rng.uniform(0.3, 0.75, n), rng.uniform(0.005, 0.2, n), rng.uniform(0.9, 1.0, n)
     got = _evaluate(kb.t10_particle, ek, E, A, b, k)
     want = model.t10_particle(ek, E, A, b, k)
-    np.testing.assert_allclose(got, want, rtol=1e-13)   # Kahan's expm1: no cancellation at small x
+    # series below x = 0.01 (truncation < 1.4e-13 there), 1 − exp(−x) above (cancellation
+    # ≤ ε/x = 2.2e-14); with f32 exp on Vulkan 6e-8/x ≤ 6e-6
+    np.testing.assert_allclose(got, want, rtol=1e-5 if f32_math() else 3e-13)
     d = 10.0 ** rng.uniform(-4, -1, n)
     kappa = rng.uniform(0, 1e-3, n)
     got = _evaluate(kb.surface_mass_loss, d, ek, kappa)
