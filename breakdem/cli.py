@@ -21,6 +21,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
             "run a scene file headless, writing VTK/.pvd, CSV tables and run.json"),
     "validate": ("breakdem.cli_run:add_validate_arguments",
                  "check a scene file without running it"),
+    "report": ("breakdem.cli_report:add_arguments",
+               "plot a run folder (size distribution, t10, proportion broken, striker) against the model"),
 }
 
 
