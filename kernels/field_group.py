@@ -17,6 +17,19 @@ def real_type():
     return ti.lang.impl.get_runtime().default_fp
 
 
+def _even_32bit(shape, dtype, components):
+    """``shape`` with its last axis padded so a 32-bit field has an even number of elements.
+
+    Taichi 1.7.4 on Vulkan (lavapipe) corrupted trees that mix f64 fields with
+    32-bit fields of odd total length (found by the mesh work, see
+    ``kernels/triangle_contacts.even``); the padding entries are never used.
+    """
+    shape = (shape,) if isinstance(shape, int) else tuple(shape)
+    if dtype in (ti.i32, ti.u32, ti.f32) and (int(np.prod(shape)) * components) % 2 == 1:
+        shape = shape[:-1] + (shape[-1] + 1,)
+    return shape
+
+
 class FieldGroup:
     """Creates fields in one SNode tree; ``finalize()`` then ``destroy()`` frees it."""
 
@@ -29,15 +42,14 @@ class FieldGroup:
     def scalar(self, owner, name, dtype, shape):
         if shape == ():
             return self._register(owner, name, ti.field(dtype, shape=()))
-        return self._place(owner, name, ti.field(dtype), shape)
+        return self._place(owner, name, ti.field(dtype), _even_32bit(shape, dtype, 1))
 
     def vector(self, owner, name, dtype, shape, n=3):
         if shape == ():
             return self._register(owner, name, ti.Vector.field(n, dtype, shape=()))
-        return self._place(owner, name, ti.Vector.field(n, dtype), shape)
+        return self._place(owner, name, ti.Vector.field(n, dtype), _even_32bit(shape, dtype, n))
 
     def _place(self, owner, name, field, shape):
-        shape = (shape,) if isinstance(shape, int) else tuple(shape)
         if self._builder is None:
             self._builder = ti.FieldsBuilder()
         self._builder.dense(ti.axes(*range(len(shape))), shape).place(field)
