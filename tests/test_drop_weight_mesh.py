@@ -49,7 +49,8 @@ def engine_with_meshes():
 @pytest.fixture(scope="module")
 def drop(ti_arch):
     Simulation = engine_with_meshes()
-    sim = Simulation(arch=ti_arch, precision="f64", gravity=(0.0, 0.0, -G), capacity=8)
+    # dt = 0.3 T_R (the largest allowed): ~230 steps per impact keeps the per-step read-outs short
+    sim = Simulation(arch=ti_arch, precision="f64", gravity=(0.0, 0.0, -G), capacity=8, dt_safety=0.3)
     rock = sim.add_material("granulite", density=2700.0, young_modulus=7.0e10, poisson_ratio=0.25)
     steel = sim.add_material("steel", density=7850.0, young_modulus=2.08e11, poisson_ratio=0.3)
     sim.set_contact(rock, steel, restitution=0.5, friction=0.5)
@@ -151,13 +152,17 @@ def test_energy_balance_with_damping(drop):
     elastic = np.array([r["elastic"] for r in rows])
     dissipated = np.array([r["dissipated"] for r in rows])
     peak = int(np.argmax(elastic))
-    # the test is not trivial: at peak compression much of the drop energy is
-    # stored and some has been dissipated (e = 0.5, but the damping of a wall
-    # contact scales with the particle mass, not the 5 kg striker: ~8 %)
-    assert elastic[peak] > 0.5 * drop_energy and dissipated[-1] > 0.03 * drop_energy
+    # the test is not trivial: at peak compression most of the drop energy is
+    # stored (measured 97 %, with the weight's work during the compression) and
+    # some has been dissipated (4 % at the peak, 8 % in all: e = 0.5, but the
+    # damping of a wall contact scales with the particle mass, not the striker's)
+    assert elastic[peak] > 0.5 * drop_energy and dissipated[peak] > 0.02 * drop_energy
+    # stored energy at peak compression = drop energy (initial kinetic energy +
+    # the weight's work down to the peak) − dissipation − residual kinetic energy
+    # is the balance below evaluated at the peak
     # Velocity Verlet conserves energy to O((dt/t_c)²) and the trapezoid sums of
-    # the dissipation have an error of the same order; with ~100 steps per
-    # contact that is ~1e-4 of the drop energy (measured: 4.5e-5).  5e-4 is the bound.
+    # the dissipation have an error of the same order; with ~110 steps to
+    # the peak that is ~1e-4 of the drop energy (measured: 4.3e-5).  5e-4 is the bound.
     assert np.abs(balance).max() < 5e-4 * drop_energy, np.abs(balance).max() / drop_energy
     # the engine's energy() (which takes R* of the sphere surface from
     # breakdem.mesh_bodies) reports the same stored energy as the sum here
