@@ -205,3 +205,17 @@ def test_report_imports_no_taichi(tmp_path):
     code = ("import sys; from breakdem.report import make_report; "
             f"make_report({str(run)!r}); assert 'taichi' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_readme_first_command_runs_a_bundled_scene_and_names_its_series():
+    """The README's first command runs a scene that exists, and the series it names is that run's."""
+    import re
+    import shlex
+
+    readme = (ROOT / "README.md").read_text()
+    command = next(line for line in readme.splitlines() if line.startswith("python3 -m venv"))
+    run = shlex.split(command.split("&&")[-1])
+    assert run[:2] == ["breakdem", "run"] and (ROOT / run[2]).is_file()
+    out = run[run.index("--out") + 1]
+    assert re.search(rf"The ParaView series is `{re.escape(out)}/particles\.pvd`", readme)
+    assert f"breakdem report {out}" in readme
