@@ -150,3 +150,30 @@ def test_kernel_inserted_particles_join_and_overflow_is_loud(ti_arch):
     sim.mark_particles_changed()
     with pytest.raises(CapacityError, match=r"sim.reserve\(count\)"):
         sim.step(1)
+
+
+@pytest.mark.taichi
+def test_contact_history_survives_rebuilds(ti_arch):
+    """A sphere sheared on top of another (tangential spring loaded, wall contact below): forcing a
+    list rebuild (sort + carry-over by partner id) before every step changes nothing, bit for bit."""
+    from breakdem.simulation import Simulation
+
+    def run(rebuild_every_step):
+        sim = Simulation(arch=ti_arch, capacity=4, gravity=(0, 0, -9.81), dt_safety=0.1)
+        soft = sim.add_material("soft", 1000.0, 1.0e6, 0.3)
+        sim.set_contact(soft, soft, restitution=0.5, friction=0.5)
+        sim.add_plane((0, 0, 0), (0, 0, 1), soft)
+        R = 0.005
+        sim.add_particles([[0, 0, R], [0.2 * R, 0, 2.95 * R]], R, soft, velocity=[[0, 0, 0], [0.02, 0, 0]])
+        for _ in range(150):
+            if rebuild_every_step:
+                sim._rebuild()
+            sim.step(1)
+        return sim.particles(), sim.contacts(), sim.rebuild_count
+
+    p1, c1, n1 = run(False)
+    p2, c2, n2 = run(True)
+    assert n2 > n1 + 100
+    assert np.max(np.abs(c1["tangential_history"])) > 0.0  # the springs are loaded
+    for key in ("position", "velocity", "angular_velocity", "normal_work_loading"):
+        np.testing.assert_array_equal(p1[key][np.argsort(p1["id"])], p2[key][np.argsort(p2["id"])])
