@@ -112,7 +112,10 @@ def energies(sim):
         mat = P.material.to_numpy()[:n]
         is_wall = c["j"] < 0
         _, _, _, wmat = _wall_geometry(sim)
-        mj = np.where(is_wall, wmat[np.where(is_wall, -1 - c["j"], 0)], mat[np.where(is_wall, 0, c["j"])])
+        wall_index = np.where(is_wall, -1 - c["j"], 0)
+        # a scene without walls has an empty wall table: nothing to look up
+        wall_material = wmat[wall_index] if len(wmat) else np.zeros_like(wall_index)
+        mj = np.where(is_wall, wall_material, mat[np.where(is_wall, 0, c["j"])])
         rj = np.where(is_wall, np.inf, r[np.where(is_wall, 0, c["j"])])
         ri = r[c["i"]]
         R = np.where(is_wall, ri, ri * np.where(is_wall, 1.0, rj) / (ri + np.where(is_wall, 1.0, rj)))

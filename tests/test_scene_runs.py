@@ -37,16 +37,10 @@ def _rows(path):
         return list(csv.DictReader(handle))
 
 
-# Known engine defect (reported): breakdem/engine_views.py energies() indexes the wall-material
-# array with 0 for particle-particle contacts, which fails when a scene has no walls at all.
-NO_WALL_ENERGY_BUG = pytest.mark.xfail(raises=IndexError, strict=False, reason=(
-    "engine: engine_views.energies() fails with particle contacts and no walls (IndexError)"))
-SCENE_PARAMS = [pytest.param(p, marks=NO_WALL_ENERGY_BUG) if p.stem == "hertz_two_spheres" else p
-                for p in SCENES]
 
 
 @pytest.mark.taichi
-@pytest.mark.parametrize("path", SCENE_PARAMS, ids=[p.stem for p in SCENES])
+@pytest.mark.parametrize("path", SCENES, ids=[p.stem for p in SCENES])
 def test_bundled_scene_runs_and_writes_its_output(path, tmp_path, ti_arch):
     from breakdem.runner import run_scene
 
