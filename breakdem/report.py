@@ -462,6 +462,8 @@ def plot_proportion_broken(run: RunData, case: ModelCase | None, case_problem: s
             ax.semilogx(grid, cdf * 100.0, "-", color="k" if k == 0 else f"C{k + 1}",
                         label=f"Eqs. 7-8, d = {d * 1e3:.3g} mm, E50 = {e50:.3g} J/kg (Eq. 10), "
                               f"σ = {material.sigma:.3g}")
+        if case.impacts > 1:
+            notes.append(f"Eqs. 7-8 are for one stressing event; the scene asks for {case.impacts} impacts")
     else:
         notes.append(f"no model curve: {case_problem}")
     ax.set_xscale("log")
@@ -576,6 +578,10 @@ def write_index(run: RunData, report: Report) -> pathlib.Path:
         lines += [f"Note: {run.scene_problem}", ""]
     lines += ["## Key numbers", "", "| quantity | value |", "|---|---|"]
     lines += [f"| {k} | {_format(v)} |" for k, v in report.numbers.items()]
+    if "initial particle mass [kg]" in report.numbers:
+        lines += ["", "Mass balance: resolved = Σ mass_kg of the last particle snapshot, initial = of the "
+                  "first; fines = Σ fines_mass_kg of breakage_events.csv (body breakage). Mass lost by "
+                  "surface breakage (Eq. 15) is not in the event log, so it shows as a shortfall."]
     lines += ["", "## Plots", ""]
     for name, path in report.plots.items():
         lines.append(f"- [{path.name}]({path.name}): {CAPTIONS[name]}")

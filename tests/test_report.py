@@ -129,6 +129,7 @@ def test_mass_balance_shows_missing_mass(tmp_path):
     report = make_report(write_run(tmp_path / "run", lost_mass=lost))
     expected = -lost / (10 * PARENT_MASS)     # -0.1 %
     assert report.numbers["mass balance (resolved + fines) / initial - 1"] == pytest.approx(expected, rel=1e-9)
+    assert "surface breakage (Eq. 15) is not in the event log" in report.index.read_text()
 
 
 def test_t10_numbers_against_eq23_and_the_table(tmp_path):
