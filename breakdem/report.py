@@ -59,6 +59,7 @@ class ModelCase:
     stiffness_ratio: float              # kp/ks against steel (Eqs. 9-10)
     impacts: int                        # stressing events per particle the scene asks for
     count: int | None                   # particles in the feed, when the scene fixes it
+    feed_kind: str = "single"           # the scene's population kind: single, size_class, bed
 
     @property
     def energy_share(self) -> float:
@@ -259,7 +260,8 @@ def model_case(run: RunData) -> ModelCase:
     if spec.young_modulus is None or spec.poisson_ratio is None:
         raise PlotSkipped(f"material '{spec.name}' has no Young's modulus / Poisson ratio for Eq. 9")
     ratio = float(breakage_model.stiffness_ratio(spec.young_modulus, spec.poisson_ratio))
-    return ModelCase(material, sieves, weights, class_sizes, float(energy), ratio, impacts, count)
+    return ModelCase(material, sieves, weights, class_sizes, float(energy), ratio, impacts, count,
+                     population.kind)
 
 
 def _sieves_of_table(table) -> list[float]:
@@ -342,6 +344,8 @@ def plot_size_distribution(run: RunData, case: ModelCase | None, case_problem: s
         ax.semilogx(case.sieves * 1e3, result.cumulative_passing * 100.0, "k-", lw=1.5, label=label)
         if case.impacts > 1:
             notes.append(f"Eq. 23 is one stressing event; the scene asks for {case.impacts} impacts")
+        if case.feed_kind == "bed":
+            notes.append("Eq. 23 here gives every particle of the bed e·Ek; in a bed the energy is shared unevenly")
     else:
         notes.append(f"no model curve: {case_problem}")
     if run.scene is not None and not run.scene.breakage.enabled:
@@ -351,7 +355,7 @@ def plot_size_distribution(run: RunData, case: ModelCase | None, case_problem: s
     ax.set_ylabel("cumulative mass passing [%]")
     ax.set_ylim(-2, 102)
     ax.grid(True, which="both", alpha=0.3)
-    ax.set_title("Product size distribution" + ("\n" + "; ".join(notes) if notes else ""), fontsize=9)
+    ax.set_title("Product size distribution" + "".join("\n" + note for note in notes), fontsize=9)
     ax.legend(fontsize=8, loc="upper left")
     return _save(fig, path), notes
 
@@ -386,7 +390,7 @@ def plot_t10(run: RunData, case: ModelCase | None, case_problem: str | None, pat
     ax.set_xlabel("eEk / E  (absorbed specific energy / fracture energy) [-]")
     ax.set_ylabel("t10 of the progeny [%]")
     ax.grid(True, alpha=0.3)
-    ax.set_title("t10 of broken particles" + ("\n" + "; ".join(notes) if notes else ""), fontsize=9)
+    ax.set_title("t10 of broken particles" + "".join("\n" + note for note in notes), fontsize=9)
     ax.legend(fontsize=8)
     return _save(fig, path), notes
 
@@ -472,7 +476,7 @@ def plot_proportion_broken(run: RunData, case: ModelCase | None, case_problem: s
     ax.set_ylabel("proportion broken [%]")
     ax.set_ylim(-2, 102)
     ax.grid(True, which="both", alpha=0.3)
-    ax.set_title("Proportion broken" + ("\n" + "; ".join(notes) if notes else ""), fontsize=9)
+    ax.set_title("Proportion broken" + "".join("\n" + note for note in notes), fontsize=9)
     ax.legend(fontsize=7, loc="upper left")
     return _save(fig, path), notes
 

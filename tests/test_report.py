@@ -220,3 +220,21 @@ def test_readme_first_command_runs_a_bundled_scene_and_names_its_series():
     out = run[run.index("--out") + 1]
     assert re.search(rf"The ParaView series is `{re.escape(out)}/particles\.pvd`", readme)
     assert f"breakdem report {out}" in readme
+
+
+def test_model_case_of_a_bed_takes_its_classes_and_mass_fractions(tmp_path):
+    from breakdem.report import load_run, model_case
+
+    scene = load_scene(ROOT / "scenes" / "drop_weight_bed.toml")
+    out = RunOutput(tmp_path)
+    out.write_run_json(run_record(scene, backend="cpu", taichi_arch="x64", precision="f64", seed=7,
+                                  extra={"scene_dir": str(ROOT / "scenes")}))
+    case = model_case(load_run(tmp_path))
+    bed = scene.particles[0]
+    classes = len(bed.mass_fractions)
+    np.testing.assert_array_equal(case.sieves[:classes + 1], bed.sieves)
+    np.testing.assert_array_equal(case.weights[:classes], bed.mass_fractions)
+    assert case.weights[classes:].sum() == 0.0
+    assert case.impact_energy == scene.striker().impact_energy and case.feed_kind == "bed"
+    # Eq. 23 conserves mass: the product fractions sum to the feed's 1 within round-off
+    assert case.eq23().weights_after.sum() == pytest.approx(1.0, abs=1e-12)
