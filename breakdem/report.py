@@ -414,6 +414,8 @@ def proportion_broken_data(run: RunData, case: ModelCase | None):
         energy = events["specific_energy_J_kg"]
         broken = broken_mask(events)
         positive = energy > 0
+        if not positive.any():
+            raise PlotSkipped("no stressing event with eEk > 0 in breakage_events.csv")
         edges = np.geomspace(energy[positive].min(), energy[positive].max() * (1 + 1e-12),
                              min(8, max(1, int(positive.sum() // 10))) + 1)
         index = np.clip(np.searchsorted(edges, energy[positive], side="right") - 1, 0, len(edges) - 2)
