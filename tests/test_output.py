@@ -144,6 +144,15 @@ def test_csv_table_drops_cut_line_and_later_rows(tmp_path):
         table.append([[1.0]])
 
 
+def test_csv_table_writes_numpy_scalars_as_plain_numbers(tmp_path):
+    # numpy 2 reprs np.float64(0.1) as "np.float64(0.1)": the table must write 0.1,
+    # exactly (repr of a float round-trips), and numpy integers as integers
+    path = tmp_path / "t.csv"
+    table = CsvTable.open(path, ("time_s", "count"))
+    table.append([[np.float64(0.1), np.int64(3)], [np.float32(0.5), 4]])
+    assert path.read_text() == "time_s,count\n0.1,3\n0.5,4\n"
+
+
 def test_passing_fractions_of_spheres_and_fines():
     d = np.array([0.03, 0.02, 0.01])
     m = np.array([3.0, 2.0, 1.0])

@@ -22,6 +22,8 @@ import io
 import os
 import pathlib
 
+import numpy as np
+
 EVENT_COLUMNS = ("time_s", "particle_id", "parent_id", "generation", "diameter_m",
                  "specific_energy_J_kg", "fracture_energy_J_kg", "outcome", "t10",
                  "progeny_count", "fines_mass_kg")
@@ -76,7 +78,7 @@ class CsvTable:
             if len(row) != len(self.columns):
                 raise ValueError(f"{self.path.name}: row has {len(row)} values, "
                                  f"expected {len(self.columns)}")
-            writer.writerow([repr(v) if isinstance(v, float) else v for v in row])
+            writer.writerow([_cell(v) for v in row])
         text = buffer.getvalue()
         if not text:
             return
@@ -109,3 +111,12 @@ def passing_fractions(diameters_m, masses_kg, sieves_m, fines=None) -> list[floa
     if total <= 0.0:
         return [float("nan")] * len(sieves_m)
     return [float(m[d < s].sum() / total) for s in sieves_m]
+
+
+def _cell(value):
+    """A CSV cell: floats (numpy ones included) as the shortest repr that round-trips."""
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))  # numpy 2 reprs np.float64 as 'np.float64(…)'
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
