@@ -64,12 +64,19 @@ Replacement (host, at the check where the particle broke)
     motion, :mod:`breakdem.breakage.kinematics`); masses exactly m (D/d)³ of
     the family, fines = the exact remainder (added with their distribution
     to a :class:`FinesAccumulator`), so resolved + fines = parent; momentum
-    conserved, ΔKE = ½ ωᵀ (I_family − I_p) ω.  Siblings' initial overlaps
-    are handed to the engine to neutralise (``Simulation.add_sibling_overlaps``,
-    ratchet of :mod:`breakdem.breakage.placement`) where the engine has it;
-    otherwise ``unneutralised_sibling_pairs`` counts them.  Fragments get
-    generation + 1, parent id, family = parent id, fresh fracture energies
-    at the next check (they can break again).
+    conserved, ΔKE = ½ ωᵀ (I_family − I_p) ω.  Siblings' initial overlaps:
+    where the engine offers ``Simulation.add_sibling_overlaps(ids_a, ids_b,
+    overlaps)`` (the δ0 ratchet of :mod:`breakdem.breakage.placement`) they
+    are handed to it; until then (the engine has no such hook yet) each
+    fragment of an overlapping pair gets a *contact* radius reduced so that
+    no sibling pair overlaps (:func:`contact_radii_without_sibling_overlaps`),
+    while its mass and inertia are those of its true size: no elastic energy
+    is released, mass is exact, and the particle's size everywhere in the
+    model (Eqs. 10, 15, size distributions) is its mass-equivalent
+    diameter.  ``unneutralised_sibling_pairs`` counts the pairs so treated.
+    The time step follows the smallest contact radius (engine set-up).
+    Fragments get generation + 1, parent id, family = parent id, fresh
+    fracture energies at the next check (they can break again).
 
 Determinism: all random numbers are keyed by (seed, particle id), and the
 broken particles of a check are processed in id order, so a run does not

@@ -71,6 +71,19 @@ def _arch():
     return os.environ.get("BREAKDEM_TEST_ARCH", "cpu")
 
 
+# The statistical tests step thousands of particles for thousands of steps: minutes on Mesa's
+# software Vulkan.  They test the model's statistics, which the kernels' laws (tested on every
+# backend in test_breakage_kernel_laws.py) and the single-particle tests here carry over.
+cpu_only = pytest.mark.skipif(_arch() != "cpu", reason="statistical DEM test: cpu backend only (CI time)")
+
+
+def law_rtol():
+    """Kernel-vs-model tolerance: f64 math, or f32 log/exp/pow where shaders lack 64-bit ones."""
+    from breakdem.kernels.breakage import transcendentals_in_f32
+
+    return 1e-5 if transcendentals_in_f32() else 1e-12
+
+
 def settings(**values):
     from breakdem.breakage_in_dem import BreakageSettings
 
@@ -93,7 +106,7 @@ def test_one_impact_below_fracture_energy_damages_by_eq12_and_loses_surface_mass
     e50 = median_energy(material)
     ek = 0.2 * e50
     # a fracture energy far above ek for every particle: σ small makes E ≈ E50
-    sim, breakage, ids = impact_scene(material.with_values(sigma=0.05), [ek] * 4, settings(interval=1))
+    sim, breakage, ids = impact_scene(material.with_values(sigma=0.05), [ek] * 4, settings(interval=5))
     breakage.evaluate()
     before = sim.particles()
     order = np.argsort(before["id"])
@@ -109,16 +122,17 @@ def test_one_impact_below_fracture_energy_damages_by_eq12_and_loses_surface_mass
     # low at dt = 0.1 Rayleigh times (0.58 % at 0.05, observed); the model laws below use it
     np.testing.assert_allclose(measured, ek, rtol=0.025)
     D = model.damage(measured / E0, material.gamma)
-    # Eq. 11 with Eq. 12 solved in the kernel: equal to the numpy model to round-off
-    np.testing.assert_allclose(after["fracture_energy"][order], E0 * (1.0 - D), rtol=1e-12)
-    np.testing.assert_allclose(after["damage"][order], D, rtol=1e-12)
+    # Eq. 11 with Eq. 12 solved in the kernel: equal to the numpy model to round-off (f64 math)
+    np.testing.assert_allclose(after["fracture_energy"][order], E0 * (1.0 - D), rtol=law_rtol())
+    np.testing.assert_allclose(after["damage"][order], D, rtol=law_rtol())
     xi = model.surface_mass_loss(2 * RADIUS, measured, material.kappa)
-    np.testing.assert_allclose(after["mass"][order], mass0 * (1.0 - xi), rtol=1e-14)
-    np.testing.assert_allclose(after["radius"][order], RADIUS * (1.0 - xi) ** (1 / 3), rtol=1e-14)
+    np.testing.assert_allclose(after["mass"][order], mass0 * (1.0 - xi), rtol=1e-14 if law_rtol() < 1e-6 else 1e-9)
+    np.testing.assert_allclose(after["radius"][order], RADIUS * (1.0 - xi) ** (1 / 3), rtol=law_rtol())
     # mass: resolved + surface fines constant to round-off
     assert abs(breakage.total_mass() - breakage.initial_mass) <= 1e-14 * breakage.initial_mass
 
 
+@cpu_only
 def test_minimum_event_energy_skips_only_negligible_damage(ti_arch):
     from breakdem.breakage_in_dem import skipped_damage_bound
 
@@ -141,6 +155,7 @@ def test_minimum_event_energy_skips_only_negligible_damage(ti_arch):
     assert np.all(change <= bound) and bound < 1e-3               # … less than the stated bound
 
 
+@cpu_only
 @pytest.mark.parametrize("mode", ["end_of_loading", "fracture"])
 def test_proportion_broken_follows_eq7_through_dem_impacts(ti_arch, mode):
     material = granulite()
@@ -238,6 +253,7 @@ def _break_all_at_once(material, energy, count, **extra):
     return sim, breakage, ids
 
 
+@cpu_only
 def test_progeny_t10_follows_eq21_and_sizes_follow_eqs16_17(ti_arch):
     from breakdem.breakage.progeny import material_distribution, relative_edges
 
@@ -273,6 +289,7 @@ def test_progeny_t10_follows_eq21_and_sizes_follow_eqs16_17(ti_arch):
     assert expected.mean() > 0.15                    # the case tests a wide distribution
 
 
+@cpu_only
 def test_deterministic_for_a_fixed_seed(ti_arch):
     material = granulite()
     e50 = median_energy(material)
@@ -294,6 +311,7 @@ def test_deterministic_for_a_fixed_seed(ti_arch):
     assert not np.array_equal(p1["fracture_energy"][:40], p3["fracture_energy"][:40])
 
 
+@cpu_only
 def test_repeated_impacts_follow_eqs13_14(ti_arch):
     material = granulite()
     e50 = median_energy(material)
@@ -320,6 +338,7 @@ def test_repeated_impacts_follow_eqs13_14(ti_arch):
     assert expected[-1] > expected[0] + 3 * half_width[0] / Z   # damage matters in this case
 
 
+@cpu_only
 def test_batch_one_impact_each_reproduces_eq23(ti_arch):
     """A batch of one size class, each particle impacted once: product vs single_stressing_event."""
     material = granulite()
@@ -360,6 +379,7 @@ def test_batch_one_impact_each_reproduces_eq23(ti_arch):
     assert abs(breakage.total_mass() - breakage.initial_mass) <= 1e-13 * breakage.initial_mass
 
 
+@cpu_only
 def test_surface_mass_loss_in_a_loaded_contact_releases_no_energy(ti_arch):
     """A sphere resting on a plane is struck from above; its event ends while it still
     rebounds from the plane.  Eq. 15 waits until it touches nothing, so no contact energy is
@@ -414,10 +434,11 @@ def test_surface_mass_loss_in_a_loaded_contact_releases_no_energy(ti_arch):
     assert ended_on_plane
 
 
+@cpu_only
 def test_mass_is_conserved_through_thousands_of_breakage_events(ti_arch):
     """Generations of breakage in place (every particle loaded beyond E), counted to round-off."""
     material = granulite()
-    sim, breakage, ids = impact_scene(material, [1.0] * 100, settings(min_resolved_diameter=0.2 * RADIUS,
+    sim, breakage, ids = impact_scene(material, [1.0] * 150, settings(min_resolved_diameter=0.2 * RADIUS,
                                                                       max_progeny_per_parent=4),
                                       spacing=4.0)
     for generation in range(3):
@@ -428,5 +449,6 @@ def test_mass_is_conserved_through_thousands_of_breakage_events(ti_arch):
         P.normal_work_loading.from_numpy(work)
         breakage.evaluate()
         assert abs(breakage.total_mass() - breakage.initial_mass) <= 1e-13 * breakage.initial_mass
-    assert len(breakage.event_log) > 1800
-    assert sim.num_particles > 0
+    assert len(breakage.event_log) > 2000
+    # by the third generation every fragment is finer than d_min: the mass is all in the fines
+    assert breakage.fines.total_mass > 0.9 * breakage.initial_mass
