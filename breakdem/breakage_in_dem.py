@@ -157,6 +157,7 @@ class BreakageEvent:
     generation: int
     material: int
     t10_family: float
+    parent_id: int = -1                          # the broken particle's own parent (−1: feed)
     progeny_ids: tuple = ()
     velocity: tuple = (0.0, 0.0, 0.0)            # parent's v and ω at replacement
     angular_velocity: tuple = (0.0, 0.0, 0.0)
@@ -393,6 +394,7 @@ class DemBreakage:
         v, w = P.v.to_numpy(), P.w.to_numpy()
         mass = P.mass.to_numpy()
         material, generation = P.material.to_numpy(), P.generation.to_numpy()
+        own_parent = P.parent_id.to_numpy()
         radius = self._mass_equivalent_radius(mass, material)
         ratio = P.max_overlap_ratio.to_numpy()
         live = sim.num_particles
@@ -465,6 +467,7 @@ class DemBreakage:
                 energy=float(energy[k]), fracture_energy=float(fracture[k]), t10=float(t10[k]),
                 progeny=n, fines_mass=float(family.fines_mass), generation=int(generation[i]),
                 material=int(material[i]), t10_family=float(family.t10_family),
+                parent_id=int(own_parent[i]),
                 progeny_ids=tuple(int(j) for j in fragment_ids), velocity=tuple(v[i].tolist()),
                 angular_velocity=tuple(w[i].tolist()), kinetic_energy_before=kin.kinetic_energy_before,
                 kinetic_energy_after=kin.kinetic_energy_after))
@@ -524,6 +527,28 @@ class DemBreakage:
         _, diameters, masses = self.sizes()
         return product.product_size_distribution(diameters, masses)
 
+    def fines_at_sizes(self):
+        """Unresolved fines (body + surface breakage) as (diameters [m], masses [kg]): the mass of
+        each class of the run's sieve series at its geometric mean size (the pan at s_last/√2)."""
+        product = FinesAccumulator(self.fines.sieves)
+        product.masses = self.fines.masses.copy()
+        for m, lost in self.surface_mass_lost().items():
+            if lost > 0:
+                dA, lam = self.models[m].surface_products
+                product.add_surface_products(lost, dA, lam)
+        sieves = product.sieves
+        sizes = np.append(np.sqrt(sieves[:-1] * sieves[1:]), sieves[-1] / math.sqrt(2.0))
+        keep = product.masses > 0
+        return sizes[keep], product.masses[keep]
+
+    def event_rows(self, start=0):
+        """Events ``start:`` as dicts with the keys of :data:`breakdem.output.tables.EVENT_COLUMNS`."""
+        return [{"time_s": e.time, "particle_id": e.particle_id, "parent_id": e.parent_id,
+                 "generation": e.generation, "diameter_m": e.diameter, "specific_energy_J_kg": e.energy,
+                 "fracture_energy_J_kg": e.fracture_energy, "outcome": "body_breakage", "t10": e.t10,
+                 "progeny_count": e.progeny, "fines_mass_kg": e.fines_mass}
+                for e in self.event_log[start:]]
+
     def event_table(self):
         """The event log as a dict of numpy columns (one row per body-breakage event)."""
         names = ("time", "particle_id", "diameter", "mass", "energy", "fracture_energy", "t10", "progeny",
@@ -562,3 +587,25 @@ def _random_rotation(rng):
     from scipy.spatial.transform import Rotation
 
     return Rotation.random(random_state=rng).as_matrix()
+
+
+def from_scene(scene, sim, material_ids, sieves=None):
+    """The :class:`DemBreakage` of a scene with ``[breakage] enabled = true`` (runner hook).
+
+    Breakable: every material of a particle population that has a breakage
+    model (``scene.materials[name].model``); ``sieves`` [m]: the run's output
+    series (fines and product on the same sieves).  A material without the
+    parameters breakage needs raises :class:`breakdem.materials.MaterialError`
+    naming them.
+    """
+    b = scene.breakage
+    names = sorted({p.material for p in scene.particles})
+    models = {material_ids[n]: scene.materials[n].model for n in names if scene.materials[n].model is not None}
+    if not models:
+        raise ValueError("breakage.enabled = true but no particle material has a breakage model "
+                         "(give the material a `table`, `file` or `breakage` parameters)")
+    settings = BreakageSettings(min_resolved_diameter=b.min_resolved_size,
+                                max_progeny_per_parent=int(b.max_progeny_per_parent),
+                                max_particles=b.max_particles, min_event_energy=b.min_event_energy,
+                                sieves=None if sieves is None else np.asarray(sieves, dtype=float))
+    return DemBreakage(sim, models, settings, seed=scene.simulation.seed)

@@ -49,6 +49,7 @@ class BuiltScene:
     walls: list = field(default_factory=list)      # (geometry index, scene entry, engine handle)
     striker_handle: object = None
     striker_start: devices.StrikerStart | None = None
+    breakage: object = None       # breakdem.breakage_in_dem.DemBreakage when [breakage] is enabled
 
     @property
     def striker(self) -> model.Striker | None:
@@ -149,10 +150,6 @@ def build_simulation(scene: model.Scene, arch: str | None = None) -> BuiltScene:
     from breakdem.simulation import Simulation
 
     settings = scene.simulation
-    if scene.breakage.enabled:
-        # Never run a scene that asks for breakage as if it had none.
-        raise RunSetupError("breakage.enabled = true: breakage inside the DEM is not wired into the "
-                            "runner yet (set breakage.enabled = false to run without breakage)")
     placed = place_particles(scene)
     capacity = max(len(placed), 1)
     if settings.capacity is not None:
@@ -211,4 +208,12 @@ def build_simulation(scene: model.Scene, arch: str | None = None) -> BuiltScene:
         else:  # pragma: no cover - the schema admits no other kind
             raise TypeError(entry)
         built.walls.append((index, entry, handle))
+    if scene.breakage.enabled:
+        from breakdem.breakage_in_dem import from_scene
+        from breakdem.materials import MaterialError
+
+        try:
+            built.breakage = from_scene(scene, sim, material_ids, sieves=scene.output.sieves or None)
+        except (MaterialError, ValueError) as exc:
+            raise RunSetupError(f"breakage: {exc}") from exc
     return built

@@ -159,6 +159,19 @@ class Runner:
     def _settle_time(self) -> float:
         return max([getattr(p, "settle_time", 0.0) for p in self.scene.particles] + [0.0])
 
+    def _advance(self, n):
+        """n steps; with breakage, through its checks, and its new events into the log."""
+        breakage = self.built.breakage
+        if breakage is None:
+            self.sim.step(n)
+            return
+        start = len(breakage.event_log)
+        breakage.step(n)
+        rows = breakage.event_rows(start)
+        if rows:
+            self.output.record_events(rows)
+            self.state.events += len(rows)
+
     # -- records -------------------------------------------------------------
     def _particles_with_mass(self):
         return self.sim.particles()
@@ -171,7 +184,12 @@ class Runner:
         self._last_snapshot_time = sim.time
         p = self._particles_with_mass()
         self.output.snapshot(sim.time, p, self.built.surfaces())
-        self.output.record_size_distribution(sim.time, 2 * p["radius"], p["mass"])
+        if self.built.breakage is None:
+            self.output.record_size_distribution(sim.time, 2 * p["radius"], p["mass"])
+        else:       # mass-equivalent sizes, plus the unresolved fines
+            _, diameters, masses = self.built.breakage.sizes()
+            self.output.record_size_distribution(sim.time, diameters, masses,
+                                                 fines=self.built.breakage.fines_at_sizes())
         energy = sim.energy()
         if self.built.striker_handle is not None:
             body = sim.body(self.built.striker_handle)
@@ -279,7 +297,7 @@ class Runner:
                 max_steps = self.scene.stop.max_steps
                 if max_steps is not None:
                     n = min(n, max_steps - sim.step_count)
-                sim.step(n)
+                self._advance(n)
                 half = 0.5 * sim.dt
                 if st.phase == "settle" and sim.time >= settle - half:
                     st.phase = "main"

@@ -183,13 +183,27 @@ def test_a_bad_scene_runs_nothing(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-def test_breakage_on_is_refused_until_the_dem_has_it(tmp_path):
+@pytest.mark.taichi
+def test_breakage_on_runs_the_tavares_model_in_the_dem(tmp_path, ti_arch):
+    """[breakage] enabled: the run goes through breakdem.breakage_in_dem (surface breakage of
+    the struck particle at 36 J/kg: the fines appear in the size distribution, mass kept)."""
+    import csv
+
     from breakdem.build import RunSetupError
     from breakdem.runner import run_scene
 
-    with pytest.raises(RunSetupError, match="breakage.enabled = true"):
-        run_scene(ROOT / "scenes" / "drop_weight_single.toml", out=tmp_path, small=True,
-                  overrides=["breakage.enabled=true"], progress=False)
+    scene = ROOT / "scenes" / "drop_weight_single.toml"
+    with pytest.raises(RunSetupError, match="gamma"):     # the table row has no γ (Eq. 12)
+        run_scene(scene, out=tmp_path / "a", small=True, overrides=["breakage.enabled=true"], progress=False)
+    result = run_scene(scene, out=tmp_path / "b", small=True, progress=False,
+                       overrides=["breakage.enabled=true", "materials[0].breakage={gamma = 3.5}"])
+    assert result.impacts == 1
+    with open(result.directory / "breakage_events.csv") as f:
+        assert next(csv.reader(f))[0] == "time_s"
+    with open(result.directory / "size_distribution.csv") as f:
+        rows = list(csv.reader(f))
+    first, last = [float(x) for x in rows[1][1:]], [float(x) for x in rows[-1][1:]]
+    assert first[-1] == 0.0 and last[-1] > 0.0         # surface-breakage fines (Eq. 15, 19)
 
 
 def test_repeated_impact_control_parks_and_relaunches_the_striker():
