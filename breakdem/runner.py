@@ -399,6 +399,11 @@ def resume_run(directory, progress=True, interrupt_at_time=None) -> RunResult:
                             "set output.checkpoint_interval_s, or interrupt with Ctrl-C)") from exc
     scene = scene_from_dict(record["scene"], record["scene_file"], pathlib.Path(record["scene_dir"]))
     built = build_simulation(scene, arch=record.get("arch_argument"))
+    if built.breakage is not None:
+        # its host state (per-id events, fines, event log) is not in the checkpoint yet: a
+        # resumed run would lose the fines, so refuse rather than run on with a wrong mass
+        raise RunSetupError("resuming a run with breakage is not supported yet (the breakage state "
+                            "is not in the checkpoint); rerun the scene from the start")
     if saved["striker_launched"]:
         built.launch_striker()
     checkpoint.load_into(built.sim, directory / CHECKPOINT)
