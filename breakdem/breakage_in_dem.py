@@ -47,9 +47,20 @@ Outcomes
       end_fraction 0.1) and leaves the last contact force acting for half a
       step on a contact that no longer exists (the damping misbehaviour the
       issue warns of; tested).  In a bed that never unloads it stays pending.
-    - Minimum event energy: events with eEk below it are dropped unevaluated
-      (speed only; the model has no threshold).  The damage skipped per
-      event is at most D(e_min/E), which ``skipped_damage_bound`` reports.
+    - Minimum event energy: events ending with eEk below it are dropped
+      without the damage/surface evaluation (speed only; the model has no
+      threshold; body breakage eEk ≥ E is checked whatever e_min).  The
+      damage skipped per event is at most D(e_min/E), which
+      ``skipped_damage_bound`` reports (tested: < 1e-3 at e_min = 0.01 E50).
+
+Check interval: the kernel runs every ``interval`` steps (default 1).  The
+loading work accumulates every step in the engine, so an event that starts
+and ends between two checks is still evaluated with its whole eEk; what a
+longer interval costs is a breakage detected up to ``interval`` steps late
+and two events between checks merged into one.  Cost on the settle
+benchmark with nothing breaking: +90 % every step, +6-14 % every 10 steps
+(``benchmarks/results_breakage.md``; most of it is the extra engine launch
+of each ``sim.step`` call, not the check).
 
 Replacement (host, at the check where the particle broke)
     Progeny sizes for the t10 from a :class:`ProgenyFamilyTable` (nearest
