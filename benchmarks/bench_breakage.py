@@ -6,8 +6,9 @@ breakage, and ``DemBreakage.step(n)`` with the Tavares model on (a quartz
 material from the Tavares 2022 tables, fracture energies of hundreds of J/kg,
 so settling under gravity breaks nothing), for each check ``--interval``.
 Each configuration is compiled and warmed up first; the timed loops
-alternate (plain, breakage, plain, ...) ``--repeat`` times and the medians
-are compared.
+advance all configurations together in chunks of ``--chunk`` steps, in
+turn (so load changes on a shared machine hit them alike), wall and process
+CPU time summed per configuration; medians of ``--repeat`` loops.
 
     python benchmarks/bench_breakage.py --nside 20 --steps 2000 --interval 1 5 10 [--threads 2]
 """
@@ -54,6 +55,7 @@ def main():
     ap.add_argument("--warmup", type=int, default=200)
     ap.add_argument("--interval", type=int, nargs="+", default=[1, 5, 10])
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--chunk", type=int, default=100)
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args()
     os.environ.setdefault("BREAKDEM_CPU_THREADS", str(args.threads))
@@ -63,21 +65,34 @@ def main():
         runs[f"breakage, check every {k}"] = build(args.nside, True, k)
     for _, step in runs.values():
         step(args.warmup)
+    # the configurations advance together in chunks of --chunk steps, in turn, so that a
+    # change of the machine's load during the run hits all of them alike
     times = {name: [] for name in runs}
+    cpu = {name: [] for name in runs}
     for _ in range(args.repeat):
-        for name, (_, step) in runs.items():
-            t0 = time.perf_counter()
-            step(args.steps)
-            times[name].append(time.perf_counter() - t0)
+        wall = dict.fromkeys(runs, 0.0)
+        used = dict.fromkeys(runs, 0.0)
+        for _ in range(args.steps // args.chunk):
+            for name, (_, step) in runs.items():
+                t0, c0 = time.perf_counter(), time.process_time()
+                step(args.chunk)
+                wall[name] += time.perf_counter() - t0
+                used[name] += time.process_time() - c0
+        for name in runs:
+            times[name].append(wall[name])
+            cpu[name].append(used[name])
     n = args.nside ** 3
+    steps = args.chunk * (args.steps // args.chunk)
     base = statistics.median(times["plain"])
-    print(f"N = {n}, {args.steps} steps per timed loop, median of {args.repeat}, threads {args.threads}")
-    for name, values in times.items():
-        t = statistics.median(values)
+    base_cpu = statistics.median(cpu["plain"])
+    print(f"N = {n}, {steps} steps per timed loop in chunks of {args.chunk}, median of {args.repeat}, "
+          f"threads {args.threads}")
+    for name in runs:
+        t, c = statistics.median(times[name]), statistics.median(cpu[name])
         owner = runs[name][0]
         broken = len(owner.event_log) if hasattr(owner, "event_log") else "-"
-        print(f"  {name:26s} {t:8.3f} s  {n * args.steps / t / 1e6:6.2f} M particle-steps/s  "
-              f"ratio {t / base:5.3f}  broken {broken}")
+        print(f"  {name:26s} wall {t:7.3f} s ({n * steps / t / 1e6:5.2f} M particle-steps/s, ratio "
+              f"{t / base:5.3f})  cpu {c:7.3f} s (ratio {c / base_cpu:5.3f})  broken {broken}")
 
 
 if __name__ == "__main__":
