@@ -99,7 +99,7 @@ class MeshWalls:
                     sphere_radius=np.ones(ns), mesh_first_wall=np.full(nm, -1, np.int32),
                     mesh_slots=np.zeros(nm, np.int32), grid_origin=np.zeros((nm, 3)), grid_cell=np.ones(nm),
                     grid_dims=np.ones((nm, 3), np.int32), grid_base=np.zeros(nm, np.int32),
-                    cell_start=np.zeros(2, np.int32), cell_triangles=np.zeros(1, np.int32))
+                    cell_start=np.zeros(2, np.int32), cell_triangles=np.zeros(2, np.int32))
         for k, (wall, center, radius) in enumerate(self.spheres):
             host["sphere_wall"][k] = int(wall)
             host["sphere_center"][k] = np.asarray(center, dtype=float)
@@ -109,7 +109,7 @@ class MeshWalls:
             host["mesh_slots"][m] = int(self.slots[m])
         if self.num_meshes:
             self._build_grids(self.reach, host)
-        return host
+        return {name: padded(values) for name, values in host.items()}
 
     def _build_grids(self, reach, host):
         """Broad-phase grids for particles of radius ≤ ``reach`` [m] (host, numpy) into ``host``."""

@@ -150,3 +150,8 @@ def test_surface_tables_read_back_as_written(ti_arch):
         for name, values in host.items():
             np.testing.assert_array_equal(getattr(owner, name).to_numpy(), values, err_msg=name)
     assert walls.sphere_wall.to_numpy()[0] == 2 and walls.sphere_radius.to_numpy()[0] == 0.025
+    # the placeholder of a simulation without meshes or spheres
+    empty = MeshWalls()
+    for name, values in empty._host_tables().items():
+        np.testing.assert_array_equal(getattr(empty, name).to_numpy(), values, err_msg=name)
+    assert empty.n_meshes[None] == 0 and empty.n_spheres[None] == 0
