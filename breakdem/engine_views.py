@@ -86,6 +86,10 @@ def contact_arrays(sim):
                       "normal_work_loading_i": share[mat[p_idx], wmat[w_idx]] * work_w,
                       "normal_work_loading_j": share[wmat[w_idx], mat[p_idx]] * work_w}
         parts = {k: np.concatenate([parts[k], wall_parts[k]]) for k in parts}
+    from breakdem.mesh_bodies import mesh_contact_parts  # mesh and sphere surfaces
+    mesh_parts = mesh_contact_parts(sim, x, r, mat, share)
+    if mesh_parts is not None:
+        parts = {k: np.concatenate([parts[k], mesh_parts[k]]) for k in parts}
     parts["i"] = parts["i"].astype(np.int64)
     parts["j"] = parts["j"].astype(np.int64)
     return parts
@@ -119,6 +123,8 @@ def energies(sim):
         rj = np.where(is_wall, np.inf, r[np.where(is_wall, 0, c["j"])])
         ri = r[c["i"]]
         R = np.where(is_wall, ri, ri * np.where(is_wall, 1.0, rj) / (ri + np.where(is_wall, 1.0, rj)))
+        from breakdem.mesh_bodies import wall_effective_radius  # R* of sphere surfaces
+        R = np.where(is_wall, wall_effective_radius(sim, -1 - c["j"], ri), R)
         y = Y[mat[c["i"]], mj]
         delta = c["overlap"]
         elastic_n = float(np.sum(8.0 / 15.0 * y * np.sqrt(R) * delta ** 2.5))

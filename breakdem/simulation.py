@@ -156,6 +156,9 @@ class Simulation:
         # containers come from a pool so that a new simulation of the same sizes reuses the
         # compiled kernels (see kernels/field_group.py); they go back when this object dies
         self._held = []
+        self._mesh_surfaces = []   # (TriangleMesh, first wall, slots) per add_mesh (breakdem.mesh_bodies)
+        self._sphere_surfaces = []  # (wall, centre, radius) per add_sphere
+        self.M = None               # their kernel tables (kernels/mesh_contacts.MeshWalls), made at set-up
         weakref.finalize(self, _release_all, self._held)
         self._retired = []  # objects other modules keep alive for the life of the simulation
 
@@ -502,6 +505,20 @@ class Simulation:
         self._box_bounds.append((lower, upper))
         return Box(tuple(walls), handle)
 
+    def add_mesh(self, path_or_mesh, material, **kwargs):
+        """A triangle-mesh surface (STL, OBJ, ... or a TriangleMesh) on a body; see
+        :func:`breakdem.mesh_bodies.add_mesh` for the keywords (velocity, body, kinematics, mass,
+        free_axes, scale, translation, contacts_per_particle)."""
+        from breakdem.mesh_bodies import add_mesh
+
+        return add_mesh(self, path_or_mesh, material, **kwargs)
+
+    def add_sphere(self, center, radius, material, **kwargs):
+        """An exact sphere surface (a ball striker) on a body; see :func:`breakdem.mesh_bodies.add_sphere`."""
+        from breakdem.mesh_bodies import add_sphere
+
+        return add_sphere(self, center, radius, material, **kwargs)
+
     def body(self, handle):
         """State of a body: position (reference point + displacement) [m], displacement, velocity [m/s],
         force [N] (sum of the contact forces the particles exert on it), mass [kg], kinematics."""
@@ -544,8 +561,10 @@ class Simulation:
         integrate.set_half_step_velocities(self.P, self._parity)
         kb.set_half_step_velocities_of_bodies(self.S)
         self._rebuild()
+        from breakdem.mesh_bodies import mesh_walls
+        self.M = mesh_walls(self, float(radius.max()) if radius.size else 0.0)
         step.compute_forces_and_advance(self.P, self.G, self.L, self.S, self.H, self.T, self.C, self._parity,
-                                        self.step_count, step.SETUP, self._has_rigid_bodies())
+                                        self.step_count, step.SETUP, self._has_rigid_bodies(), self.M)
         self._dirty = False
 
     def _has_rigid_bodies(self):
@@ -653,7 +672,7 @@ class Simulation:
                 self._rebuild()
             last = k == n - 1
             ks.compute_forces_and_advance(P, G, self.L, S, H, T, C, self._parity, first + k,
-                                          ks.FINISH if last else ks.CONTINUE, rigid)
+                                          ks.FINISH if last else ks.CONTINUE, rigid, self.M)
             if not last:
                 self._parity ^= 1
             if (k + 1) % self.check_interval == 0 and not last:
@@ -672,6 +691,8 @@ class Simulation:
         from breakdem.kernels.run_control import NO_EVENT
 
         C = self.C
+        from breakdem.mesh_bodies import check_mesh_overflow
+        check_mesh_overflow(self)
         if self.P.overflow[None]:
             self.P.overflow[None] = 0
             raise CapacityError(

@@ -37,12 +37,12 @@ def begin_step(P: ti.template(), S: ti.template(), C: ti.template(), parity: ti.
 @ti.kernel
 def compute_forces_and_advance(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.template(),
                                H: ti.template(), T: ti.template(), C: ti.template(), parity: ti.i32,
-                               step: ti.i32, mode: ti.i32, has_rigid_bodies: ti.template()):
+                               step: ti.i32, mode: ti.i32, has_rigid_bodies: ti.template(), M: ti.template()):
     """Contact forces at parity slot ``parity`` of step ``step``, then the kicks ``mode`` asks for."""
     update_history = ti.select(mode == SETUP, 0, 1)
     for i in range(P.n_live[None]):
         f_pair, t_pair, ratio_pair, work_pair = pair_contact_forces(P, G, L, T, C, i, parity, update_history)
-        f_wall, t_wall, ratio_wall, work_wall = wall_contact_forces(P, S, H, T, C, i, parity, update_history)
+        f_wall, t_wall, ratio_wall, work_wall = wall_contact_forces(P, S, H, T, C, i, parity, update_history, M)
         P.force[i] = f_pair + f_wall
         P.torque[i] = t_pair + t_wall
         P.normal_work_loading[i] += work_pair + work_wall

@@ -12,6 +12,7 @@ import taichi as ti
 from .bodies import PLANE
 from .contact_response import contact_response, loading_work_increment
 from .field_group import FieldGroup, real_type
+from .mesh_contacts import MESH, SPHERE
 
 CHUNK = 256  # particles per partial sum of the body-force reduction
 
@@ -48,7 +49,7 @@ class WallContactHistory:
 
 @ti.func
 def wall_contact_forces(P: ti.template(), S: ti.template(), H: ti.template(), T: ti.template(),
-                        C: ti.template(), i, parity, update_history):
+                        C: ti.template(), i, parity, update_history, M: ti.template()):
     """Force and torque of all walls on particle i; returns them with max δ/r and i's loading work."""
     xi = P.x[parity, i]
     vi = P.vh[parity, i]
@@ -65,15 +66,25 @@ def wall_contact_forces(P: ti.template(), S: ti.template(), H: ti.template(), T:
         overlap = 0.0
         distance = 0.0
         normal = ti.Vector([0.0, 0.0, 1.0])
+        R_eff = ri
         if S.wall_kind[w] == PLANE:
             normal = S.plane_normal[w]
             distance = (xi - S.plane_point[w] - S.displacement[b]).dot(normal)
             overlap = ri - distance
+        elif S.wall_kind[w] == MESH:
+            # one contact slot of a triangle mesh (kernels/mesh_contacts.py), in the mesh's frame;
+            # a mesh is two-sided, so no centre is "behind" it
+            overlap, normal = M.slot_contact(w, xi - S.displacement[b], ri)
+            distance = ri
+        elif S.wall_kind[w] == SPHERE:
+            # an exact sphere surface (ball striker): Hertz R* = r R_s / (r + R_s)
+            overlap, normal, R_eff = M.sphere_contact(w, xi - S.displacement[b], ri)
+            distance = ri
         # a centre behind the surface is not a contact of this surface
         if overlap > 0.0 and distance > 0.0:
             mat_w = S.wall_material[w]
             c_i = ri - 0.5 * overlap
-            fn, ft, hist, tq = contact_response(T, C, mat_i, mat_w, ri, mi, overlap, normal,
+            fn, ft, hist, tq = contact_response(T, C, mat_i, mat_w, R_eff, mi, overlap, normal,
                                                 vi - S.velocity_half[b], normal.cross(c_i * wi), wi, c_i,
                                                 H.xi[w, i])
             wall_force = fn * normal + ft
