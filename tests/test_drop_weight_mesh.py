@@ -39,16 +39,10 @@ SPECIFIC_ENERGY = 36.0  # J/kg (Tavares 2022, Eq. 2: E = M g h / m_p)
 G = 9.81
 
 
-def engine_with_meshes():
-    simulation = pytest.importorskip("breakdem.simulation")
-    if not hasattr(simulation.Simulation, "add_mesh"):
-        pytest.skip("Simulation.add_mesh (the mesh hook, breakdem/mesh_bodies.py) is not in the engine yet")
-    return simulation.Simulation
-
-
 @pytest.fixture(scope="module")
 def drop(ti_arch):
-    Simulation = engine_with_meshes()
+    from breakdem.simulation import Simulation
+
     # dt = 0.3 T_R (the largest allowed): ~230 steps per impact keeps the per-step read-outs short
     sim = Simulation(arch=ti_arch, precision="f64", gravity=(0.0, 0.0, -G), capacity=8, dt_safety=0.3)
     rock = sim.add_material("granulite", density=2700.0, young_modulus=7.0e10, poisson_ratio=0.25)

@@ -37,17 +37,10 @@ def _sample(sim, ids):
     return p["position"][slot], p["velocity"][slot], p["angular_velocity"][slot], p["force"][slot], counts
 
 
-def engine_with_meshes():
-    """The engine's Simulation, or a skip while its add_mesh hook is not in place yet."""
-    simulation = pytest.importorskip("breakdem.simulation")
-    if not hasattr(simulation.Simulation, "add_mesh"):
-        pytest.skip("Simulation.add_mesh (the mesh hook, breakdem/mesh_bodies.py) is not in the engine yet")
-    return simulation.Simulation
-
-
 @pytest.fixture(scope="module")
 def impacts(ti_arch):
-    Simulation = engine_with_meshes()
+    from breakdem.simulation import Simulation
+
 
     sim = Simulation(arch=ti_arch, precision="f64", gravity=(0.0, 0.0, 0.0), capacity=16)
     oxide = sim.add_material("aluminium oxide", density=4000.0, young_modulus=3.8e11, poisson_ratio=0.23)
