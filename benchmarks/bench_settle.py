@@ -507,6 +507,10 @@ def samples(runs):
     return out
 
 
+def _median_or_none(values):
+    return statistics.median(values) if values else None
+
+
 def summarise(runs):
     groups = {}
     for s in samples(runs):
@@ -525,6 +529,11 @@ def summarise(runs):
              "samples": len(rs), "loop_time_s": med, "loop_time_min_s": min(lt), "loop_time_max_s": max(lt),
              "particle_steps_per_s": n * TIMED_STEPS / med,
              "particle_steps_per_s_best": n * TIMED_STEPS / min(lt),
+             # work per CPU second of the run itself: less sensitive to other jobs than wall time
+             # (not free of it: shared caches, host contention); MPI ranks busy-poll, which inflates it
+             "particle_steps_per_own_cpu_s": _median_or_none(
+                 [n * TIMED_STEPS / s2["timed_window"]["own_cpu_s"] for s2 in rs
+                  if (s2.get("timed_window") or {}).get("own_cpu_s")]),
              "foreign_cpu_frac_median": statistics.median(fc) if fc else None,
              "foreign_cpu_frac_max": max(fc) if fc else None}
         if first is not None:
@@ -602,10 +611,12 @@ def write_report(doc, md_path):
          "Dense: 30000 untimed steps first (breakdem: in the same process, figures every 1000 steps; its steps "
          "1-4000 are also timed and counted as an early sample). Loop time = median (min..max) over samples; "
          "Mps = 1e6 particle-steps/s at the median; foreign CPU = CPU used by other processes during the timed "
-         "window / (cores × window), median (max).", ""]
+         "window / (cores × window), median (max). 'M per own CPU-s' = 1e6 particle-steps per CPU second of the run's "
+         "own processes in the window (median): the work rate less the time lost to other jobs (LIGGGHTS 2 ranks: "
+         "MPI busy-polling counts as own CPU).", ""]
     L += ["| phase | N | code | thr/ranks | samples | loop time [s] median (min..max) | Mps | Mps best | "
-          "foreign CPU | contacts/p | wall c. | com_z [m] | ke [J] | ke_rot [J] | bands |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "M per own CPU-s | foreign CPU | contacts/p | wall c. | com_z [m] | ke [J] | ke_rot [J] | bands |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in doc["summary"]:
         width = s.get("threads", s.get("ranks"))
         acc = s.get("acceptance") or []
@@ -614,7 +625,9 @@ def write_report(doc, md_path):
               else f"{s['foreign_cpu_frac_median']:.0%} ({s['foreign_cpu_frac_max']:.0%})")
         L.append(f"| {s['phase']} | {s['n']} | {s['code']} | {width} | {s['samples']} | {s['loop_time_s']:.3f} "
                  f"({s['loop_time_min_s']:.3f}..{s['loop_time_max_s']:.3f}) | {s['particle_steps_per_s'] / 1e6:.2f} | "
-                 f"{s['particle_steps_per_s_best'] / 1e6:.2f} | {fc} | "
+                 f"{s['particle_steps_per_s_best'] / 1e6:.2f} | "
+                 + ("-" if s["particle_steps_per_own_cpu_s"] is None else f"{s['particle_steps_per_own_cpu_s'] / 1e6:.2f}")
+                 + f" | {fc} | "
                  + (f"{s['contacts_per_particle']:.5f} | {s['wall_contacts']} | {s['com_z']:.10f} | {s['ke']:.5e} | "
                     f"{s['ke_rot']:.4e} | {bands} |" if "ke" in s else "- | - | - | - | - | - |"))
     L += ["", "Throughput ratio breakdem / LIGGGHTS (median Mps):", "",
