@@ -625,7 +625,7 @@ class Simulation:
 
     def _rebuild(self):
         from breakdem.kernels import neighbors as nb
-        from breakdem.kernels.wall_contacts import sort_wall_history
+        from breakdem.kernels.wall_contacts import mark_far_walls, sort_wall_history
 
         P, G, parity = self.P, self.G, self._parity
         nb.snapshot_history(P, G, self.L)
@@ -643,6 +643,7 @@ class Simulation:
             self._ensure_list_capacity(G.total_entries[None])
         nb.fill_neighbors(P, G, self.L, parity, multilevel)
         nb.carry_over_history(P, G, self.L, parity)
+        mark_far_walls(P, self.S, self.H, G, parity)
         self.C.rebuild_needed[None] = 0
         self.rebuild_count += 1
 

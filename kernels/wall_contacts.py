@@ -5,16 +5,28 @@ the particles through the rebuild sort (:func:`sort_wall_history`).  The
 contact force of wall w on particle i is kept in ``force[w, i]`` so the
 force on each body is a deterministic sum (fixed chunks of particles, then
 the chunks in order) instead of float atomics.
+
+**Far walls.**  Looping over every wall for every particle each step costs
+as much as the pair contacts of a sparse bed (six planes of a box).  At each
+neighbour rebuild :func:`mark_far_walls` sets bit w of ``far[i]`` when plane
+w belongs to a *fixed* body and particle i's centre is farther than
+r_i + skin from it (for the first 32 walls); the step then skips those
+walls.  This is exact: until the next rebuild a particle moves at most
+skin/2 (the rebuild criterion) and a fixed plane not at all, so it cannot
+reach overlap > 0, and its history with that wall is zero.  Planes of moving
+bodies, meshes and spheres are always evaluated.  ``far`` starts at 0
+(nothing skipped), so a buffer that missed a rebuild is slow, never wrong.
 """
 
 import taichi as ti
 
-from .bodies import PLANE
+from .bodies import FIXED, PLANE
 from .contact_response import contact_response, loading_work_increment
 from .field_group import FieldGroup, real_type
 from .mesh_contacts import MESH, SPHERE
 
 CHUNK = 256  # particles per partial sum of the body-force reduction
+FAR_BITS = 32  # walls 0..31 can be marked far (one i32 mask per particle)
 
 HISTORY_NAMES = ("xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force")
 
@@ -38,6 +50,7 @@ class WallContactHistory:
         for name in self.real_names:
             g.scalar(self, "scratch_" + name, real, shape)
         g.vector(self, "partial", real, (self.max_walls, self.n_chunks))
+        g.scalar(self, "far", ti.i32, self.capacity)  # bit w: wall w out of reach until the next rebuild
         g.finalize()
         names = self.vector_names + self.real_names
         self.sorted_fields = tuple(getattr(self, n) for n in names)
@@ -61,7 +74,10 @@ def wall_contact_forces(P: ti.template(), S: ti.template(), H: ti.template(), T:
     torque = ti.Vector([0.0, 0.0, 0.0])
     max_ratio = 0.0
     work_share = 0.0
+    far = H.far[i]
     for w in range(S.n_walls[None]):
+        if w < FAR_BITS and (far >> w) & 1 == 1:
+            continue
         b = S.wall_body[w]
         overlap = 0.0
         distance = 0.0
@@ -143,6 +159,33 @@ def sort_wall_history(H: ti.template(), S: ti.template(), G: ti.template(), n_be
     for w, a in ti.ndrange(S.n_walls[None], n_before_sort):
         for f, tmp in ti.static(zip(H.sorted_fields, H.scratch_fields)):
             f[w, a] = tmp[w, a]
+
+
+@ti.kernel
+def mark_far_walls(P: ti.template(), S: ti.template(), H: ti.template(), G: ti.template(), parity: ti.i32):
+    """Set ``H.far[i]`` at a rebuild: bit w for fixed planes w farther than r_i + skin [m] from x_i.
+
+    The history of a marked (wall, particle) is zeroed (it is zero already
+    unless a particle jumped by more than a skin in one step).
+    """
+    nw = ti.min(S.n_walls[None], FAR_BITS)
+    for i in range(P.n_live[None]):
+        xi = P.x[parity, i]
+        reach = P.radius[i] + G.skin[None]
+        far = 0
+        for w in range(nw):
+            b = S.wall_body[w]
+            if S.wall_kind[w] == PLANE and S.body_kind[b] == FIXED:
+                distance = (xi - S.plane_point[w] - S.displacement[b]).dot(S.plane_normal[w])
+                if distance > reach:
+                    far |= 1 << w
+                    H.force[w, i] = ti.Vector([0.0, 0.0, 0.0])
+                    H.xi[w, i] = ti.Vector([0.0, 0.0, 0.0])
+                    H.tangential_force[w, i] = ti.Vector([0.0, 0.0, 0.0])
+                    H.delta_prev[w, i] = 0.0
+                    H.normal_force_prev[w, i] = 0.0
+                    H.work[w, i] = 0.0
+        H.far[i] = far
 
 
 @ti.kernel
