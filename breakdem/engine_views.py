@@ -40,10 +40,14 @@ def _wall_geometry(sim):
 
 
 def contact_arrays(sim):
-    """Active contacts of the last step, each pair once.
+    """Active contacts of the last step, each pair once (pairs whose spheres overlap, δ > 0).
 
     Keys: i, j (index into the arrays of ``particles()``; a wall is
-    j = −1 − wall index), overlap [m], normal (unit, from j to i),
+    j = −1 − wall index), overlap [m] (the effective overlap δ_eff =
+    max(δ − δ0, 0) the contact law sees), initial_overlap δ0 [m] (of a
+    sibling pair, ``Simulation.add_sibling_overlaps``; 0 for every other
+    contact; after a step the geometric overlap is overlap + initial_overlap),
+    normal (unit, from j to i),
     normal_force [N] (signed), tangential_force [N] (vec3, on i), work [J]
     (normal loading work of the contact since it formed), tangential_history ξ [m],
     normal_work_loading_i, normal_work_loading_j [J] (its split by the
@@ -67,7 +71,8 @@ def contact_arrays(sim):
     slots = np.nonzero(keep)[0]
     i, j = i[slots], j[slots]
     work = L.work.to_numpy()[slots]
-    parts = {"i": i, "j": j, "overlap": overlap[slots], "normal": d[slots] / dist[slots, None],
+    initial = L.initial_overlap.to_numpy()[slots]
+    parts = {"i": i, "j": j, "overlap": np.maximum(overlap[slots] - initial, 0.0), "normal": d[slots] / dist[slots, None],
              "normal_force": L.normal_force_prev.to_numpy()[slots],
              "tangential_force": L.tangential_force.to_numpy()[slots], "work": work,
              "tangential_history": L.xi.to_numpy()[slots],
@@ -90,6 +95,7 @@ def contact_arrays(sim):
     mesh_parts = mesh_contact_parts(sim, x, r, mat, share)
     if mesh_parts is not None:
         parts = {k: np.concatenate([parts[k], mesh_parts[k]]) for k in parts}
+    parts["initial_overlap"] = np.concatenate([initial, np.zeros(len(parts["i"]) - len(initial))])
     parts["i"] = parts["i"].astype(np.int64)
     parts["j"] = parts["j"].astype(np.int64)
     return parts
@@ -126,7 +132,7 @@ def energies(sim):
         from breakdem.mesh_bodies import wall_effective_radius  # R* of sphere surfaces
         R = np.where(is_wall, wall_effective_radius(sim, -1 - c["j"], ri), R)
         y = Y[mat[c["i"]], mj]
-        delta = c["overlap"]
+        delta = c["overlap"]  # δ_eff: a sibling pair stores energy only beyond its δ0
         elastic_n = float(np.sum(8.0 / 15.0 * y * np.sqrt(R) * delta ** 2.5))
         kt = 8.0 * Gs[mat[c["i"]], mj] * np.sqrt(R * delta)
         # the elastic part of F_t is −k_t ξ: the spring stores ½ k_t |ξ|²

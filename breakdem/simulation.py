@@ -399,6 +399,114 @@ class Simulation:
         self.P.alive.from_numpy(alive)
         self._dirty = True
 
+    def add_sibling_overlaps(self, ids_a, ids_b, overlaps):
+        """Register sibling pairs created overlapping: ids (P,) and (P,) of live particles, δ0 (P,) ≥ 0 [m].
+
+        Each pair then feels the effective overlap δ_eff = max(δ − δ0, 0)
+        and δ0 ← min(δ0, max(δ, 0)) after every step (the ratchet of
+        :mod:`breakdem.kernels.pair_contacts`; numpy twin
+        ``breakdem.breakage.placement.sibling_effective_overlap``).  Usually
+        called right after ``add_particles``: the records are kept on the host
+        and written into both list slots of each pair at the next neighbour
+        rebuild (the set-up's); a pair not in the list then (not within reach)
+        is dropped and counted in ``sibling_overlaps_dropped``.  A later record
+        of the same pair replaces an earlier pending one.
+        """
+        ids_a = np.asarray(ids_a).reshape(-1)
+        ids_b = np.asarray(ids_b).reshape(-1)
+        overlaps = np.asarray(overlaps, dtype=float).reshape(-1)
+        if not (ids_a.shape == ids_b.shape == overlaps.shape):
+            raise ValueError(f"add_sibling_overlaps: ids_a, ids_b and overlaps must have one shape, got "
+                             f"{ids_a.shape}, {ids_b.shape} and {overlaps.shape}")
+        for name, ids in (("ids_a", ids_a), ("ids_b", ids_b)):
+            if ids.size and not np.issubdtype(ids.dtype, np.integer):
+                raise ValueError(f"add_sibling_overlaps: {name} must be integer particle ids, got {ids.dtype}")
+        if not np.all(np.isfinite(overlaps) & (overlaps >= 0.0)):
+            raise ValueError("add_sibling_overlaps: overlaps (initial overlaps δ0) must be finite and >= 0 m")
+        if np.any(ids_a == ids_b):
+            raise ValueError(f"add_sibling_overlaps: a pair of a particle with itself "
+                             f"(id {int(ids_a[ids_a == ids_b][0])})")
+        n = self.P.n_live[None]
+        live = self.P.id.to_numpy()[:n][self.P.alive.to_numpy()[:n] == 1]
+        for ids in (ids_a, ids_b):
+            known = np.isin(ids, live)
+            if not np.all(known):
+                raise ValueError(f"add_sibling_overlaps: no live particle with id(s) {ids[~known][:10].tolist()}")
+        records = self.__dict__.setdefault("_sibling_records", {})
+        for a, b, d0 in zip(ids_a.tolist(), ids_b.tolist(), overlaps.tolist()):
+            records[(min(a, b), max(a, b))] = d0
+        if not self._dirty:
+            self._apply_sibling_overlaps()  # the list is current: no need to wait for a rebuild
+
+    def shield_current_overlaps(self, ids):
+        """Neutralise every overlap the particles ``ids`` have with other particles when created.
+
+        At the next neighbour rebuild (the set-up's, after ``add_particles``)
+        each pair of the list with a particle of ``ids`` and overlap δ > 0 gets
+        δ0 = max(δ0, δ) [m]: the sibling ratchet of ``add_sibling_overlaps``
+        with δ0 the overlap as the engine computes it, so such pairs start with
+        δ_eff = 0 exactly.  Meant for fragments of a broken particle: besides
+        their siblings they can overlap the neighbours their parent overlapped
+        under a ratchet (a former sibling), which would otherwise push them apart
+        with the full overlap.  Walls are not affected.
+        """
+        ids = np.asarray(ids).reshape(-1)
+        if ids.size and not np.issubdtype(ids.dtype, np.integer):
+            raise ValueError(f"shield_current_overlaps: ids must be integer particle ids, got {ids.dtype}")
+        n = self.P.n_live[None]
+        live = self.P.id.to_numpy()[:n][self.P.alive.to_numpy()[:n] == 1]
+        known = np.isin(ids, live)
+        if not np.all(known):
+            raise ValueError(f"shield_current_overlaps: no live particle with id(s) {ids[~known][:10].tolist()}")
+        shielded = self.__dict__.setdefault("_shielded_ids", set())
+        shielded.update(int(k) for k in ids.tolist())
+        if not self._dirty:
+            self._apply_sibling_overlaps()
+
+    def _apply_sibling_overlaps(self):
+        """Write the pending sibling records into the list (called by ``_rebuild`` after the carry-over)."""
+        from breakdem.kernels.neighbors import shield_current_overlaps
+
+        self._apply_sibling_records()
+        shielded = self.__dict__.get("_shielded_ids")
+        if shielded:
+            n = self.P.n_live[None]
+            flagged = np.isin(self.P.id.to_numpy()[:n], np.array(sorted(shielded), dtype=np.int64))
+            flagged &= self.P.alive.to_numpy()[:n] == 1
+            shield_current_overlaps(self.P, self.G, self.L, self._parity,
+                                    np.ascontiguousarray(np.r_[flagged, False].astype(np.int32)))
+            shielded.clear()
+
+    def _apply_sibling_records(self):
+        records = self.__dict__.get("_sibling_records")
+        if not records:
+            return
+        from breakdem.kernels.field_group import real_type
+        from breakdem.kernels.neighbors import set_initial_overlaps
+        import taichi as ti
+
+        pairs = np.array(sorted(records), dtype=np.int64).reshape(-1, 2)
+        values = np.array([records[tuple(p)] for p in pairs.tolist()])
+        n = self.P.n_live[None]
+        ids = self.P.id.to_numpy()[:n].astype(np.int64)
+        alive = self.P.alive.to_numpy()[:n] == 1
+        order = np.argsort(ids, kind="stable")
+        where = np.searchsorted(ids[order], pairs)
+        where = np.minimum(where, max(n - 1, 0))
+        slots = order[where] if n else np.zeros_like(pairs)
+        present = (ids[slots] == pairs).all(axis=1) & alive[slots].all(axis=1) if n else np.zeros(len(pairs), bool)
+        pairs, values, slots = pairs[present], values[present], slots[present]
+        real = np.float32 if real_type() == ti.f32 else np.float64
+        row = np.concatenate([slots[:, 0], slots[:, 1]]).astype(np.int32)
+        partner = np.concatenate([pairs[:, 1], pairs[:, 0]]).astype(np.int32)
+        found = np.zeros(row.size, dtype=np.int32)
+        if row.size:
+            set_initial_overlaps(self.L, self.G, row, partner, np.concatenate([values, values]).astype(real), found)
+        applied = int(np.count_nonzero(found[:len(pairs)] & found[len(pairs):]))
+        self.sibling_overlaps_applied = getattr(self, "sibling_overlaps_applied", 0) + applied
+        self.sibling_overlaps_dropped = getattr(self, "sibling_overlaps_dropped", 0) + len(records) - applied
+        records.clear()
+
     @property
     def dt(self):
         """The time step [s] (a set-up runs first if particles or walls changed)."""
@@ -643,6 +751,7 @@ class Simulation:
             self._ensure_list_capacity(G.total_entries[None])
         nb.fill_neighbors(P, G, self.L, parity, multilevel)
         nb.carry_over_history(P, G, self.L, parity)
+        self._apply_sibling_overlaps()
         mark_far_walls(P, self.S, self.H, G, parity)
         self.C.rebuild_needed[None] = 0
         self.rebuild_count += 1

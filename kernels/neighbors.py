@@ -32,14 +32,16 @@ scatter: deterministic), which also moves removed particles to the end.
 
 **History carry-over.** Before a rebuild the list is copied to ``old_*``;
 each new slot (i, j) then looks for the partner id of j in the old row of
-i's previous slot.  All integer counts, no float atomics.
+i's previous slot.  All integer counts, no float atomics.  The sibling
+initial overlap δ0 (``initial_overlap``, see :mod:`pair_contacts`) is part
+of the history: both slots of a pair carry the same value.
 """
 
 import taichi as ti
 
 from .field_group import FieldGroup, real_type
 
-HISTORY_FIELDS = ("xi", "delta_prev", "normal_force_prev", "work")
+HISTORY_FIELDS = ("xi", "delta_prev", "normal_force_prev", "work", "initial_overlap")
 
 
 class NeighborGrid:
@@ -90,15 +92,18 @@ class NeighborSlots:
         g.scalar(self, "delta_prev", real, n)         # overlap at the previous step [m]
         g.scalar(self, "normal_force_prev", real, n)  # F_n at the previous step [N]
         g.scalar(self, "work", real, n)               # normal loading work of the contact [J]
+        g.scalar(self, "initial_overlap", real, n)    # sibling δ0 of the pair [m] (0: an ordinary pair)
         g.vector(self, "tangential_force", real, n)   # last F_t on the row's particle [N]
         g.scalar(self, "old_partner_id", ti.i32, n)
         g.vector(self, "old_xi", real, n)
         g.scalar(self, "old_delta_prev", real, n)
         g.scalar(self, "old_normal_force_prev", real, n)
         g.scalar(self, "old_work", real, n)
+        g.scalar(self, "old_initial_overlap", real, n)
         g.finalize()
 
-    old_names = ("old_partner_id", "old_xi", "old_delta_prev", "old_normal_force_prev", "old_work")
+    old_names = ("old_partner_id", "old_xi", "old_delta_prev", "old_normal_force_prev", "old_work",
+                 "old_initial_overlap")
 
 
 # ---------------------------------------------------------------------------
@@ -184,6 +189,7 @@ def snapshot_history(P: ti.template(), G: ti.template(), L: ti.template()):
         L.old_delta_prev[s] = L.delta_prev[s]
         L.old_normal_force_prev[s] = L.normal_force_prev[s]
         L.old_work[s] = L.work[s]
+        L.old_initial_overlap[s] = L.initial_overlap[s]
 
 
 @ti.kernel
@@ -337,6 +343,7 @@ def carry_over_history(P: ti.template(), G: ti.template(), L: ti.template(), par
             L.delta_prev[s] = 0.0
             L.normal_force_prev[s] = 0.0
             L.work[s] = 0.0
+            L.initial_overlap[s] = 0.0
             L.tangential_force[s] = ti.Vector([0.0, 0.0, 0.0])
             if old < G.old_n_live[None]:
                 for t in range(G.old_row_start[old], G.old_row_start[old + 1]):
@@ -345,5 +352,50 @@ def carry_over_history(P: ti.template(), G: ti.template(), L: ti.template(), par
                         L.delta_prev[s] = L.old_delta_prev[t]
                         L.normal_force_prev[s] = L.old_normal_force_prev[t]
                         L.work[s] = L.old_work[t]
+                        L.initial_overlap[s] = L.old_initial_overlap[t]
         P.x_build[a] = P.x[parity, a]
     G.built_n_live[None] = n
+
+
+@ti.kernel
+def set_initial_overlaps(L: ti.template(), G: ti.template(), slot: ti.types.ndarray(),
+                         partner_id: ti.types.ndarray(), value: ti.types.ndarray(),
+                         found: ti.types.ndarray()):
+    """Write sibling δ0 ``value[k]`` [m] into the slot of row ``slot[k]`` whose partner has id ``partner_id[k]``.
+
+    ``found[k]`` = 1 where the row holds that partner, else 0 (the record is
+    then dropped by the caller).  Each (row, partner) appears once in the
+    input (the host merges duplicates), so every slot is written at most
+    once: deterministic without atomics.  The host passes each pair twice,
+    once per row, with the same value, so both slots hold the same δ0.
+    """
+    for k in range(slot.shape[0]):
+        found[k] = 0
+        for s in range(G.row_start[slot[k]], G.row_start[slot[k] + 1]):
+            if L.partner_id[s] == partner_id[k]:
+                L.initial_overlap[s] = value[k]
+                found[k] = 1
+
+
+@ti.kernel
+def shield_current_overlaps(P: ti.template(), G: ti.template(), L: ti.template(), parity: ti.i32,
+                            flagged: ti.types.ndarray()):
+    """δ0 ← max(δ0, δ) for every overlapping pair with a particle flagged 1 in ``flagged`` (by slot).
+
+    δ [m] is computed exactly as in :func:`pair_contacts.pair_contact_forces`
+    (same expression on the same numbers), so a shielded pair has δ_eff = 0
+    exactly.  Each row writes only its own slots, and the two rows of a pair
+    compute the same δ: deterministic, both slots equal.
+    """
+    for i in range(P.n_live[None]):
+        xi = P.x[parity, i]
+        ri = P.radius[i]
+        for s in range(G.row_start[i], G.row_start[i + 1]):
+            j = L.partner[s]
+            if flagged[i] == 1 or flagged[j] == 1:
+                d = xi - P.x[parity, j]
+                reach = ri + P.radius[j]
+                dist2 = d.dot(d)
+                if dist2 < reach * reach:
+                    overlap = reach - ti.sqrt(dist2)
+                    L.initial_overlap[s] = ti.max(L.initial_overlap[s], overlap)
