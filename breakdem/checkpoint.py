@@ -1,4 +1,4 @@
-"""Checkpoints of a Simulation: every engine field and the host-side step state, to numpy.
+"""Checkpoints of a run: every engine field, the host-side step state and the breakage state.
 
 A checkpoint holds the complete state the kernels work on (particles with
 their half-step velocities, neighbour grid and Verlet list with the
@@ -8,6 +8,14 @@ as the original would have (same kernels on the same numbers: bit-identical
 on the CPU).  What the scene defines (materials, pairs, walls) is rebuilt
 from the scene first, in the same order, then overwritten by the saved
 fields.
+
+One ``.npz`` file, written atomically (write then rename), holds
+
+- ``<container>.<field>`` and ``host``: the engine;
+- ``breakage/<name>``: the :class:`breakdem.breakage_in_dem.DemBreakage`
+  state when the run has breakage (:mod:`breakdem.breakage_state`);
+- ``record``: the caller's own record as JSON (the runner's loop state), so
+  that engine, breakage and loop state always come from the same moment.
 
 This reaches into :class:`breakdem.simulation.Simulation`'s containers
 (each a ``FieldGroup`` that lists its fields); it belongs in the engine as
@@ -45,19 +53,55 @@ def state_arrays(sim) -> dict[str, np.ndarray]:
     return arrays
 
 
-def save(path, sim) -> None:
-    """Write the simulation state to ``path`` (.npz) atomically."""
+BREAKAGE_PREFIX = "breakage/"
+RECORD = "record"
+
+
+def save(path, sim, breakage=None, record: dict | None = None) -> None:
+    """Write the state of ``sim`` (and of ``breakage``, a DemBreakage, and ``record``, a
+    JSON-able dict) to ``path`` (.npz) atomically: one file, complete or absent."""
+    arrays = state_arrays(sim)
+    if breakage is not None:
+        from breakdem.breakage_state import save_state
+
+        arrays.update({BREAKAGE_PREFIX + k: v for k, v in save_state(breakage).items()})
+    if record is not None:
+        arrays[RECORD] = np.frombuffer(json.dumps(record).encode(), dtype=np.uint8)
     buffer = io.BytesIO()
-    np.savez_compressed(buffer, **state_arrays(sim))
+    np.savez_compressed(buffer, **arrays)
     write_bytes_atomic(path, buffer.getvalue())
 
 
-def load_into(sim, path) -> None:
-    """Overwrite ``sim`` (built from the same scene, same walls) with the state saved at ``path``."""
+def read(path) -> dict[str, np.ndarray]:
+    """Every array of the checkpoint at ``path``."""
+    with np.load(path) as data:
+        return {k: data[k] for k in data.files}
+
+
+def read_record(arrays) -> dict | None:
+    """The caller's record saved with the checkpoint (None when there is none)."""
+    if RECORD not in arrays:
+        return None
+    return json.loads(arrays[RECORD].tobytes().decode())
+
+
+def load_into(sim, path, breakage=None, arrays=None) -> None:
+    """Overwrite ``sim`` (built from the same scene, same walls) with the state saved at ``path``,
+    and ``breakage`` (the DemBreakage built with it) with the saved breakage state.
+
+    ``arrays``: the checkpoint's contents when already read (:func:`read`).
+    """
     from breakdem.kernels.neighbors import NeighborSlots
 
-    with np.load(path) as data:
-        arrays = {k: data[k] for k in data.files}
+    if arrays is None:
+        arrays = read(path)
+    saved_breakage = {k[len(BREAKAGE_PREFIX):]: v for k, v in arrays.items() if k.startswith(BREAKAGE_PREFIX)}
+    if (breakage is None) != (not saved_breakage):
+        raise ValueError(f"checkpoint {path}: " + ("it holds a breakage state but the scene has breakage off"
+                                                   if breakage is None else
+                                                   "the scene has breakage on but the checkpoint holds no "
+                                                   "breakage state"))
+    arrays = {k: v for k, v in arrays.items() if not k.startswith(BREAKAGE_PREFIX) and k != RECORD}
     host = json.loads(arrays.pop("host").tobytes().decode())
     sim.dt          # the set-up of the rebuilt scene, then overwritten
     if host["capacity"] != sim.capacity:
@@ -82,3 +126,7 @@ def load_into(sim, path) -> None:
     for body, saved in zip(sim._bodies, host["bodies"]):
         body.reference = np.array(saved["reference"])
     sim._dirty = False
+    if breakage is not None:
+        from breakdem.breakage_state import load_state
+
+        load_state(breakage, saved_breakage, source=f"checkpoint {path}")

@@ -71,6 +71,7 @@ class LoopState:
     rest_since: float | None = None   # time from which everything has been slower than rest_speed
     events: int = 0
     striker_log: list = field(default_factory=list)
+    last_snapshot_time: float | None = None   # of the last scheduled snapshot (the resume cut)
 
 
 class _Interrupt:
@@ -209,14 +210,14 @@ class Runner:
             self.output.record_striker(sim.time, body["position"][2], v[2], body["force"][2])
 
     def checkpoint(self):
+        """Engine, breakage and loop state in one file (atomic), and a readable copy of the loop's."""
         from breakdem import checkpoint
-
-        directory = self.output.directory
-        checkpoint.save(directory / CHECKPOINT, self.sim)
-        record = {"loop": asdict(self.state), "time": self.sim.time, "step_count": self.sim.step_count,
-                  "striker_launched": self.built.striker_handle is not None}
         from breakdem.output.atomic import write_text_atomic
 
+        directory = self.output.directory
+        record = {"loop": asdict(self.state), "time": self.sim.time, "step_count": self.sim.step_count,
+                  "striker_launched": self.built.striker_handle is not None}
+        checkpoint.save(directory / CHECKPOINT, self.sim, breakage=self.built.breakage, record=record)
         write_text_atomic(directory / RUN_STATE, json.dumps(record, indent=1))
 
     # -- conditions ----------------------------------------------------------
@@ -279,6 +280,7 @@ class Runner:
                 self.built.launch_striker()
             st.phase = "settle" if settle > 0.0 else "main"
             self.snapshot()
+            st.last_snapshot_time = sim.time
             self.table_row()
             self.output.ensure_tables()
             st.next_snapshot, st.next_table = snap_dt, table_dt
@@ -314,6 +316,7 @@ class Runner:
                     reason = reason or f"reached max_steps = {max_steps}"
                 if sim.time >= st.next_snapshot - half and reason is None:
                     self.snapshot()
+                    st.last_snapshot_time = sim.time
                     st.next_snapshot += snap_dt
                 if interrupt_at_time is not None and sim.time >= interrupt_at_time - half:
                     interrupt.requested = True
@@ -387,28 +390,42 @@ def _sieves(scene, built) -> tuple:
 
 
 def resume_run(directory, progress=True, interrupt_at_time=None) -> RunResult:
-    """Continue the interrupted run in ``directory`` from its last checkpoint."""
+    """Continue the interrupted run in ``directory`` from its last checkpoint.
+
+    The checkpoint holds the engine, the breakage state (when the scene has
+    breakage) and the loop state of one moment; the output folder is cut
+    back to that moment (tables and series: rows after the checkpoint time;
+    snapshot series and tables: after the last scheduled snapshot, which
+    drops the extra snapshot an interrupted run writes as it stops), so the
+    finished folder equals that of an uninterrupted run (CPU, same seed).
+    """
     from breakdem import checkpoint
 
     directory = pathlib.Path(directory)
     try:
         record = json.loads((directory / "run.json").read_text())
-        saved = json.loads((directory / RUN_STATE).read_text())
+        arrays = checkpoint.read(directory / CHECKPOINT)
     except FileNotFoundError as exc:
         raise RunSetupError(f"{directory} has no checkpoint to resume from ({exc.filename} missing; "
                             "set output.checkpoint_interval_s, or interrupt with Ctrl-C)") from exc
-    scene = scene_from_dict(record["scene"], record["scene_file"], pathlib.Path(record["scene_dir"]))
+    saved = checkpoint.read_record(arrays)
+    if saved is None:           # a checkpoint from before the loop state went into it
+        saved = json.loads((directory / RUN_STATE).read_text())
+    from breakdem.output.run_info import scene_from_jsonable
+
+    scene = scene_from_dict(scene_from_jsonable(record["scene"]), record["scene_file"],
+                            pathlib.Path(record["scene_dir"]))
     built = build_simulation(scene, arch=record.get("arch_argument"))
-    if built.breakage is not None:
-        # its host state (per-id events, fines, event log) is not in the checkpoint yet: a
-        # resumed run would lose the fines, so refuse rather than run on with a wrong mass
-        raise RunSetupError("resuming a run with breakage is not supported yet (the breakage state "
-                            "is not in the checkpoint); rerun the scene from the start")
     if saved["striker_launched"]:
         built.launch_striker()
-    checkpoint.load_into(built.sim, directory / CHECKPOINT)
-    output = RunOutput(directory, sieves_m=_sieves(scene, built), resume_time=saved["time"],
-                       vtk_enabled=scene.output.vtk)
+    try:
+        checkpoint.load_into(built.sim, directory / CHECKPOINT, breakage=built.breakage, arrays=arrays)
+    except ValueError as exc:
+        raise RunSetupError(str(exc)) from exc
     state = LoopState(**saved["loop"])
+    output = RunOutput(directory, sieves_m=_sieves(scene, built), resume_time=saved["time"],
+                       snapshot_resume_time=state.last_snapshot_time, vtk_enabled=scene.output.vtk)
     _print_references(progress)
-    return Runner(built, output, state).run(progress=progress, interrupt_at_time=interrupt_at_time)
+    runner = Runner(built, output, state)
+    runner._last_snapshot_time = state.last_snapshot_time
+    return runner.run(progress=progress, interrupt_at_time=interrupt_at_time)

@@ -5,6 +5,7 @@ Needs ``pvpython`` (Debian: ``apt-get install paraview``; .ci/run installs it); 
 that reason where it is missing.
 """
 
+import csv
 import json
 import os
 import pathlib
@@ -69,9 +70,18 @@ def test_paraview_opens_a_real_drop_weight_run(tmp_path, ti_arch):
     steps, surfaces = pvpython_check(tmp_path)
     times = [t for t, _ in read_pvd(tmp_path / "particles.pvd")]
     assert len(times) >= 5 and [s["time"] for s in steps] == times
-    assert all(s["points"] == 1 and REQUIRED_ARRAYS <= set(s["arrays"]) for s in steps)
-    # the 28.9 mm particle: diameter 2 x 14.45 mm (float32 in ParaView)
-    assert all(s["diameter_range"] == pytest.approx([0.0289, 0.0289], rel=1e-6) for s in steps)
+    assert all(REQUIRED_ARRAYS <= set(s["arrays"]) for s in steps)
+    # the scene has breakage on: the 28.9 mm particle (diameter 2 x 14.45 mm, float32 in
+    # ParaView) until it breaks, then its fragments, all smaller
+    with open(tmp_path / "breakage_events.csv") as handle:
+        events = list(csv.DictReader(handle))
+    broken_at = min([float(e["time_s"]) for e in events], default=float("inf"))
+    for s in steps:
+        if s["time"] < broken_at:
+            assert s["points"] == 1 and s["diameter_range"] == pytest.approx([0.0289, 0.0289], rel=1e-6)
+        else:
+            assert s["points"] == int(events[0]["progeny_count"]) and s["diameter_range"][1] < 0.0289
+    assert broken_at < times[-1]
     # the anvil square at every time; the striker face at every time, moving
     assert surfaces["walls"]["times"] == times and set(surfaces["walls"]["cells"]) == {1}
     assert surfaces["striker"]["times"] == times and set(surfaces["striker"]["cells"]) == {1}

@@ -220,7 +220,7 @@ def test_overrides_and_small_form():
     assert scene.particles[0].radius == 0.01
     assert scene.stop.duration == 1e-3
     assert scene.simulation.backend == "gpu"
-    assert load_scene(BASE, small=True).stop.max_duration == 2e-3
+    assert load_scene(BASE, small=True).stop.max_duration == 6e-4 != load_scene(BASE).stop.max_duration
     with pytest.raises(SceneError, match="no such entry"):
         apply_overrides(_base(), ["particles[5].radius_m=1"])
     with pytest.raises(SceneError, match="expected a number > 0"):

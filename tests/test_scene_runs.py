@@ -52,10 +52,14 @@ def test_bundled_scene_runs_and_writes_its_output(path, tmp_path, ti_arch):
     assert len(entries) >= 2 and times == sorted(times) and times[0] == 0.0
     assert times[-1] == pytest.approx(result.time, rel=1e-12)
     count = len(place_particles(scene))
-    for _, name in entries:
+    events = _rows(tmp_path / "breakage_events.csv")
+    assert scene.breakage.enabled or not events
+    for t, name in entries:
         mesh = meshio.read(tmp_path / name)
         assert ARRAYS <= set(mesh.point_data)
-        assert len(mesh.points) == count                      # no breakage yet: particles conserved
+        # each body-breakage event replaces one particle by its resolved progeny
+        assert len(mesh.points) == count + sum(int(e["progeny_count"]) - 1 for e in events
+                                               if float(e["time_s"]) <= t)
         np.testing.assert_array_equal(mesh.point_data["diameter_m"], 2 * mesh.point_data["radius_m"])
     if scene.geometry:
         assert read_pvd(tmp_path / "walls.pvd") or scene.striker() is not None
@@ -99,7 +103,7 @@ def test_drop_weight_speed_at_impact_is_the_free_fall_speed(tmp_path, ti_arch):
     scene = load_scene(ROOT / "scenes" / "drop_weight_single.toml")
     placed = place_particles(scene)
     mp = float(placed.mass({"granulite": 2700.0, "steel": 7850.0})[0])
-    h = 36.0 * mp / (5.0 * 9.81)                                   # Eq. 2
+    h = scene.striker().impact_energy * mp / (5.0 * 9.81)          # Eq. 2
     top = placed.position[0, 2] + placed.radius[0]
     # before contact the striker is in free fall: v² = v0² + 2 g (z0 − z); at the particle top
     # that is 2 g h exactly (the start speed is chosen so); check at the first row (z0) and on the
@@ -117,8 +121,10 @@ CPU_ONLY = "resume determinism and the command line are checked on the CPU (the 
 
 @pytest.mark.taichi
 def test_interrupt_and_resume_matches_the_uninterrupted_run(tmp_path, ti_arch):
-    """CPU, fixed seed: a run interrupted at t = 0.4 ms and resumed from its folder's checkpoint
-    ends bit-identical to the uninterrupted run (same kernels on the same restored state)."""
+    """CPU, fixed seed: a run interrupted at t = 0.4 ms, after the particle broke into 18
+    fragments at 0.31 ms, and resumed from its folder's checkpoint ends bit-identical to the
+    uninterrupted run (same kernels on the same restored engine and breakage state; more
+    events across an interruption: tests/test_resume_breakage.py)."""
     from breakdem.runner import resume_run, run_scene
 
     if ti_arch != "cpu":
@@ -130,16 +136,20 @@ def test_interrupt_and_resume_matches_the_uninterrupted_run(tmp_path, ti_arch):
     assert part.interrupted and part.time < whole.time
     # everything the resumed run knows comes from the folder: run.json and the checkpoint
     resumed = resume_run(tmp_path / "part", progress=False)
-    assert not resumed.interrupted and resumed.stop_reason.startswith("striker rebounded")
+    assert not resumed.interrupted and resumed.stop_reason == whole.stop_reason
     assert (resumed.steps, resumed.time) == (whole.steps, whole.time)
-    for table in ("striker.csv", "energy.csv", "size_distribution.csv"):
+    events = _rows(tmp_path / "whole" / "breakage_events.csv")
+    assert len(events) == 1 and float(events[0]["time_s"]) < part.time     # broken before the cut
+    for table in ("striker.csv", "energy.csv", "size_distribution.csv", "breakage_events.csv"):
         assert (tmp_path / "part" / table).read_text() == (tmp_path / "whole" / table).read_text(), table
     a, b = read_pvd(tmp_path / "whole" / "particles.pvd"), read_pvd(tmp_path / "part" / "particles.pvd")
     assert [t for t, _ in a] == [t for t, _ in b]
     last_a = meshio.read(tmp_path / "whole" / a[-1][1])
     last_b = meshio.read(tmp_path / "part" / b[-1][1])
+    assert len(last_a.points) == int(events[0]["progeny_count"])
     np.testing.assert_array_equal(last_a.points, last_b.points)
-    np.testing.assert_array_equal(last_a.point_data["velocity_m_s"], last_b.point_data["velocity_m_s"])
+    for name, values in last_a.point_data.items():
+        np.testing.assert_array_equal(values, last_b.point_data[name], err_msg=name)
 
 
 @pytest.mark.taichi
@@ -162,8 +172,9 @@ def test_ctrl_c_stops_cleanly_and_the_output_is_complete(tmp_path, ti_arch):
     assert process.returncode == 130, stderr[-2000:]
     assert "breakdem run --resume" in stderr
     entries = read_pvd(out / "particles.pvd")
-    for _, name in entries:                 # every listed snapshot is complete
-        assert len(meshio.read(out / name).points) == 1
+    for _, name in entries:                 # every listed snapshot is complete (1 particle or fragments)
+        mesh = meshio.read(out / name)
+        assert len(mesh.points) >= 1 and ARRAYS <= set(mesh.point_data)
     for table in ("striker.csv", "energy.csv"):
         assert (out / table).read_text().endswith("\n")
     assert (out / "checkpoints" / "checkpoint.npz").is_file()
@@ -185,25 +196,30 @@ def test_a_bad_scene_runs_nothing(tmp_path):
 
 @pytest.mark.taichi
 def test_breakage_on_runs_the_tavares_model_in_the_dem(tmp_path, ti_arch):
-    """[breakage] enabled: the run goes through breakdem.breakage_in_dem (surface breakage of
-    the struck particle at 36 J/kg: the fines appear in the size distribution, mass kept)."""
-    import csv
-
+    """The bundled drop weight has breakage on (γ = 3.5 assumed in the scene): the run goes
+    through breakdem.breakage_in_dem; at 200 J/kg, seed 1, the particle breaks (a logged event,
+    fragments in the snapshot, fines in the size distribution).  At 36 J/kg it does not
+    (P = 8.6 %, Eq. 7): the striker rebounds, the surface-breakage fines (Eqs. 15, 19) appear."""
     from breakdem.build import RunSetupError
     from breakdem.runner import run_scene
 
     scene = ROOT / "scenes" / "drop_weight_single.toml"
-    with pytest.raises(RunSetupError, match="gamma"):     # the table row has no γ (Eq. 12)
-        run_scene(scene, out=tmp_path / "a", small=True, overrides=["breakage.enabled=true"], progress=False)
-    result = run_scene(scene, out=tmp_path / "b", small=True, progress=False,
-                       overrides=["breakage.enabled=true", "materials[0].breakage={gamma = 3.5}"])
-    assert result.impacts == 1
-    with open(result.directory / "breakage_events.csv") as f:
-        assert next(csv.reader(f))[0] == "time_s"
-    with open(result.directory / "size_distribution.csv") as f:
-        rows = list(csv.reader(f))
-    first, last = [float(x) for x in rows[1][1:]], [float(x) for x in rows[-1][1:]]
-    assert first[-1] == 0.0 and last[-1] > 0.0         # surface-breakage fines (Eq. 15, 19)
+    with pytest.raises(RunSetupError, match="gamma"):     # the library row has no γ (Eq. 12)
+        run_scene(scene, out=tmp_path / "a", small=True, overrides=SESSION + ["materials[0].breakage={}"],
+                  progress=False)
+    broken = run_scene(scene, out=tmp_path / "b", small=True, progress=False, overrides=SESSION)
+    events = _rows(broken.directory / "breakage_events.csv")
+    assert [(e["outcome"], e["generation"], e["progeny_count"]) for e in events] == [("body_breakage", "0", "18")]
+    last = meshio.read(broken.directory / read_pvd(broken.directory / "particles.pvd")[-1][1])
+    assert len(last.points) == 18 and set(last.point_data["generation"]) == {1}
+    sizes = _rows(broken.directory / "size_distribution.csv")
+    finest = list(sizes[0])[-1]
+    assert float(sizes[0][finest]) == 0.0 and float(sizes[-1][finest]) > 0.0      # fines
+    whole = run_scene(scene, out=tmp_path / "c", small=True, progress=False,
+                      overrides=SESSION + ["geometry[1].impact_energy_J_kg=36.0", "stop.max_duration_s=2e-3"])
+    assert whole.impacts == 1 and not _rows(whole.directory / "breakage_events.csv")
+    sizes = _rows(whole.directory / "size_distribution.csv")
+    assert float(sizes[0][finest]) == 0.0 and float(sizes[-1][finest]) > 0.0      # surface breakage
 
 
 def test_repeated_impact_control_parks_and_relaunches_the_striker():

@@ -52,6 +52,21 @@ def _jsonable(value):
     return value
 
 
+NON_FINITE = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
+
+
+def scene_from_jsonable(value):
+    """The inverse of the scene part of :func:`_jsonable`: "inf", "-inf", "nan" back to floats
+    (a resumed run rebuilds its scene from run.json; a rigid wall's Young's modulus is inf)."""
+    if isinstance(value, str) and value in NON_FINITE:
+        return NON_FINITE[value]
+    if isinstance(value, dict):
+        return {k: scene_from_jsonable(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [scene_from_jsonable(v) for v in value]
+    return value
+
+
 def run_record(scene, *, backend: str, taichi_arch: str | None, precision: str, seed: int,
                references: dict | None = None, extra: dict | None = None) -> dict:
     """The content of run.json for ``scene`` (a breakdem.scene.Scene)."""

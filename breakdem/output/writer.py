@@ -22,20 +22,30 @@ from breakdem.output import tables, vtk
 from breakdem.output.pvd import PvdCollection
 from breakdem.output.run_info import write_run_json
 
+# tables written with each VTK snapshot (cut at the last scheduled snapshot on resume)
+SNAPSHOT_TABLES = ("energy", "size_distribution")
+
 
 class RunOutput:
     """Writes the output of one run into ``directory``.
 
     ``resume_time``: reopen an interrupted run's folder, keeping everything
     up to that simulated time and dropping what came later.
+    ``snapshot_resume_time`` (≤ ``resume_time``; default ``resume_time``):
+    the cut for what is written with each snapshot (the VTK series and the
+    energy and size-distribution tables): the time of the last *scheduled*
+    snapshot before the checkpoint, so that the extra snapshot an
+    interrupted run writes when it stops is dropped and the resumed output
+    equals an uninterrupted run's.
     """
 
     def __init__(self, directory, *, sieves_m=(), resume_time: float | None = None,
-                 vtk_enabled: bool = True):
+                 snapshot_resume_time: float | None = None, vtk_enabled: bool = True):
         self.directory = pathlib.Path(directory)
         self.directory.mkdir(parents=True, exist_ok=True)
         self.vtk_enabled = vtk_enabled
         self.resume_time = resume_time
+        self.snapshot_resume_time = resume_time if snapshot_resume_time is None else snapshot_resume_time
         self.sieves_m = tuple(sieves_m)
         self._series: dict[str, PvdCollection] = {}
         self._tables: dict[str, tables.CsvTable] = {}
@@ -49,7 +59,7 @@ class RunOutput:
         if series not in self._series:
             collection = PvdCollection(self.directory / f"{series}.pvd")
             if self.resume_time is not None:
-                collection.truncate_after(self.resume_time)
+                collection.truncate_after(self.snapshot_resume_time)
             self._series[series] = collection
         return self._series[series]
 
@@ -73,8 +83,9 @@ class RunOutput:
     # -- tables --------------------------------------------------------------
     def _table(self, name: str, columns) -> tables.CsvTable:
         if name not in self._tables:
+            cut = self.snapshot_resume_time if name in SNAPSHOT_TABLES else self.resume_time
             self._tables[name] = tables.CsvTable.open(self.directory / f"{name}.csv", columns,
-                                                      resume_time=self.resume_time)
+                                                      resume_time=cut)
         return self._tables[name]
 
     def record_striker(self, time: float, position_z: float, velocity_z: float, force_z: float) -> None:

@@ -370,8 +370,10 @@ GEOMETRY = TableSpec(
 )
 
 BREAKAGE = TableSpec(
-    "breakage", "Particle breakage (Tavares UFRJ model) inside the DEM. Validated now; the "
-    "replacement of broken particles by progeny comes with the breakage issue.",
+    "breakage", "Particle breakage (Tavares UFRJ model) inside the DEM: stressing events, damage "
+    "(Eqs. 11-12), surface breakage (Eq. 15) and replacement of broken particles by progeny "
+    "(Eqs. 16-21), see breakdem.breakage_in_dem. Every breakable material needs the model's "
+    "parameters, gamma (Eq. 12) included; a run with breakage resumes from its checkpoints.",
     (
         Key("enabled", BOOL, "break particles", default=False),
         Key("model", STR, "breakage model", default="tavares_ufrj", choices=("tavares_ufrj",)),
