@@ -366,10 +366,22 @@ class DemBreakage:
 
     # ------------------------------------------------------------------
     def _family(self, model, material_id, t10, parent_diameter, parent_mass, margin, rng, cap):
+        """The progeny of one parent (a :class:`ScaledFamily`), sizes by ``settings.rounding``.
+
+        "unbiased" (the default while :class:`BreakageSettings` has no ``rounding``
+        field): sizes drawn per parent for the exact t10 with ``rng``
+        (:func:`breakdem.breakage.progeny.unbiased_fragment_sizes`: the expected
+        mass of a batch's progeny passing every sieve is B of Eqs. 16-18, so a
+        batch reproduces Eq. 23 with Eq. 21's t10, ``tests/test_breakage_batch.py``),
+        placed here whatever ``families`` says (a table cannot hold them).
+        "floor": the deterministic families (table or on the fly), each within
+        one sphere of B but finer than B on average.
+        """
         s = self.settings
         d, m = parent_diameter, parent_mass
         rotation = _random_rotation(rng)
-        if s.families == "table":
+        rounding = getattr(s, "rounding", "unbiased")
+        if s.families == "table" and rounding == "floor":
             plain = model.table.scaled(t10, d, m, s.min_resolved_diameter, max_fragments=cap)
             if plain.count:
                 margin = min(margin, 0.5 * d - float(plain.radii.max()))
@@ -377,7 +389,8 @@ class DemBreakage:
                                       rotation=rotation, max_fragments=cap)
         distribution = material_distribution(model.material, t10, d)
         sizes = fragment_sizes(d, m, distribution, s.min_resolved_diameter, cap,
-                               bins_per_decade=s.bins_per_decade)
+                               bins_per_decade=s.bins_per_decade, rounding=rounding,
+                               rng=rng if rounding == "unbiased" else None)
         radii = sizes.diameters / 2.0
         if radii.size:
             margin = min(margin, 0.5 * d - float(radii.max()))

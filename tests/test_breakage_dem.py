@@ -242,10 +242,12 @@ def test_replacement_conserves_mass_and_momentum_and_bounds_kinetic_energy(ti_ar
         assert ke(sim.particles()) <= start * (1 + 1e-6)
 
 
-def _break_all_at_once(material, energy, count, **extra):
+def _break_all_at_once(material, energy, count, rounding=None, **extra):
     """count identical spheres hit the plane together; step until all parents broke."""
-    sim, breakage, ids = impact_scene(material, [energy] * count,
-                                      settings(interval=1, families="on_the_fly", **extra))
+    chosen = settings(interval=1, families="on_the_fly", **extra)
+    if rounding is not None:
+        chosen.rounding = rounding   # read by DemBreakage._family (no BreakageSettings field yet)
+    sim, breakage, ids = impact_scene(material, [energy] * count, chosen)
     for _ in range(400):
         breakage.step(1)
         if broken_parents(breakage, ids).all():
@@ -260,8 +262,10 @@ def test_progeny_t10_follows_eq21_and_sizes_follow_eqs16_17(ti_arch):
     material = granulite(sigma=0.2, b_prime=0.3)        # b' 0.3: t10 ≈ 25 %, a wide distribution
     e50 = median_energy(material)
     d = 2 * RADIUS
+    # the deterministic families ("floor"): each within one sphere of B, the bound checked here
+    # (the default "unbiased" sizes are right on average instead: tests/test_breakage_batch.py)
     sim, breakage, ids = _break_all_at_once(material, 3.0 * e50, 24, min_resolved_diameter=0.08 * d,
-                                            max_progeny_per_parent=400)
+                                            max_progeny_per_parent=400, rounding="floor")
     assert broken_parents(breakage, ids).all()
     ident, diameters, masses = breakage.sizes()
     parent_of = dict(zip(sim.particles()["id"], sim.particles()["parent_id"]))
@@ -338,45 +342,7 @@ def test_repeated_impacts_follow_eqs13_14(ti_arch):
     assert expected[-1] > expected[0] + 3 * half_width[0] / Z   # damage matters in this case
 
 
-@cpu_only
-def test_batch_one_impact_each_reproduces_eq23(ti_arch):
-    """A batch of one size class, each particle impacted once: product vs single_stressing_event."""
-    material = granulite()
-    d = 2 * RADIUS
-    e50 = median_energy(material)
-    ek = 1.5 * e50                                   # P ≈ 0.67: body and surface breakage both matter
-    count = 300
-    sieves = d * 2.0 ** (0.25 - 0.5 * np.arange(9))  # √2 series; the class [s0, s1] has mean size d
-    sim, breakage, ids = impact_scene(material, [ek] * count,
-                                      settings(interval=2, min_resolved_diameter=sieves[5], sieves=sieves,
-                                               max_progeny_per_parent=60))
-    breakage.step(400)
-    _, measured, _ = breakage.last_events(ids[~broken_parents(breakage, ids)])
-    _, passing = breakage.product_size_distribution()
-    weights = np.zeros(len(sieves))
-    weights[0] = 1.0
-    # Eq. 23 at the energy the DEM delivered (Ek of Eq. 1 times the 1.5 % bookkeeping shortfall)
-    shortfall = float(np.mean(measured)) / ek
-    result = model.single_stressing_event(material, model.SizeClasses(sieves), weights,
-                                          ek / SHARE * shortfall, stiffness_ratio=model.stiffness_ratio(YOUNG, POISSON))
-    expected = result.cumulative_passing[:len(sieves)]
-    # (a) the proportion broken of the batch is Eq. 23's P of the class (Eq. 4 interval)
-    p_model = result.breakage_probability[0]
-    p_dem = broken_parents(breakage, ids).mean()
-    assert abs(p_dem - p_model) <= Z * math.sqrt(p_model * (1 - p_model) / count)
-    # (b) the product is never coarser than Eq. 23 beyond statistics: each particle's product
-    # passing a sieve is a fraction in [0, 1] with mean F, so the batch mean has a standard
-    # deviation ≤ √(F(1 − F)/N).  It is finer, by design and by the model: whole-sphere families
-    # are one-sidedly finer than B (by up to one sphere of the bin above a sieve, most of the
-    # parent near the top size), and Eq. 21 per particle averages t10 over the broken particles'
-    # own E (a tail of weak ones with eEk/E ≫ 1), where Eq. 20 takes their median E50b.
-    half_width = Z * np.sqrt(expected * (1 - expected) / count)
-    assert np.all(passing >= expected - half_width)
-    # (c) below the coarse end (sieves ≤ 0.3 d, where one sphere is ≤ 3.5 % of the parent) the
-    # two agree within a factor 1.5 of the finer fraction (observed: DEM/Eq. 23 = 1.27-1.48)
-    fine = sieves <= 0.3 * d
-    assert np.all(passing[fine] <= 1.5 * expected[fine] + half_width[fine])
-    assert abs(breakage.total_mass() - breakage.initial_mass) <= 1e-13 * breakage.initial_mass
+# Batch consistency (one impact each vs Eq. 23 within statistical error): tests/test_breakage_batch.py
 
 
 @cpu_only

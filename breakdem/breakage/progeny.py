@@ -44,6 +44,17 @@ sphere of the bin just above the sieve.  This is the bound
 :func:`distribution_measure` reports and the tests check.  No fragment exceeds
 the parent (x ≤ 1) or is smaller than d_min.
 
+Batch mean (``rounding``).  The bound above is one-sided: averaged over a
+batch of parents the floor families are finer than B, most near the top
+size, where a bin's sphere outweighs the mass B puts there (Table 4's
+granulite at t10 ≈ 3 %: 0.61 of the product passes 0.84 d instead of 0.42,
+``benchmarks/analysis_batch_eq23.md``), so a DEM batch would not reproduce
+Eq. 23.  ``rounding = "unbiased"`` (:func:`unbiased_fragment_sizes`, with a
+seeded ``rng`` per parent) draws the counts by stochastic rounding and the
+sizes from each bin's own law, so that the *expected* mass passing every
+aperture is m·B; each parent keeps its exact mass, but not the one-sphere
+bound.  ``breakdem.breakage_in_dem`` uses it by default.
+
 Cap on the number of progeny: bins are filled coarse to fine; if the cap
 would be exceeded in bin k, bin k and all finer bins become fines
 (``cap_reached``; the effective cut moves up to the edge x_{k-1}).  The
@@ -75,6 +86,8 @@ CumulativePassing = Callable[[np.ndarray], np.ndarray]
 
 DEFAULT_BINS_PER_DECADE = 20
 T10_SIEVE = 0.1     # relative size of the t10 sieve (d/10)
+ROUNDINGS = ("floor", "unbiased")
+SUBBINS = 8         # sub-intervals per bin of the unbiased scheme's size law
 
 
 @dataclass(frozen=True)
@@ -169,7 +182,7 @@ def _evaluate_distribution(cumulative_passing: CumulativePassing, x: np.ndarray)
 
 def fragment_sizes(parent_diameter, parent_mass, cumulative_passing: CumulativePassing,
                    min_diameter, max_fragments, *, bins_per_decade: int = DEFAULT_BINS_PER_DECADE,
-                   rng: np.random.Generator | None = None) -> FragmentSizes:
+                   rng: np.random.Generator | None = None, rounding: str = "floor") -> FragmentSizes:
     """Resolved fragment diameters and fines of one parent (discretisation: module docstring).
 
     ``parent_diameter`` d [m], ``parent_mass`` m [kg], ``cumulative_passing``
@@ -180,8 +193,16 @@ def fragment_sizes(parent_diameter, parent_mass, cumulative_passing: CumulativeP
     ``bins_per_decade`` N of the size series, ``rng`` a seeded
     ``numpy.random.Generator`` for sizes jittered inside the bins (None:
     bin geometric means, fully deterministic).  Same input and seed → same
-    result.
+    result.  ``rounding``: "floor" (above: one-sided, F ≥ B at every edge) or
+    "unbiased" (needs ``rng``; :func:`unbiased_fragment_sizes`: E[F] = B).
     """
+    if rounding not in ROUNDINGS:
+        raise ValueError(f"rounding must be one of {ROUNDINGS}, got {rounding!r}")
+    if rounding == "unbiased":
+        if rng is None:
+            raise ValueError('rounding = "unbiased" draws random numbers: give a seeded rng')
+        return unbiased_fragment_sizes(parent_diameter, parent_mass, cumulative_passing, min_diameter,
+                                       max_fragments, rng, bins_per_decade=bins_per_decade)
     d = _check_positive(parent_diameter, "parent_diameter")
     m = _check_positive(parent_mass, "parent_mass")
     d_min = _check_positive(min_diameter, "min_diameter")
@@ -281,6 +302,168 @@ def _fill_with_jitter(rng, upper, lower, available, parent_mass, limit):
             break
     drawn_all = np.concatenate(sizes) if sizes else np.zeros(0)
     return drawn_all, used
+
+
+def _coarsest_layer(masses, amount):
+    """The coarsest ``amount`` [kg] of ``masses`` (ordered coarse to fine), per entry."""
+    before = np.concatenate([[0.0], np.cumsum(masses)[:-1]])
+    return np.clip(amount - before, 0.0, masses)
+
+
+def _removed_layer(masses, smallest_sphere, amount, left):
+    """The part L (total ``amount``) of the finer target that an extra sphere displaces.
+
+    First, in proportion, what no sphere could take once ``left`` [kg] is
+    all that remains (entries whose smallest sphere outweighs it), then the
+    coarsest of the rest: the finer target left after the extra sphere is
+    its finest part (small fragments follow a big one), and the target added
+    without it (f L/(1 − f)) is spread over the sizes only that case can fill.
+    """
+    unaffordable = np.where(smallest_sphere > max(left, 0.0), masses, 0.0)
+    total = math.fsum(unaffordable)
+    if total >= amount:
+        return unaffordable * (amount / total) if total > 0.0 else unaffordable
+    return unaffordable + _coarsest_layer(masses - unaffordable, amount - total)
+
+
+def unbiased_fragment_sizes(parent_diameter, parent_mass, cumulative_passing: CumulativePassing,
+                            min_diameter, max_fragments, rng: np.random.Generator, *,
+                            bins_per_decade: int = DEFAULT_BINS_PER_DECADE) -> FragmentSizes:
+    """Fragment sizes whose *expected* mass passing every aperture is m·B (the batch is unbiased).
+
+    Same bins, cap and fines as :func:`fragment_sizes`.  Each bin is split
+    into ``SUBBINS`` log-spaced sub-intervals, and the scheme keeps a target
+    ρ: the mass still to be placed in every sub-interval finer than the
+    current bin, plus the fines' share below the cut (at the start ρ = m ΔB,
+    and m B(x_cut)); ρ always totals R, the parent mass not yet in spheres.
+    Bin k, with target μ_k (ρ in bin k), mean sphere mass X̄_k of its size
+    law (sub-interval j with probability ∝ ρ_j/⟨x³⟩_j, log-uniform inside)
+    and ν = μ_k/X̄_k = n₀ + f:
+
+    - n = n₀ + 1 spheres with probability f, else n₀, so E[n] X̄_k = μ_k;
+    - the finer target ρ' changes with the outcome: with n₀ + 1 spheres the
+      coarsest (1 − f) X̄_k of ρ' is removed (L, the layer that can no
+      longer be afforded: what is left is the finest part, so a big sphere
+      is followed by small ones), with n₀ the same layer is added with
+      weight f/(1 − f); so E[ρ'] = f(ρ' − L) + (1 − f)(ρ' + f L/(1 − f)) = ρ'
+      and the totals match the mass left, R − n X̄_k;
+    - the sizes are drawn independently of n; ρ' is rescaled to the mass
+      actually left (E[scale | n] = 1).
+
+    By induction every sub-interval's expected resolved mass is its share of
+    m B, and the fines' expected mass m B(x_cut): E[F(a)] = B(a) at every
+    sub-edge (inside a sub-interval of 1/8 of a bin the law is log-uniform
+    in number: a departure far below 1e-3 in the tests).  Mass is conserved
+    per parent with no debt.  The bias left: where the removed layer is
+    larger than ρ' (a bin's sphere outweighs all that is finer), or spheres
+    drawn outweigh R (then the last go back to the target); both are
+    counted in ``benchmarks/analysis_batch_eq23.md``.  A single parent's
+    family is not within one sphere of B (unlike "floor"): the scheme
+    trades that bound for an unbiased batch mean.  Fines: the fines target
+    (distributed as B below the cut) and, where the cap cut the family
+    short, the target of the bins turned into fines (at their sub-interval
+    sizes).  ``rng``: e.g. ``numpy.random.default_rng([seed, parent id])``.
+    """
+    d = _check_positive(parent_diameter, "parent_diameter")
+    m = _check_positive(parent_mass, "parent_mass")
+    d_min = _check_positive(min_diameter, "min_diameter")
+    cap = _check_cap(max_fragments)
+    edges = relative_edges(d_min / d, bins_per_decade)
+    bins = edges.size - 1
+    fraction = np.arange(SUBBINS + 1) / SUBBINS
+    sub = edges[:-1, None] * (edges[1:, None] / edges[:-1, None]) ** fraction[None, :] if bins \
+        else np.ones((0, SUBBINS + 1))
+    if bins:
+        sub[:, 0], sub[:, -1] = edges[:-1], edges[1:]
+        passing = _evaluate_distribution(cumulative_passing, sub.ravel()).reshape(sub.shape)
+        passing[0, 0] = 1.0                       # nothing is coarser than the parent
+        passing[1:, 0] = passing[:-1, -1]         # the same edge, the same value
+        rho = m * np.maximum(passing[:, :-1] - passing[:, 1:], 0.0)        # target [kg]
+        fines_target = m * float(passing[-1, -1])
+    else:
+        rho = np.zeros((0, SUBBINS))
+        fines_target = m
+    hi, lo = sub[:, :-1], sub[:, 1:]
+    mean_cube = m * (hi ** 3 - lo ** 3) / (3.0 * np.log(hi / lo)) if bins else rho  # ⟨m x³⟩
+    sizes: list[np.ndarray] = []
+    bin_of: list[np.ndarray] = []
+    carry = np.zeros(edges.size)
+    max_sphere = np.zeros(edges.size)
+    remaining = m
+    count = 0
+    cut = bins
+    cap_reached = False
+    for k in range(1, bins + 1):
+        r = k - 1
+        max_sphere[k] = m * edges[r] ** 3
+        mu = math.fsum(rho[r])
+        drawn = np.zeros(0)
+        if mu > 0.0:
+            rest = np.append(rho[r + 1:].ravel(), fines_target)        # coarse → fine
+            rest_sphere = np.append(m * lo[r + 1:].ravel() ** 3, 0.0)   # smallest sphere there
+            allowed = np.ones(SUBBINS, dtype=bool)
+            while True:
+                # the bin's target on its allowed sub-intervals (all, unless n₀ + 1 spheres of
+                # the mean size would outweigh the mass left: then its coarsest ones go)
+                share = np.where(allowed, rho[r], 0.0)
+                share = share * (mu / math.fsum(share)) if share.any() else np.where(allowed, 1.0, 0.0) * mu / allowed.sum()
+                number = share / mean_cube[r]
+                mean_mass = mu / float(np.sum(number))                  # X̄_k
+                expected = mu / mean_mass
+                n0 = math.floor(expected)
+                f = expected - n0
+                if (n0 + 1) * mean_mass <= remaining * (1.0 + 1e-12) or allowed.sum() == 1:
+                    break
+                allowed[np.flatnonzero(allowed)[0]] = False
+            up = rng.random() < f
+            n = n0 + int(up)
+            if count + n > cap:
+                cap_reached, cut = True, r
+                break
+            layer = _removed_layer(rest, rest_sphere, (1.0 - f) * mean_mass,
+                                   remaining - (n0 + 1) * mean_mass)
+            rest = rest - layer if up else rest + (f / (1.0 - f)) * layer
+            if n:
+                cumulative = np.cumsum(number) / float(np.sum(number))
+                j = np.minimum(np.searchsorted(cumulative, rng.random(n), side="right"), SUBBINS - 1)
+                drawn = hi[r, j] * (lo[r, j] / hi[r, j]) ** rng.random(n)
+                while drawn.size and m * math.fsum(drawn ** 3) > remaining:
+                    drawn = drawn[:-1]          # never more than the mass left (rare: bias)
+            remaining = max(remaining - m * math.fsum(drawn ** 3), 0.0)
+            total = math.fsum(rest)
+            rest = rest * (remaining / total) if total > 0.0 else np.append(np.zeros(rest.size - 1), remaining)
+            rho[r + 1:] = rest[:-1].reshape(rho[r + 1:].shape)
+            fines_target = float(rest[-1])
+        rho[r] = 0.0
+        count += drawn.size
+        sizes.append(drawn)
+        bin_of.append(np.full(drawn.size, k))
+        carry[k] = remaining - m * float(passing[r, -1])        # (F(x_k) − B(x_k)) m
+
+    relative = np.concatenate(sizes) if sizes else np.zeros(0)
+    bin_index = np.concatenate(bin_of) if bin_of else np.zeros(0, dtype=int)
+    order = np.argsort(-relative, kind="stable")
+    relative, bin_index = relative[order], bin_index[order]
+    masses = m * relative ** 3
+    fines = m - math.fsum(masses)
+    while fines < 0.0:   # only by round-off of the sums: the smallest sphere becomes fines
+        relative, masses, bin_index = relative[:-1], masses[:-1], bin_index[:-1]
+        fines = m - math.fsum(masses)
+    # fines: the target of bins the cap turned into fines at their sub-interval sizes (lumps),
+    # the fines target below the cut distributed as B there
+    lump_masses = rho[cut:].ravel() if bins else np.zeros(0)
+    lump_sizes = np.sqrt(hi[cut:] * lo[cut:]).ravel() * d if bins else np.zeros(0)
+    keep = lump_masses > 0.0
+    lump_masses, lump_sizes = lump_masses[keep], lump_sizes[keep]
+    lump = min(math.fsum(lump_masses), fines)
+    if lump < math.fsum(lump_masses):
+        lump_masses = lump_masses * (lump / math.fsum(lump_masses))
+    return FragmentSizes(
+        parent_diameter=d, parent_mass=m, diameters=relative * d, masses=masses,
+        bin_index=bin_index, edges=edges[:cut + 1] * d, carry=carry[:cut + 1],
+        fines_mass=fines, fines_lump_diameters=lump_sizes, fines_lump_masses=lump_masses,
+        fines_below_cut=max(fines - lump, 0.0), cut_diameter=float(edges[cut] * d),
+        cap_reached=cap_reached, max_sphere_mass=max_sphere[:cut + 1])
 
 
 def material_distribution(material, t10, parent_diameter=None) -> CumulativePassing:

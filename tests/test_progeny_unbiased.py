@@ -1,0 +1,93 @@
+"""The "unbiased" fragment sizes: per parent exact mass, on average B (no Taichi).
+
+:func:`breakdem.breakage.progeny.unbiased_fragment_sizes` draws each parent's
+family so that the expected mass passing every aperture is m·B.  Checked
+here by Monte Carlo over parents: the mean family passing a set of
+apertures (the family's bin edges and a √2 series that cuts through bins)
+equals B within z·SE, SE = sd/√N of the per-parent fractions, z = 3.29
+(two-sided α = 0.001 per aperture; the seeds are fixed).  The deterministic
+"floor" families fail the same check (they are finer than B by up to one
+sphere of the bin above each sieve), which shows the check can fail.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from breakdem import materials
+from breakdem.breakage.progeny import family_passing, fragment_sizes, material_distribution
+
+Z = 3.29
+D = 0.01
+MASS = 1.0e-3
+
+
+def granulite():
+    return materials.fig17_case()["material"]
+
+
+def apertures(cut):
+    series = D * 2.0 ** (-0.25 - 0.5 * np.arange(12))
+    return series[series >= cut * (1 - 1e-12)]
+
+
+def batch(t10, rounding, count, d_min=0.2 * D, cap=60):
+    B = material_distribution(granulite(), t10, D)
+    rows = []
+    for i in range(count):
+        rng = np.random.default_rng([5, i]) if rounding == "unbiased" else None
+        sizes = fragment_sizes(D, MASS, B, d_min, cap, rounding=rounding, rng=rng)
+        sieves = np.unique(np.concatenate([sizes.edges[1:], apertures(sizes.cut_diameter)]))[::-1]
+        rows.append(family_passing(sizes, sieves))
+    rows = np.array(rows)
+    target = B(sieves / D)
+    se = rows.std(axis=0, ddof=1) / math.sqrt(count)
+    return rows.mean(axis=0), target, se
+
+
+@pytest.mark.parametrize("t10", [0.05, 0.12, 0.3])
+def test_the_mean_family_is_B_at_every_sieve(t10):
+    mean, target, se = batch(t10, "unbiased", 1500)
+    z = (mean - target) / np.maximum(se, 1e-300)
+    assert np.all(np.abs(z) <= Z), (t10, z)
+    # and the deviation is small in absolute terms too (a few 1e-3 of the parent's mass)
+    assert np.all(np.abs(mean - target) < 0.01)
+
+
+@pytest.mark.parametrize("t10", [0.05, 0.3])
+def test_the_floor_families_fail_the_same_check(t10):
+    # deterministic: every parent's family is the same, the batch mean is that family, its SE 0;
+    # it departs from B by more than the 0.01 the unbiased families keep to (finer at its own bin
+    # edges, either way at sieves that cut through a bin of equal spheres)
+    mean, target, _ = batch(t10, "floor", 2)
+    assert np.max(np.abs(mean - target)) > 0.01, mean - target
+
+
+def test_each_family_conserves_mass_and_respects_the_limits():
+    B = material_distribution(granulite(), 0.2, D)
+    for i in range(200):
+        rng = np.random.default_rng([9, i])
+        cap = int(rng.integers(1, 80))
+        d_min = D * float(rng.uniform(0.05, 0.5))
+        sizes = fragment_sizes(D, MASS, B, d_min, cap, rounding="unbiased", rng=rng)
+        assert math.fsum(sizes.masses) + sizes.fines_mass == pytest.approx(MASS, rel=1e-14, abs=0)
+        assert sizes.fines_mass >= 0.0 and sizes.count <= cap
+        assert np.all(sizes.diameters <= D) and np.all(sizes.diameters >= d_min * (1 - 1e-12))
+        np.testing.assert_allclose(sizes.masses, MASS * (sizes.diameters / D) ** 3, rtol=1e-12)
+        lumps = math.fsum(sizes.fines_lump_masses)
+        assert lumps + sizes.fines_below_cut == pytest.approx(sizes.fines_mass, rel=1e-12, abs=1e-18)
+        assert np.all(sizes.fines_lump_diameters <= sizes.cut_diameter * (1 + 1e-12))
+
+
+def test_same_rng_same_family_and_an_rng_is_required():
+    B = material_distribution(granulite(), 0.2, D)
+    a = fragment_sizes(D, MASS, B, 0.1 * D, 100, rounding="unbiased", rng=np.random.default_rng(3))
+    b = fragment_sizes(D, MASS, B, 0.1 * D, 100, rounding="unbiased", rng=np.random.default_rng(3))
+    c = fragment_sizes(D, MASS, B, 0.1 * D, 100, rounding="unbiased", rng=np.random.default_rng(4))
+    np.testing.assert_array_equal(a.diameters, b.diameters)
+    assert not np.array_equal(a.diameters, c.diameters)
+    with pytest.raises(ValueError, match="rng"):
+        fragment_sizes(D, MASS, B, 0.1 * D, 100, rounding="unbiased")
+    with pytest.raises(ValueError, match="rounding"):
+        fragment_sizes(D, MASS, B, 0.1 * D, 100, rounding="round")
