@@ -495,6 +495,10 @@ class DemBreakage:
                 progeny_ids=tuple(int(j) for j in fragment_ids), velocity=tuple(v[i].tolist()),
                 angular_velocity=tuple(w[i].tolist()), kinetic_energy_before=kin.kinetic_energy_before,
                 kinetic_energy_after=kin.kinetic_energy_after))
+        if total and hasattr(sim, "shield_current_overlaps"):
+            # fragments can also overlap a former sibling of their parent (under its ratchet):
+            # δ0 = the engine's δ for every overlap of the new ids, so none starts loaded
+            sim.shield_current_overlaps(new_ids)
 
     # ------------------------------------------------------------------
     # read-out

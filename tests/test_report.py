@@ -222,6 +222,22 @@ def test_readme_first_command_runs_a_bundled_scene_and_names_its_series():
     assert f"breakdem report {out}" in readme
 
 
+def test_readme_main_job_numbers_are_the_scenes(capsys):
+    """The README's words about the main job: breakage on, 200 J/kg, P = 70 % by Eqs. 7-10 for
+    the 31.5x26.5 mm class (what `breakdem model` prints), γ = 3.5 assumed in the scene."""
+    from breakdem.cli import main
+
+    readme = (ROOT / "README.md").read_text()
+    scene = load_scene(ROOT / "scenes" / "drop_weight_single.toml")
+    assert scene.breakage.enabled and scene.striker().impact_energy == 200.0
+    assert "200 J/kg" in readme and "70 % chance of breaking" in readme and "γ = 3.5" in readme
+    assert scene.materials["granulite"].model.gamma == 3.5
+    assert main(["model", "--material", "Pedra Sul granulite", "--size-mm", "31.5", "26.5",
+                 "--energy-J-kg", "200"]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("breakage probability P"))
+    assert round(float(line.split()[-1])) == 70
+
+
 def test_model_case_of_a_bed_takes_its_classes_and_mass_fractions(tmp_path):
     from breakdem.report import load_run, model_case
 
