@@ -507,6 +507,32 @@ class Simulation:
         self.sibling_overlaps_dropped = getattr(self, "sibling_overlaps_dropped", 0) + len(records) - applied
         records.clear()
 
+    def set_up(self):
+        """Run the set-up the next step would run first (tables, dt, grid, list, first forces); idempotent."""
+        if self._dirty:
+            self._set_up()
+
+    def save_state(self):
+        """Everything needed to continue bit-identically, as ``dict[str, np.ndarray]``
+        (:func:`breakdem.engine_state.save_state`; nothing is run)."""
+        from breakdem.engine_state import save_state
+
+        return save_state(self)
+
+    def load_state(self, arrays, source="the state"):
+        """Overwrite this simulation, built the same way as the saved one, with ``save_state()``'s
+        arrays (:func:`breakdem.engine_state.load_state`; ValueError naming the field if they do not fit)."""
+        from breakdem.engine_state import load_state
+
+        load_state(self, arrays, source)
+
+    def set_body_state(self, handle, position=None, velocity=None):
+        """Move a body (handle of ``add_body``/``add_plane``/...) to ``position`` [m] (its reference point)
+        and/or set its ``velocity`` [m/s], between steps (:func:`breakdem.engine_state.set_body_state`)."""
+        from breakdem.engine_state import set_body_state
+
+        set_body_state(self, handle, position, velocity)
+
     @property
     def dt(self):
         """The time step [s] (a set-up runs first if particles or walls changed)."""

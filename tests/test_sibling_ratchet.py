@@ -270,6 +270,8 @@ def _ke(p):
     return 0.5 * float(np.sum(p["mass"] * np.sum(p["velocity"] ** 2, axis=1)))
 
 
+@pytest.mark.skipif(__import__("os").environ.get("BREAKDEM_TEST_ARCH", "cpu") != "cpu",
+                    reason="a DEM breakage run: minutes on Mesa's software Vulkan (cpu only, like test_breakage_dem)")
 def test_breakage_run_neutralises_every_sibling_overlap_with_true_radii(ti_arch):
     """The replacement scene of test_breakage_dem.py: fragments keep their true radii (the ratchet),
     conserve mass and momentum, and release no elastic energy (total KE never rises, gravity off).
