@@ -103,6 +103,10 @@ def batch_run():
     parent_of = np.array([parent[i] for i in part_ids])
     rows = []
     events = {e.particle_id: e for e in breakage.event_log}
+    # surface-breakage products (Eq. 15 mass, Eq. 19 sizes): of an unbroken parent, and of the
+    # fragments of a broken one (they touch their siblings: small events of their own)
+    lost = breakage.B.surface_mass_lost.to_numpy()
+    surface = model.surface_products_cdf(sieves, material.dA, material.lambda_)
     for pid in ids:
         if pid in events:
             e = events[pid]
@@ -111,13 +115,12 @@ def batch_run():
             B = model.progeny_cdf(np.append(sieves, d_min) / e.diameter, e.t10, parent_size=e.diameter,
                                   D_star=material.D_star, eta=material.eta)
             fines_share = np.where(sieves >= d_min * (1 - 1e-12), 1.0, B[:-1] / B[-1])
-            rows.append((resolved + e.fines_mass * fines_share) / e.mass)
+            rows.append((resolved + e.fines_mass * fines_share
+                         + math.fsum(lost[part_ids[mine]]) * surface) / e.mass)
         else:
             mine = part_ids == pid
-            m_left = float(masses[mine][0])
-            lost = mass - m_left
-            surface = model.surface_products_cdf(sieves, material.dA, material.lambda_)
-            rows.append((np.where(diameters[mine][0] <= sieves, m_left, 0.0) + lost * surface) / mass)
+            rows.append((np.where(diameters[mine][0] <= sieves, masses[mine][0], 0.0) + lost[pid] * surface)
+                        / mass)
     rows = np.array(rows)
     energy = np.concatenate([table["energy"], measured])
     _, passing = breakage.product_size_distribution()
@@ -129,7 +132,7 @@ def batch_run():
 def z_scores(run, expected):
     mean = run["rows"].mean(axis=0)
     se = run["rows"].std(axis=0, ddof=1) / math.sqrt(len(run["rows"]))
-    informative = se > 0
+    informative = se > 1e-9        # at and above the parent size every parent passes all (to round-off)
     return (mean[informative] - expected[informative]) / se[informative], mean, se, informative
 
 
@@ -149,7 +152,7 @@ def broken_z_scores(run, expected):
     rows = run["rows"][run["broken"]]
     mean = rows.mean(axis=0)
     se = rows.std(axis=0, ddof=1) / math.sqrt(len(rows))
-    informative = se > 0
+    informative = se > 1e-9        # at and above the parent size every parent passes all (to round-off)
     return (mean[informative] - expected[informative]) / se[informative], mean, se, informative
 
 
@@ -166,7 +169,7 @@ def test_batch_one_impact_each_reproduces_eq23_within_statistical_error(ti_arch)
     z, mean, se, informative = z_scores(run, expected)
     assert np.all(np.abs(z) <= Z), (z, mean, expected, se)
     # the sieves at and above the parent size pass everything in both
-    np.testing.assert_allclose(mean[~informative], expected[~informative], atol=1e-12)
+    np.testing.assert_allclose(mean[~informative], expected[~informative], atol=1e-9)
     assert informative.sum() == len(run["sieves"]) - 1
     # the proportion broken is Eq. 7's at that eEk (Eq. 4 interval)
     p = float(model.fracture_energy_cdf(run["energy"], run["e50"], run["material"].sigma))
@@ -185,7 +188,7 @@ def test_broken_parents_products_average_to_B_of_eq21(ti_arch):
     expected = expected_broken_product(run)
     z, mean, se, informative = broken_z_scores(run, expected)
     assert np.all(np.abs(z) <= Z), (z, mean, expected, se)
-    np.testing.assert_allclose(mean[~informative], expected[~informative], atol=1e-12)
+    np.testing.assert_allclose(mean[~informative], expected[~informative], atol=1e-9)
     assert informative.sum() == len(run["sieves"]) - 1
 
 

@@ -216,7 +216,8 @@ def test_replacement_conserves_mass_and_momentum_and_bounds_kinetic_energy(ti_ar
         after = sim.particles()
         for event in breakage.event_log[events:]:
             kids = after["parent_id"] == event.particle_id
-            assert kids.sum() == event.progeny > 1
+            # (one fragment plus fines is a possible family: the unbiased sizes follow B up to x = 1)
+            assert kids.sum() == event.progeny >= 1
             mk = after["mass"][kids]
             # mass: resolved + fines = parent (fines are the exact remainder)
             assert math.fsum(mk) + event.fines_mass == pytest.approx(event.mass, rel=1e-15, abs=0)
