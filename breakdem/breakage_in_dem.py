@@ -388,9 +388,11 @@ class DemBreakage:
             return model.table.scaled(t10, d, m, s.min_resolved_diameter, margin=max(margin, 0.0),
                                       rotation=rotation, max_fragments=cap)
         distribution = material_distribution(model.material, t10, d)
+        # unbiased sizes reach up to x = 1: keep the largest inside the parent shrunk by its overlap
+        largest = min(max(1.0 - 2.0 * margin / d, 0.5), 1.0)
         sizes = fragment_sizes(d, m, distribution, s.min_resolved_diameter, cap,
                                bins_per_decade=s.bins_per_decade, rounding=rounding,
-                               rng=rng if rounding == "unbiased" else None)
+                               rng=rng if rounding == "unbiased" else None, largest=largest)
         radii = sizes.diameters / 2.0
         if radii.size:
             margin = min(margin, 0.5 * d - float(radii.max()))

@@ -70,10 +70,11 @@ def test_each_family_conserves_mass_and_respects_the_limits():
         rng = np.random.default_rng([9, i])
         cap = int(rng.integers(1, 80))
         d_min = D * float(rng.uniform(0.05, 0.5))
-        sizes = fragment_sizes(D, MASS, B, d_min, cap, rounding="unbiased", rng=rng)
+        largest = float(rng.uniform(0.6, 1.0))       # e.g. 1 − 2δ/d: inside the shrunk parent
+        sizes = fragment_sizes(D, MASS, B, d_min, cap, rounding="unbiased", rng=rng, largest=largest)
         assert math.fsum(sizes.masses) + sizes.fines_mass == pytest.approx(MASS, rel=1e-14, abs=0)
         assert sizes.fines_mass >= 0.0 and sizes.count <= cap
-        assert np.all(sizes.diameters <= D) and np.all(sizes.diameters >= d_min * (1 - 1e-12))
+        assert np.all(sizes.diameters <= largest * D * (1 + 1e-12)) and np.all(sizes.diameters >= d_min * (1 - 1e-12))
         np.testing.assert_allclose(sizes.masses, MASS * (sizes.diameters / D) ** 3, rtol=1e-12)
         lumps = math.fsum(sizes.fines_lump_masses)
         assert lumps + sizes.fines_below_cut == pytest.approx(sizes.fines_mass, rel=1e-12, abs=1e-18)

@@ -182,7 +182,8 @@ def _evaluate_distribution(cumulative_passing: CumulativePassing, x: np.ndarray)
 
 def fragment_sizes(parent_diameter, parent_mass, cumulative_passing: CumulativePassing,
                    min_diameter, max_fragments, *, bins_per_decade: int = DEFAULT_BINS_PER_DECADE,
-                   rng: np.random.Generator | None = None, rounding: str = "floor") -> FragmentSizes:
+                   rng: np.random.Generator | None = None, rounding: str = "floor",
+                   largest: float = 1.0) -> FragmentSizes:
     """Resolved fragment diameters and fines of one parent (discretisation: module docstring).
 
     ``parent_diameter`` d [m], ``parent_mass`` m [kg], ``cumulative_passing``
@@ -194,7 +195,8 @@ def fragment_sizes(parent_diameter, parent_mass, cumulative_passing: CumulativeP
     ``numpy.random.Generator`` for sizes jittered inside the bins (None:
     bin geometric means, fully deterministic).  Same input and seed → same
     result.  ``rounding``: "floor" (above: one-sided, F ≥ B at every edge) or
-    "unbiased" (needs ``rng``; :func:`unbiased_fragment_sizes`: E[F] = B).
+    "unbiased" (needs ``rng``; :func:`unbiased_fragment_sizes`: E[F] = B;
+    ``largest`` relative size, for it only).
     """
     if rounding not in ROUNDINGS:
         raise ValueError(f"rounding must be one of {ROUNDINGS}, got {rounding!r}")
@@ -202,7 +204,8 @@ def fragment_sizes(parent_diameter, parent_mass, cumulative_passing: CumulativeP
         if rng is None:
             raise ValueError('rounding = "unbiased" draws random numbers: give a seeded rng')
         return unbiased_fragment_sizes(parent_diameter, parent_mass, cumulative_passing, min_diameter,
-                                       max_fragments, rng, bins_per_decade=bins_per_decade)
+                                       max_fragments, rng, bins_per_decade=bins_per_decade,
+                                       largest=largest)
     d = _check_positive(parent_diameter, "parent_diameter")
     m = _check_positive(parent_mass, "parent_mass")
     d_min = _check_positive(min_diameter, "min_diameter")
@@ -328,8 +331,14 @@ def _removed_layer(masses, smallest_sphere, amount, left):
 
 def unbiased_fragment_sizes(parent_diameter, parent_mass, cumulative_passing: CumulativePassing,
                             min_diameter, max_fragments, rng: np.random.Generator, *,
-                            bins_per_decade: int = DEFAULT_BINS_PER_DECADE) -> FragmentSizes:
+                            bins_per_decade: int = DEFAULT_BINS_PER_DECADE,
+                            largest: float = 1.0) -> FragmentSizes:
     """Fragment sizes whose *expected* mass passing every aperture is m·B (the batch is unbiased).
+
+    ``largest``: the largest relative size x a fragment may have (e.g.
+    1 − 2 δ/d, so that it fits inside the parent shrunk by its overlap δ);
+    B's mass above it is given to spheres of exactly that size (only
+    apertures between ``largest`` and 1 see the difference).
 
     Same bins, cap and fines as :func:`fragment_sizes`.  Each bin is split
     into ``SUBBINS`` log-spaced sub-intervals, and the scheme keeps a target
@@ -383,8 +392,13 @@ def unbiased_fragment_sizes(parent_diameter, parent_mass, cumulative_passing: Cu
     else:
         rho = np.zeros((0, SUBBINS))
         fines_target = m
-    hi, lo = sub[:, :-1], sub[:, 1:]
-    mean_cube = m * (hi ** 3 - lo ** 3) / (3.0 * np.log(hi / lo)) if bins else rho  # ⟨m x³⟩
+    top = float(largest)
+    if not 0.0 < top <= 1.0:
+        raise ValueError(f"largest must be a relative size in (0, 1], got {largest!r}")
+    hi, lo = np.minimum(sub[:, :-1], top), np.minimum(sub[:, 1:], top)
+    with np.errstate(divide="ignore", invalid="ignore"):     # ⟨m x³⟩, log-uniform (x³ where hi = lo)
+        mean_cube = np.where(hi > lo, m * (hi ** 3 - lo ** 3) / (3.0 * np.log(hi / lo)), m * hi ** 3) \
+            if bins else rho
     sizes: list[np.ndarray] = []
     bin_of: list[np.ndarray] = []
     carry = np.zeros(edges.size)
