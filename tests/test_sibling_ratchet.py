@@ -276,9 +276,9 @@ def test_breakage_run_neutralises_every_sibling_overlap_with_true_radii(ti_arch)
     """The replacement scene of test_breakage_dem.py: fragments keep their true radii (the ratchet),
     conserve mass and momentum, and release no elastic energy (total KE never rises, gravity off).
 
-    ``DemBreakage._replace`` registers the sibling pairs; fragments that break again also overlap
-    their parent's former siblings, which ``_replace`` does not shield yet (requested), so this test
-    calls ``sim.shield_current_overlaps`` on each event's progeny the way ``_replace`` would.
+    ``DemBreakage._replace`` registers the sibling pairs and shields the progeny's other overlaps
+    (fragments that break again overlap their parent's former siblings): without the shield this
+    run stops with SimulationUnstable when the first fragment breaks again.
     """
     from test_breakage_dem import granulite, impact_scene, median_energy, settings
 
@@ -304,7 +304,6 @@ def test_breakage_run_neutralises_every_sibling_overlap_with_true_radii(ti_arch)
         breakage.step(1)
         new = breakage.event_log[seen:]
         for event in new:
-            sim.shield_current_overlaps(np.array(event.progeny_ids))
             after = sim.particles()
             kids = np.isin(after["id"], event.progeny_ids)
             mk = after["mass"][kids]
@@ -326,6 +325,7 @@ def test_breakage_run_neutralises_every_sibling_overlap_with_true_radii(ti_arch)
             if new:
                 ke_after_first = ke
     assert seen >= 6
+    assert any(event.generation > 0 for event in breakage.event_log)   # a fragment broke again
     assert breakage.unneutralised_sibling_pairs == 0
     assert sim.sibling_overlaps_applied > 6 and sim.sibling_overlaps_dropped == 0
     assert abs(breakage.total_mass() - breakage.initial_mass) <= 1e-14 * breakage.initial_mass
