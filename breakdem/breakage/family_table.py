@@ -9,6 +9,14 @@ family per t10 of a grid once per material, in relative units (sizes and
 centre offsets divided by the parent diameter d, masses by the parent
 mass), and each broken parent gets a scaled copy.
 
+The table holds the deterministic ("floor") families of
+:func:`~breakdem.breakage.progeny.fragment_sizes`: each within one sphere of
+B, but finer than B on average, so a batch built from them does not
+reproduce Eq. 23 (``benchmarks/analysis_batch_eq23.md``: +0.26 of the
+product at 0.84 d for Table 4's granulite).  ``DemBreakage`` therefore uses
+the table only with ``rounding = "floor"``; its default draws unbiased sizes
+per parent and places them on the fly.
+
 Lookup: the family of the **nearest** grid t10 (ties: the lower one).  Its
 t10 differs from the requested one by at most half the grid spacing, plus
 the discreteness bound of the family itself (0 ≤ F(d/10) − t10_grid <
