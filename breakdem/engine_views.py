@@ -52,15 +52,21 @@ def contact_arrays(sim):
     (normal loading work of the contact since it formed), tangential_history ξ [m],
     normal_work_loading_i, normal_work_loading_j [J] (its split by the
     compliance shares).
+
+    Between a change of the particles (``add_particles``, ``remove_particles``,
+    breakage) and the next step's set-up the Verlet list is that of the last
+    step: contacts of removed particles are left out, and particles added since
+    have no particle–particle contacts yet.
     """
     P, G, L, H = sim.P, sim.G, sim.L, sim.H
     n = P.n_live[None]
     x = P.x.to_numpy()[sim._parity, :n]
     r = P.radius.to_numpy()[:n]
     mat = P.material.to_numpy()[:n]
-    start = G.row_start.to_numpy()[: n + 1]
+    listed = min(n, int(G.built_n_live[None])) if sim._dirty else n   # rows the list has
+    start = G.row_start.to_numpy()[: listed + 1]
     total = int(start[-1])
-    i = np.repeat(np.arange(n), np.diff(start))
+    i = np.repeat(np.arange(listed), np.diff(start))
     j = L.partner.to_numpy()[:total]
     keep = i < j
     d = x[i] - x[j]
@@ -98,6 +104,13 @@ def contact_arrays(sim):
     parts["initial_overlap"] = np.concatenate([initial, np.zeros(len(parts["i"]) - len(initial))])
     parts["i"] = parts["i"].astype(np.int64)
     parts["j"] = parts["j"].astype(np.int64)
+    alive = P.alive.to_numpy()[:n] == 1
+    if not np.all(alive):   # only between a removal and the set-up: index into the live particles
+        index = np.cumsum(alive) - 1
+        on = alive[parts["i"]] & ((parts["j"] < 0) | alive[np.maximum(parts["j"], 0)])
+        parts = {k: v[on] for k, v in parts.items()}
+        parts["i"] = index[parts["i"]]
+        parts["j"] = np.where(parts["j"] < 0, parts["j"], index[np.maximum(parts["j"], 0)])
     return parts
 
 

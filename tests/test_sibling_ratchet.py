@@ -329,3 +329,16 @@ def test_breakage_run_neutralises_every_sibling_overlap_with_true_radii(ti_arch)
     assert breakage.unneutralised_sibling_pairs == 0
     assert sim.sibling_overlaps_applied > 6 and sim.sibling_overlaps_dropped == 0
     assert abs(breakage.total_mass() - breakage.initial_mass) <= 1e-14 * breakage.initial_mass
+
+
+def test_contacts_between_a_change_of_particles_and_the_set_up(ti_arch):
+    """contacts() right after add/remove (breakage does both): the last step's list, live particles only."""
+    sim, m = _sim(ti_arch)
+    ids = sim.add_particles([[0, 0, 0], [1.99 * R, 0, 0], [3.98 * R, 0, 0]], R, m)
+    sim.step(2)
+    assert len(sim.contacts()["i"]) == 2
+    sim.remove_particles(ids[:1])
+    sim.add_particles([[0, 5 * R, 0]], R, m)
+    c, p = sim.contacts(), sim.particles()
+    assert len(c["i"]) == 1
+    assert sorted(p["id"][[c["i"][0], c["j"][0]]].tolist()) == ids[1:].tolist()
