@@ -80,7 +80,9 @@ def test_paraview_opens_a_real_drop_weight_run(tmp_path, ti_arch):
         if s["time"] < broken_at:
             assert s["points"] == 1 and s["diameter_range"] == pytest.approx([0.0289, 0.0289], rel=1e-6)
         else:
-            assert s["points"] == int(events[0]["progeny_count"]) and s["diameter_range"][1] < 0.0289
+            assert s["points"] == 1 + sum(int(e["progeny_count"]) - 1 for e in events
+                                          if float(e["time_s"]) <= s["time"])
+            assert s["diameter_range"][1] < 0.0289
     assert broken_at < times[-1]
     # the anvil square at every time; the striker face at every time, moving
     assert surfaces["walls"]["times"] == times and set(surfaces["walls"]["cells"]) == {1}

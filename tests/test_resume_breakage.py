@@ -4,12 +4,11 @@ The scene: the bundled projectile-target scene with breakage on, four
 particles at 300 J/kg (Eq. 1; P ≈ 82 % by Eq. 7 for 4.75-4.0 mm granulite)
 at different distances from the target, so that body-breakage events (of
 the feed and of its progeny, generations 0-3) happen both before and after
-the interruption.  ``max_progeny_per_parent = 1``: one resolved fragment per
-event, the rest unresolved fines.  (With more progeny per parent the
-fragments of a 24 m/s impact trip the engine's overlap check: the interim
-contact-radius reduction of overlapping siblings, see
-breakdem.breakage_in_dem; a separate issue.)  The single-particle drop
-weight with 18 fragments is resumed in tests/test_scene_runs.py.
+the interruption (nine events at 0.15-0.37 ms when this was written; the
+test checks that some fall in each part), with up to 8 resolved fragments
+per parent (their sibling overlaps under the engine's δ0 ratchet, so the
+pending sibling records and the ratchet's δ0 cross the checkpoint too).
+The bundled single-particle drop weight is resumed in tests/test_scene_runs.py.
 
 What must be equal: the last checkpoint of both folders array for array
 (every engine field, the whole breakage state: per-id event state, broken
@@ -29,7 +28,7 @@ from breakdem.output import read_pvd
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SCENE = ROOT / "scenes" / "projectile_target.toml"
 OVERRIDES = ["simulation.precision=\"f64\"", "breakage.enabled=true", "materials[0].breakage={gamma = 3.5}",
-             "breakage.min_resolved_size_mm=1.5", "breakage.max_progeny_per_parent=1",
+             "breakage.min_resolved_size_mm=1.5", "breakage.max_progeny_per_parent=8",
              "geometry[0].impact_energy_J_kg=300.0", "particles[0].count=4",
              "particles[0].region_upper_m=[0.02, 0.02, 0.012]", "stop.duration_s=6e-4",
              "output.snapshot_interval_s=5e-5", "output.checkpoint_interval_s=1e-4"]

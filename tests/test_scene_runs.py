@@ -121,8 +121,8 @@ CPU_ONLY = "resume determinism and the command line are checked on the CPU (the 
 
 @pytest.mark.taichi
 def test_interrupt_and_resume_matches_the_uninterrupted_run(tmp_path, ti_arch):
-    """CPU, fixed seed: a run interrupted at t = 0.4 ms, after the particle broke into 18
-    fragments at 0.31 ms, and resumed from its folder's checkpoint ends bit-identical to the
+    """CPU, fixed seed: a run interrupted at t = 0.4 ms, after the particle broke at
+    0.31 ms, and resumed from its folder's checkpoint ends bit-identical to the
     uninterrupted run (same kernels on the same restored engine and breakage state; more
     events across an interruption: tests/test_resume_breakage.py)."""
     from breakdem.runner import resume_run, run_scene
@@ -139,14 +139,14 @@ def test_interrupt_and_resume_matches_the_uninterrupted_run(tmp_path, ti_arch):
     assert not resumed.interrupted and resumed.stop_reason == whole.stop_reason
     assert (resumed.steps, resumed.time) == (whole.steps, whole.time)
     events = _rows(tmp_path / "whole" / "breakage_events.csv")
-    assert len(events) == 1 and float(events[0]["time_s"]) < part.time     # broken before the cut
+    assert events and float(events[0]["time_s"]) < part.time     # broken before the cut
     for table in ("striker.csv", "energy.csv", "size_distribution.csv", "breakage_events.csv"):
         assert (tmp_path / "part" / table).read_text() == (tmp_path / "whole" / table).read_text(), table
     a, b = read_pvd(tmp_path / "whole" / "particles.pvd"), read_pvd(tmp_path / "part" / "particles.pvd")
     assert [t for t, _ in a] == [t for t, _ in b]
     last_a = meshio.read(tmp_path / "whole" / a[-1][1])
     last_b = meshio.read(tmp_path / "part" / b[-1][1])
-    assert len(last_a.points) == int(events[0]["progeny_count"])
+    assert len(last_a.points) == 1 + sum(int(e["progeny_count"]) - 1 for e in events)
     np.testing.assert_array_equal(last_a.points, last_b.points)
     for name, values in last_a.point_data.items():
         np.testing.assert_array_equal(values, last_b.point_data[name], err_msg=name)
@@ -197,9 +197,10 @@ def test_a_bad_scene_runs_nothing(tmp_path):
 @pytest.mark.taichi
 def test_breakage_on_runs_the_tavares_model_in_the_dem(tmp_path, ti_arch):
     """The bundled drop weight has breakage on (γ = 3.5 assumed in the scene): the run goes
-    through breakdem.breakage_in_dem; at 200 J/kg, seed 1, the particle breaks (a logged event,
-    fragments in the snapshot, fines in the size distribution).  At 36 J/kg it does not
-    (P = 8.6 %, Eq. 7): the striker rebounds, the surface-breakage fines (Eqs. 15, 19) appear."""
+    through breakdem.breakage_in_dem; at 200 J/kg, seed 1, the particle breaks during the impact
+    (a logged event with eEk ≥ E, its fragments in the last snapshot, fines in the size
+    distribution).  At 36 J/kg it does not (P = 8.6 %, Eq. 7): the striker rebounds, the
+    surface-breakage fines (Eqs. 15, 19) appear."""
     from breakdem.build import RunSetupError
     from breakdem.runner import run_scene
 
@@ -209,9 +210,13 @@ def test_breakage_on_runs_the_tavares_model_in_the_dem(tmp_path, ti_arch):
                   progress=False)
     broken = run_scene(scene, out=tmp_path / "b", small=True, progress=False, overrides=SESSION)
     events = _rows(broken.directory / "breakage_events.csv")
-    assert [(e["outcome"], e["generation"], e["progeny_count"]) for e in events] == [("body_breakage", "0", "18")]
+    first = events[0]
+    assert (first["outcome"], first["particle_id"], first["generation"]) == ("body_breakage", "0", "0")
+    assert float(first["specific_energy_J_kg"]) >= float(first["fracture_energy_J_kg"])
+    assert 1e-4 < float(first["time_s"]) < 6e-4          # during the impact (contact from ~0.1 ms)
     last = meshio.read(broken.directory / read_pvd(broken.directory / "particles.pvd")[-1][1])
-    assert len(last.points) == 18 and set(last.point_data["generation"]) == {1}
+    assert len(last.points) == 1 + sum(int(e["progeny_count"]) - 1 for e in events)
+    assert 0 not in set(last.point_data["id"]) and min(last.point_data["generation"]) >= 1
     sizes = _rows(broken.directory / "size_distribution.csv")
     finest = list(sizes[0])[-1]
     assert float(sizes[0][finest]) == 0.0 and float(sizes[-1][finest]) > 0.0      # fines
