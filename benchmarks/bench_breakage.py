@@ -4,13 +4,16 @@ The SPEC §3 settle lattice of ``probe_settle.py`` (glass beads, r = 1 mm,
 dt = 5e-6 s) is run side by side in one process: ``sim.step(n)`` without
 breakage, and ``DemBreakage.step(n)`` with the Tavares model on (a quartz
 material from the Tavares 2022 tables, fracture energies of hundreds of J/kg,
-so settling under gravity breaks nothing), for each check ``--interval``.
+so settling under gravity breaks nothing).  With breakage every step is a
+check, inside the engine's fused step kernel (``kernels/breakage.check_in_step``).
 Each configuration is compiled and warmed up first; the timed loops
 advance all configurations together in chunks of ``--chunk`` steps, in
 turn (so load changes on a shared machine hit them alike), wall and process
-CPU time summed per configuration; medians of ``--repeat`` loops.
+CPU time summed per configuration; medians of ``--repeat`` loops.  The
+events the checks saw are printed (so "nothing breaking" is not "nothing
+checked").
 
-    python benchmarks/bench_breakage.py --nside 20 --steps 2000 --interval 1 5 10 [--threads 2]
+    python benchmarks/bench_breakage.py --nside 20 --steps 2000 [--threads 2]
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 
-def build(nside, with_breakage, interval):
+def build(nside, with_breakage):
     from probe_settle import DENSITY, RADIUS, SPACING, lattice
 
     from breakdem import materials
@@ -43,8 +46,7 @@ def build(nside, with_breakage, interval):
         return sim, sim.step
     quartz = materials.get("Karlsruhe quartz").with_values(sigma=0.7, gamma=3.5, young_modulus=5.0e7,
                                                            poisson_ratio=0.25)
-    breakage = DemBreakage(sim, {mat: quartz}, BreakageSettings(min_resolved_diameter=0.5 * RADIUS,
-                                                                interval=interval))
+    breakage = DemBreakage(sim, {mat: quartz}, BreakageSettings(min_resolved_diameter=0.5 * RADIUS))
     return breakage, breakage.step
 
 
@@ -53,16 +55,13 @@ def main():
     ap.add_argument("--nside", type=int, default=20)
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--warmup", type=int, default=200)
-    ap.add_argument("--interval", type=int, nargs="+", default=[1, 5, 10])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--chunk", type=int, default=100)
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args()
     os.environ.setdefault("BREAKDEM_CPU_THREADS", str(args.threads))
 
-    runs = {"plain": build(args.nside, False, 1)}
-    for k in args.interval:
-        runs[f"breakage, check every {k}"] = build(args.nside, True, k)
+    runs = {"plain": build(args.nside, False), "breakage, check every step": build(args.nside, True)}
     for _, step in runs.values():
         step(args.warmup)
     # the configurations advance together in chunks of --chunk steps, in turn, so that a
@@ -91,8 +90,12 @@ def main():
         t, c = statistics.median(times[name]), statistics.median(cpu[name])
         owner = runs[name][0]
         broken = len(owner.event_log) if hasattr(owner, "event_log") else "-"
+        events = "-"
+        if hasattr(owner, "B"):
+            events = int(owner.B.event_count.to_numpy().sum())
         print(f"  {name:26s} wall {t:7.3f} s ({n * steps / t / 1e6:5.2f} M particle-steps/s, ratio "
-              f"{t / base:5.3f})  cpu {c:7.3f} s (ratio {c / base_cpu:5.3f})  broken {broken}")
+              f"{t / base:5.3f})  cpu {c:7.3f} s (ratio {c / base_cpu:5.3f})  broken {broken}  "
+              f"events ended {events}")
 
 
 if __name__ == "__main__":

@@ -1,8 +1,9 @@
 """Breakage inside the DEM (Tavares 2022): stressing events, damage, replacement by progeny.
 
-:class:`DemBreakage` attaches the Tavares model to a :class:`breakdem.simulation.Simulation`.
-Every ``interval`` steps it launches :func:`breakdem.kernels.breakage.evaluate_breakage`
-and replaces the particles that broke.  The definitions it implements:
+:class:`DemBreakage` attaches the Tavares model to a :class:`breakdem.simulation.Simulation`:
+the engine's fused step checks every breakable particle in every step
+(:func:`breakdem.kernels.breakage.check_in_step`) and stops at a step where
+one is to be replaced, which the host then does.  The definitions it implements:
 
 Fracture energy at creation
     A breakable particle without one (``fracture_energy`` = 0: a feed
@@ -15,6 +16,7 @@ Fracture energy at creation
     particle–steel contact the share cancels in eEk/E as in the test.
 
 Stressing event
+    Every step is a check (see "Check interval" below).
     A particle's event starts at the first check where its accumulated
     normal loading work W (``normal_work_loading``: its compliance share,
     Eq. 9, of F_n dδ over every step in which a contact of it loaded, the
@@ -53,14 +55,21 @@ Outcomes
       damage skipped per event is at most D(e_min/E), which
       ``skipped_damage_bound`` reports (tested: < 1e-3 at e_min = 0.01 E50).
 
-Check interval: the kernel runs every ``interval`` steps (default 1).  The
-loading work accumulates every step in the engine, so an event that starts
-and ends between two checks is still evaluated with its whole eEk; what a
-longer interval costs is a breakage detected up to ``interval`` steps late
-and two events between checks merged into one.  Cost on the settle
-benchmark with nothing breaking: +90 % every step, +6-14 % every 10 steps
-(``benchmarks/results_breakage.md``; most of it is the extra engine launch
-of each ``sim.step`` call, not the check).
+Check interval: every step.  The check runs inside the engine's fused step
+kernel, after the particle's contacts of the step were evaluated
+(a ``ti.static`` branch: runs without breakage compile it out), so it adds
+no kernel launch.  What cannot happen inside that parallel loop is left to
+the host, which the kernel calls by a flag (``B.action``), like the
+neighbour-rebuild flag: the step loop stops after that step (its x, v, ω
+and forces are stored) and :meth:`DemBreakage.on_action` applies the due
+surface losses (Eq. 15: other particles read a particle's mass and radius
+in the same loop) and replaces the broken; fracture energies of new
+particles are sampled before the next steps (:meth:`DemBreakage.before_steps`).
+:meth:`DemBreakage.evaluate` runs one whole check from outside the step
+(the kernel :func:`breakdem.kernels.breakage.evaluate_breakage`).  The
+setting ``interval`` is no longer used (kept so that older scripts run).
+Cost on the settle benchmark with nothing breaking:
+``benchmarks/results_breakage.md``.
 
 Replacement (host, at the check where the particle broke)
     Progeny sizes for the t10 from a :class:`ProgenyFamilyTable` (nearest
@@ -183,7 +192,7 @@ class BreakageSettings:
     ``min_resolved_diameter`` [m], ``max_progeny_per_parent``, ``max_particles``
     (None: no cap), ``min_event_energy`` [J/kg], ``end_fraction`` of the peak
     ΣF_n that ends an event, ``replace_at`` ("fracture" | "end_of_loading"),
-    ``interval`` steps between checks, ``families`` ("table" | "on_the_fly"),
+    ``interval`` (unused: every step is a check), ``families`` ("table" | "on_the_fly"),
     ``t10_grid`` of the table (fractions; default 40 values from 0.5 % to A),
     ``bins_per_decade`` of the progeny series, ``sieves`` [m] of the fines and
     product distribution (default √2 series from the largest particle down
@@ -299,6 +308,8 @@ class DemBreakage:
                 model.table = self._build_table(material, parts, m)
             self.models[m] = model
         self.initial_mass = self.total_mass()
+        self._prepared = None
+        sim.attach_breakage(self)   # the engine checks breakage inside every step from now on
 
     # ------------------------------------------------------------------
     def _build_table(self, material, parts, m):
@@ -333,21 +344,45 @@ class DemBreakage:
 
     # ------------------------------------------------------------------
     def step(self, n=1):
-        """Advance ``n`` steps, checking for breakage every ``interval`` steps (and at the end)."""
-        n = int(n)
-        interval = self.settings.interval
-        while n > 0:
-            k = min(interval, n)
-            self.sim.step(k)
-            n -= k
-            self.evaluate()
+        """Advance ``n`` steps; every step checks for breakage (inside the engine's step)."""
+        self.sim.step(int(n))
 
     def run(self, duration):
         """Advance by ``duration`` seconds (whole steps)."""
         self.step(max(1, int(round(float(duration) / self.sim.dt))))
 
+    def before_steps(self):
+        """Called by the engine before a run of fused steps: per-id state for every id, fracture
+        energies of particles that have none (new ones), when particles changed since last time."""
+        from breakdem.kernels.breakage import prepare_breakage
+
+        sim = self.sim
+        key = (id(sim.P), int(sim.P.next_id[None]), int(sim.P.n_live[None]))
+        if key == self._prepared and self.B is not None:
+            return
+        self._ensure_state()
+        if prepare_breakage(sim.P, self.M, self.B) < 0:
+            self._ensure_state()
+            prepare_breakage(sim.P, self.M, self.B)
+        self._prepared = key
+
+    def on_action(self):
+        """Called by the engine at a step whose check raised ``B.action``: apply the due surface
+        losses (Eq. 15), then replace the broken particles (a set-up follows)."""
+        from breakdem.kernels.breakage import settle_actions
+
+        sim = self.sim
+        broken = settle_actions(sim.P, sim.G, sim.L, sim.S, sim.H, self.M, self.B)
+        if broken:
+            self._replace(broken)
+            self.B.n_broken[None] = 0
+            self._ensure_state()      # room for the fragments' ids
+
     def evaluate(self):
-        """One check: events, damage, surface loss (kernel), then replacement of the broken."""
+        """One whole check now, from outside the step (kernel ``evaluate_breakage``): fracture
+        energies, events, damage, surface loss, then replacement of the broken.  ``step`` needs
+        none of this (it checks every step); a check right after a step sees no loading since
+        that step's check."""
         from breakdem.kernels.breakage import evaluate_breakage
 
         sim = self.sim

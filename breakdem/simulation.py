@@ -697,8 +697,10 @@ class Simulation:
         self._rebuild()
         from breakdem.mesh_bodies import mesh_walls
         self.M = mesh_walls(self, float(radius.max()) if radius.size else 0.0)
+        hook, BM, BB = self._breakage_tables()
         step.compute_forces_and_advance(self.P, self.G, self.L, self.S, self.H, self.T, self.C, self._parity,
-                                        self.step_count, step.SETUP, self._has_rigid_bodies(), self.M)
+                                        self.step_count, step.SETUP, self._has_rigid_bodies(), self.M,
+                                        hook is not None, BM, BB)
         self._dirty = False
 
     def _has_rigid_bodies(self):
@@ -790,32 +792,82 @@ class Simulation:
     # stepping
     # ------------------------------------------------------------------
     def step(self, n=1):
-        """Advance ``n`` time steps (kernel launches only; flags read every ``check_interval`` steps)."""
+        """Advance ``n`` time steps (kernel launches only; flags read every ``check_interval`` steps).
+
+        With breakage attached (:meth:`attach_breakage`), the fused step checks
+        every particle's stressing event; when a particle is to be replaced or
+        a surface loss is due, the loop stops after that step, the hook's
+        ``on_action()`` handles it (replacement: a set-up follows), and the
+        remaining steps go on.
+        """
+        n = int(n)
+        while n > 0:
+            done = self._advance(n)
+            n -= done
+            hook = self._breakage_hook()
+            if hook is not None and hook.B.action[None]:
+                hook.on_action()
+
+    def attach_breakage(self, hook):
+        """Check breakage inside every step: ``hook`` (a :class:`breakdem.breakage_in_dem.DemBreakage`,
+        kept by weak reference) has tables ``M``, ``B`` and methods ``before_steps()`` (called after
+        a set-up, before stepping) and ``on_action()`` (called when the step raised ``B.action``).
+        ``None`` detaches; a new hook means a recompilation of the step kernel."""
+        self._breakage_ref = None if hook is None else weakref.ref(hook)
+
+    def _breakage_hook(self):
+        ref = self.__dict__.get("_breakage_ref")
+        return None if ref is None else ref()
+
+    def _breakage_tables(self):
+        from breakdem.kernels.step import NO_BREAKAGE
+
+        hook = self._breakage_hook()
+        if hook is None or hook.B is None:
+            return None, NO_BREAKAGE, NO_BREAKAGE
+        return hook, hook.M, hook.B
+
+    def _advance(self, n):
+        """Up to ``n`` steps in one fused loop; returns how many were taken (fewer when the breakage
+        check raised its flag: the state is then the synchronised one at the end of that step)."""
         from breakdem.kernels import step as ks
 
-        n = int(n)
-        if n < 1:
-            return
         if self._dirty:
             self._set_up()
+        hook = self._breakage_hook()
+        if hook is not None:
+            hook.before_steps()
+            if self._dirty:
+                self._set_up()
+        hook, BM, BB = self._breakage_tables()
+        breakage = hook is not None
         P, G, S, H, T, C = self.P, self.G, self.S, self.H, self.T, self.C
         rigid = self._has_rigid_bodies()
         first = self.step_count + 1
         ks.begin_step(P, S, C, self._parity, first)
         self._parity ^= 1
+        done = n
         for k in range(n):
             if C.rebuild_needed[None]:
                 self._rebuild()
             last = k == n - 1
             ks.compute_forces_and_advance(P, G, self.L, S, H, T, C, self._parity, first + k,
-                                          ks.FINISH if last else ks.CONTINUE, rigid, self.M)
+                                          ks.FINISH if last else ks.CONTINUE, rigid, self.M, breakage, BM, BB)
+            if breakage and not last and BB.action[None]:
+                # stop after step first + k: x, v, ω, forces of that step are stored (the kernel
+                # stores them when breakage is on, and held the bodies back); the kick and drift
+                # it did into the other parity slot are dropped and redone by the next begin_step
+                C.rebuild_needed[None] = 0
+                done = k + 1
+                break
             if not last:
                 self._parity ^= 1
             if (k + 1) % self.check_interval == 0 and not last:
                 self._raise_on_events(first + k)
-        self.step_count += n
-        self.time += n * self._dt
+        self.step_count += done
+        self.time += done * self._dt
         self._raise_on_events(self.step_count)
+        return done
 
     def run(self, duration):
         """Advance by ``duration`` seconds of simulated time (rounded to whole steps)."""

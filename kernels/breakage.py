@@ -15,8 +15,25 @@ The laws here are line-for-line copies of the numpy model
   particle, never on thread order (numpy twin:
   :func:`breakdem.breakage_in_dem.counter_uniform`).
 
-:func:`evaluate_breakage` is the kernel the host calls between steps; what a
-stressing event is, and what happens at its end, is documented in
+The per-particle event bookkeeping of one check (event start, peak ΣF_n,
+loading test, will-break, event end with Eqs. 11-12 and the Eq. 15 pending
+surface loss) is :func:`advance_event`.  It runs
+
+- inside the fused step (:func:`check_in_step`, called from
+  ``kernels/step.compute_forces_and_advance`` when ``has_breakage``), every
+  step: it changes only per-id event state and i's own ``fracture_energy``,
+  ``damage`` and ``normal_work_loading``, which no other particle reads in
+  that loop.  What must not happen there is left to the host: a particle to
+  replace, or a pending surface loss now due (a mass/radius change, read by
+  the other particles of the same loop), raises ``B.action``; the host then
+  stops the step loop at that step and calls :func:`settle_actions`
+  (surface losses, the broken list) and replaces the broken;
+- in :func:`evaluate_breakage`, a whole check launched by the host
+  (``DemBreakage.evaluate``: a check now, outside the step).
+
+Fracture energies of new particles are sampled by :func:`prepare_breakage`
+(host-launched after particles were added) or :func:`evaluate_breakage`.
+What a stressing event is, and what happens at its end, is documented in
 :mod:`breakdem.breakage_in_dem`.
 """
 
@@ -66,7 +83,8 @@ class BreakageState:
     applied at the first check without any contact), ``surface_mass_lost`` [kg] (Eq. 15,
     summed per particle so the total needs no float atomics),
     ``material_of_id``.  The broken list (slot, id, eEk, E, t10) is filled
-    through an integer atomic counter; the host sorts it by id.
+    from ``replace_now`` through an integer atomic counter in a task of its
+    own (:func:`collect_broken`); the host sorts it by id.
     """
 
     def __init__(self, id_capacity: int):
@@ -85,6 +103,10 @@ class BreakageState:
             g.scalar(self, name, real, cap)
         g.scalar(self, "n_damaged", ti.i32, ())        # events ended below E (damage, Eq. 15)
         g.scalar(self, "id_overflow", ti.i32, ())
+        # set by advance_event, read by settle_actions (never copied: cleared at every hand-over)
+        g.scalar(self, "replace_now", ti.i32, cap)       # 1: replace this id at this check
+        g.scalar(self, "replace_energy", real, cap)      # its eEk then [J/kg]
+        g.scalar(self, "action", ti.i32, ())             # 1: the host must call settle_actions
         g.finalize()
 
     names = ("in_event", "will_break", "event_count", "material_of_id", "peak_force", "work_at_last_check",
@@ -292,10 +314,181 @@ def total_normal_force(P: ti.template(), G: ti.template(), L: ti.template(), S: 
     return total
 
 
+@ti.func
+def particle_size(P: ti.template(), M: ti.template(), i, m):
+    """Mass-equivalent diameter [m] (= 2 r, except for a fragment whose contact radius was
+    reduced to avoid a sibling overlap)."""
+    return pow_(6.0 * P.mass[i] / (3.141592653589793 * M.density[m]), 1.0 / 3.0)
+
+
+@ti.func
+def assign_fracture_energy(P: ti.template(), M: ti.template(), B: ti.template(), i, m):
+    """Record i's material by id; sample its fracture energy (Eqs. 7-10) if it has none yet."""
+    pid = P.id[i]
+    B.material_of_id[pid] = m
+    if P.fracture_energy[i] <= 0.0:
+        u = counter_uniform(M.seed[None], pid, 0)
+        e50 = median_fracture_energy(particle_size(P, M, i, m), M.E_inf[m], M.d0[m], M.phi[m],
+                                     M.test_energy_share[m])
+        P.fracture_energy[i] = fracture_energy_inverse_cdf(u, e50, M.sigma[m], M.Emax_over_E50[m])
+
+
+@ti.func
+def surface_loss_due(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.template(),
+                     H: ti.template(), B: ti.template(), i, pid, work):
+    """1 if i's pending Eq. 15 loss is to be applied now: no open event, no loading work, and no
+    contact carrying load (a smaller radius inside a loaded contact would delete its stored
+    elastic energy and leave the last, stale, contact force acting for half a step)."""
+    due = 0
+    if B.pending_surface_loss[pid] > 0.0 and B.in_event[pid] == NO_EVENT and work == 0.0:
+        if total_normal_force(P, G, L, S, H, i) == 0.0:
+            due = 1
+    return due
+
+
+@ti.func
+def apply_surface_loss(P: ti.template(), B: ti.template(), i, pid):
+    """Eq. 15: m ← m (1 − ξ), r ← r (1 − ξ)^(1/3), I ← 0.4 m r²; the lost mass kept per id."""
+    xi = B.pending_surface_loss[pid]
+    mass = P.mass[i]
+    new_mass = mass * (1.0 - xi)
+    radius = P.radius[i] * pow_(1.0 - xi, 1.0 / 3.0)
+    B.surface_mass_lost[pid] += mass - new_mass
+    P.mass[i] = new_mass
+    P.radius[i] = radius
+    # I = 0.4 m r² with m × (1 − ξ) and r² × (1 − ξ)^(2/3)
+    P.inertia[i] = P.inertia[i] * (1.0 - xi) * pow_(1.0 - xi, 2.0 / 3.0)
+    B.pending_surface_loss[pid] = 0.0
+
+
+@ti.func
+def advance_event(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.template(), H: ti.template(),
+                  M: ti.template(), B: ti.template(), i, pid, m, work):
+    """One check of particle i's stressing event, loading work ``work`` [J] so far.
+
+    Starts an event (W > 0), tracks the peak ΣF_n, marks ``will_break``
+    (eEk ≥ E), and returns 1 when i is to be replaced now (``replace_now``
+    and ``replace_energy`` set, the event closed); at an event end below E:
+    Eq. 12 damage, Eq. 11 E ← E (1 − D), accumulated ``damage``, Eq. 15
+    pending surface loss, W reset.  Writes only id ``pid``'s state and
+    i's fracture_energy, damage and normal_work_loading.
+    """
+    replace = 0
+    if B.in_event[pid] == NO_EVENT and work > 0.0:
+        B.in_event[pid] = IN_EVENT
+        B.peak_force[pid] = 0.0
+        B.work_at_last_check[pid] = 0.0
+        B.will_break[pid] = 0
+    if B.in_event[pid] == IN_EVENT:
+        force = total_normal_force(P, G, L, S, H, i)
+        B.peak_force[pid] = ti.max(B.peak_force[pid], force)
+        energy = work / P.mass[i]                    # eEk [J/kg] of the event so far
+        E = P.fracture_energy[i]
+        loading = work > B.work_at_last_check[pid]
+        B.work_at_last_check[pid] = work
+        if energy >= E:
+            B.will_break[pid] = 1
+        ended = force <= M.end_fraction[None] * B.peak_force[pid]
+        if B.will_break[pid] == 1 and (M.replace_at[None] == REPLACE_AT_FRACTURE or not loading or ended):
+            replace = 1
+            B.replace_now[pid] = 1
+            B.replace_energy[pid] = energy
+            B.in_event[pid] = NO_EVENT
+        elif ended:
+            if energy >= M.min_event_energy[None]:
+                B.last_event_energy[pid] = energy
+                B.last_event_fracture_energy[pid] = E
+                D = damage(energy / E, M.gamma[m], M.damage_tolerance[None])
+                # Eq. 11; kept > 0 (0 means "not assigned yet") should D round to 1
+                P.fracture_energy[i] = ti.max(E * (1.0 - D), E * 1e-30)
+                P.damage[i] = 1.0 - (1.0 - P.damage[i]) * (1.0 - D)  # accumulated
+                xi = surface_mass_loss(particle_size(P, M, i, m), energy, M.kappa[m])
+                q = B.pending_surface_loss[pid]
+                B.pending_surface_loss[pid] = 1.0 - (1.0 - q) * (1.0 - xi)
+                B.event_count[pid] += 1
+            P.normal_work_loading[i] = 0.0
+            B.in_event[pid] = NO_EVENT
+    return replace
+
+
+@ti.func
+def check_in_step(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.template(), H: ti.template(),
+                  M: ti.template(), B: ti.template(), i, work):
+    """The check of particle i inside the fused step, after its contacts of this step were evaluated
+    (``work``: its ``normal_work_loading`` [J] now).  Replacement and a due surface loss are left to
+    the host (``B.action``); a particle without a fracture energy yet (not prepared) is skipped."""
+    m = P.material[i]
+    if M.breakable[m] == 1 and P.alive[i] == 1:
+        pid = P.id[i]
+        if pid < B.id_capacity and P.fracture_energy[i] > 0.0:
+            if surface_loss_due(P, G, L, S, H, B, i, pid, work) == 1:
+                B.action[None] = 1
+            if advance_event(P, G, L, S, H, M, B, i, pid, m, work) == 1:
+                B.action[None] = 1
+
+
+@ti.func
+def collect_broken(P: ti.template(), M: ti.template(), B: ti.template()):
+    """The broken list (slot, eEk, E, t10) from ``replace_now`` (atomic counter: its own task)."""
+    for i in range(P.n_live[None]):
+        pid = P.id[i]
+        if pid < B.id_capacity and P.alive[i] == 1:
+            if B.replace_now[pid] == 1:
+                m = P.material[i]
+                energy = B.replace_energy[pid]
+                E = P.fracture_energy[i]
+                k = ti.atomic_add(B.n_broken[None], 1)
+                B.broken_slot[k] = i
+                B.broken_energy[k] = energy
+                B.broken_fracture_energy[k] = E
+                B.broken_t10[k] = t10_particle(energy, E, M.A[m], M.b_prime[m], M.k[m])
+                B.replace_now[pid] = 0
+
+
+@ti.func
+def ids_fit(P: ti.template(), B: ti.template()):
+    B.id_overflow[None] = 0
+    for i in range(P.n_live[None]):
+        if P.id[i] >= B.id_capacity:
+            B.id_overflow[None] = 1
+
+
+@ti.kernel
+def prepare_breakage(P: ti.template(), M: ti.template(), B: ti.template()) -> ti.i32:
+    """Fracture energies of particles without one and the material of every id (before stepping).
+
+    Returns 0, or −1 (and nothing changed) if an id is beyond ``B``'s capacity.
+    """
+    ids_fit(P, B)
+    for i in range(P.n_live[None]):
+        m = P.material[i]
+        if B.id_overflow[None] == 0 and P.alive[i] == 1 and M.breakable[m] == 1:
+            assign_fracture_energy(P, M, B, i, m)
+    return -B.id_overflow[None]
+
+
+@ti.kernel
+def settle_actions(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.template(),
+                   H: ti.template(), M: ti.template(), B: ti.template()) -> ti.i32:
+    """What the step's check left to the host: the due surface losses (Eq. 15), then the broken
+    list.  Returns the number of broken particles listed; clears ``B.action``."""
+    for i in range(P.n_live[None]):
+        m = P.material[i]
+        if M.breakable[m] == 1 and P.alive[i] == 1:
+            pid = P.id[i]
+            if pid < B.id_capacity:
+                if surface_loss_due(P, G, L, S, H, B, i, pid, P.normal_work_loading[i]) == 1:
+                    apply_surface_loss(P, B, i, pid)
+    collect_broken(P, M, B)
+    B.action[None] = 0
+    return B.n_broken[None]
+
+
 @ti.kernel
 def evaluate_breakage(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.template(),
                       H: ti.template(), M: ti.template(), B: ti.template()) -> ti.i32:
-    """Fracture energies of new particles, stressing events, damage, surface loss; the broken list.
+    """One whole check outside the step: fracture energies of new particles, stressing events,
+    damage, surface loss; the broken list.
 
     Inputs: particles ``P``, list ``G``/``L``, walls ``S``/``H``, parameters
     ``M``.  Writes: ``P.fracture_energy`` (sampled where 0: Eqs. 7-10 with
@@ -305,78 +498,18 @@ def evaluate_breakage(P: ti.template(), G: ti.template(), L: ti.template(), S: t
     broken particles listed, or −1 (and nothing changed) if an id is beyond
     ``B``'s capacity: the host grows it and calls again.
     """
-    B.id_overflow[None] = 0
-    for i in range(P.n_live[None]):
-        if P.id[i] >= B.id_capacity:
-            B.id_overflow[None] = 1
+    ids_fit(P, B)
     for i in range(P.n_live[None]):
         m = P.material[i]
         if B.id_overflow[None] == 0 and P.alive[i] == 1 and M.breakable[m] == 1:
             pid = P.id[i]
-            B.material_of_id[pid] = m
-            # size: the mass-equivalent diameter (= 2 r, except for a fragment whose contact
-            # radius was reduced to avoid a sibling overlap)
-            size = pow_(6.0 * P.mass[i] / (3.141592653589793 * M.density[m]), 1.0 / 3.0)
-            if P.fracture_energy[i] <= 0.0:
-                u = counter_uniform(M.seed[None], pid, 0)
-                e50 = median_fracture_energy(size, M.E_inf[m], M.d0[m], M.phi[m], M.test_energy_share[m])
-                P.fracture_energy[i] = fracture_energy_inverse_cdf(u, e50, M.sigma[m], M.Emax_over_E50[m])
+            assign_fracture_energy(P, M, B, i, m)
             work = P.normal_work_loading[i]
-            if B.pending_surface_loss[pid] > 0.0 and B.in_event[pid] == NO_EVENT and work == 0.0:
-                # Eq. 15 applied only once the particle touches nothing: a smaller radius inside
-                # a loaded contact would delete its stored elastic energy and leave the last
-                # (stale) contact force acting for half a step
-                if total_normal_force(P, G, L, S, H, i) == 0.0:
-                    xi = B.pending_surface_loss[pid]
-                    mass = P.mass[i]
-                    new_mass = mass * (1.0 - xi)
-                    radius = P.radius[i] * pow_(1.0 - xi, 1.0 / 3.0)
-                    B.surface_mass_lost[pid] += mass - new_mass
-                    P.mass[i] = new_mass
-                    P.radius[i] = radius
-                    # I = 0.4 m r² with m × (1 − ξ) and r² × (1 − ξ)^(2/3)
-                    P.inertia[i] = P.inertia[i] * (1.0 - xi) * pow_(1.0 - xi, 2.0 / 3.0)
-                    B.pending_surface_loss[pid] = 0.0
-            if B.in_event[pid] == NO_EVENT and work > 0.0:
-                B.in_event[pid] = IN_EVENT
-                B.peak_force[pid] = 0.0
-                B.work_at_last_check[pid] = 0.0
-                B.will_break[pid] = 0
-            if B.in_event[pid] == IN_EVENT:
-                force = total_normal_force(P, G, L, S, H, i)
-                B.peak_force[pid] = ti.max(B.peak_force[pid], force)
-                mass = P.mass[i]
-                energy = work / mass                        # eEk [J/kg] of the event so far
-                E = P.fracture_energy[i]
-                loading = work > B.work_at_last_check[pid]
-                B.work_at_last_check[pid] = work
-                if energy >= E:
-                    B.will_break[pid] = 1
-                ended = force <= M.end_fraction[None] * B.peak_force[pid]
-                replace = B.will_break[pid] == 1 and (M.replace_at[None] == REPLACE_AT_FRACTURE
-                                                      or not loading or ended)
-                if replace:
-                    k = ti.atomic_add(B.n_broken[None], 1)
-                    B.broken_slot[k] = i
-                    B.broken_energy[k] = energy
-                    B.broken_fracture_energy[k] = E
-                    B.broken_t10[k] = t10_particle(energy, E, M.A[m], M.b_prime[m], M.k[m])
-                    B.in_event[pid] = NO_EVENT
-                elif ended:
-                    if energy >= M.min_event_energy[None]:
-                        B.last_event_energy[pid] = energy
-                        B.last_event_fracture_energy[pid] = E
-                        D = damage(energy / E, M.gamma[m], M.damage_tolerance[None])
-                        # Eq. 11; kept > 0 (0 means "not assigned yet") should D round to 1
-                        P.fracture_energy[i] = ti.max(E * (1.0 - D), E * 1e-30)
-                        P.damage[i] = 1.0 - (1.0 - P.damage[i]) * (1.0 - D)  # accumulated
-                        xi = surface_mass_loss(size, energy, M.kappa[m])
-                        q = B.pending_surface_loss[pid]
-                        B.pending_surface_loss[pid] = 1.0 - (1.0 - q) * (1.0 - xi)
-                        B.event_count[pid] += 1
-                        ti.atomic_add(B.n_damaged[None], 1)
-                    P.normal_work_loading[i] = 0.0
-                    B.in_event[pid] = NO_EVENT
+            # i changes only its own mass and radius here, and nothing else in this loop reads them
+            if surface_loss_due(P, G, L, S, H, B, i, pid, work) == 1:
+                apply_surface_loss(P, B, i, pid)
+            advance_event(P, G, L, S, H, M, B, i, pid, m, work)
+    collect_broken(P, M, B)
     result = B.n_broken[None]
     if B.id_overflow[None] == 1:
         result = -1

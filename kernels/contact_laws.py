@@ -81,7 +81,8 @@ def rolling_resistance_torque(rolling_friction, R_eff, normal_force, relative_an
     Zero when μ_r = 0 or ω_rel = 0.
     """
     torque = ti.Vector([0.0, 0.0, 0.0])
-    spin = relative_angular_velocity.norm()
-    if rolling_friction > 0.0 and spin > 0.0:
-        torque = -rolling_friction * R_eff * ti.abs(normal_force) / spin * relative_angular_velocity
+    if rolling_friction > 0.0:  # (no square root for the pairs without rolling resistance)
+        spin = relative_angular_velocity.norm()
+        if spin > 0.0:
+            torque = -rolling_friction * R_eff * ti.abs(normal_force) / spin * relative_angular_velocity
     return torque

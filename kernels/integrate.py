@@ -7,6 +7,14 @@ I = 0.4 m r²).  ``force`` holds the sum of the contact forces (no gravity).
 The drift writes the other parity slot of ``x``, ``vh``, ``wh`` (see
 :mod:`kernels.step`), and checks the new state: the Verlet-list criterion
 (moved more than skin/2 since the build), finite values and the domain.
+
+Inside the fused step (``mode = CONTINUE``) the force, torque and full-step
+velocities of step k stay in registers between the two kicks
+(:func:`finished_velocities`, :func:`kick_and_drift_from`): nothing reads
+them before the step that stores them again, and not storing them saves a
+third of the step's memory writes.  ``v``, ``w``, ``force``, ``torque`` are
+therefore current only after a step with ``mode = FINISH`` (the last of
+every ``Simulation.step(n)``) or ``SETUP``.
 """
 
 import taichi as ti
@@ -17,9 +25,16 @@ from .run_control import record_event
 @ti.func
 def kick_and_drift(P: ti.template(), C: ti.template(), i, parity, step):
     """Half kick from the full-step velocity, then drift; writes parity 1 − ``parity``."""
+    kick_and_drift_from(P, C, i, parity, step, P.v[i], P.w[i], P.force[i], P.torque[i])
+
+
+@ti.func
+def kick_and_drift_from(P: ti.template(), C: ti.template(), i, parity, step, v, w, force, torque):
+    """:func:`kick_and_drift` with the full-step velocities ``v``, ``w`` and the contact ``force``,
+    ``torque`` given (in registers: the fused step does not store them between its two kicks)."""
     dt = C.dt[None]
-    vh = P.v[i] + 0.5 * dt * (P.force[i] / P.mass[i] + C.gravity[None])
-    wh = P.w[i] + 0.5 * dt * P.torque[i] / P.inertia[i]
+    vh = v + 0.5 * dt * (force / P.mass[i] + C.gravity[None])
+    wh = w + 0.5 * dt * torque / P.inertia[i]
     x = P.x[parity, i] + dt * vh
     nxt = 1 - parity
     P.vh[nxt, i] = vh
@@ -37,11 +52,20 @@ def kick_and_drift(P: ti.template(), C: ti.template(), i, parity, step):
 
 
 @ti.func
-def finish_kick(P: ti.template(), C: ti.template(), i, parity):
-    """Second half kick with the new force: v(t+dt) = v_half + dt/2 a(t+dt)."""
+def finished_velocities(P: ti.template(), C: ti.template(), i, parity, force, torque):
+    """Second half kick with the new ``force``, ``torque``: returns v(t+dt) = v_half + dt/2 a(t+dt) and ω(t+dt)."""
     dt = C.dt[None]
-    P.v[i] = P.vh[parity, i] + 0.5 * dt * (P.force[i] / P.mass[i] + C.gravity[None])
-    P.w[i] = P.wh[parity, i] + 0.5 * dt * P.torque[i] / P.inertia[i]
+    v = P.vh[parity, i] + 0.5 * dt * (force / P.mass[i] + C.gravity[None])
+    w = P.wh[parity, i] + 0.5 * dt * torque / P.inertia[i]
+    return v, w
+
+
+@ti.func
+def finish_kick(P: ti.template(), C: ti.template(), i, parity):
+    """Second half kick with the stored force: v(t+dt) = v_half + dt/2 a(t+dt)."""
+    v, w = finished_velocities(P, C, i, parity, P.force[i], P.torque[i])
+    P.v[i] = v
+    P.w[i] = w
 
 
 @ti.kernel

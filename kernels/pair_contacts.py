@@ -91,8 +91,9 @@ def pair_contact_forces(P: ti.template(), G: ti.template(), L: ti.template(), T:
                 L.normal_force_prev[s] = 0.0
                 L.work[s] = 0.0
                 L.tangential_force[s] = ti.Vector([0.0, 0.0, 0.0])
-            if update_history == 1:
-                L.initial_overlap[s] = ti.min(initial, overlap)  # the ratchet, δ > 0 here
+            if update_history == 1 and overlap < initial:
+                L.initial_overlap[s] = overlap  # the ratchet δ0 ← min(δ0, δ), δ > 0 here (a store only
+                #                                  when it moves: most contacts have δ0 = 0)
         elif update_history == 1 and (L.delta_prev[s] != 0.0 or L.initial_overlap[s] != 0.0):
             # the contact ended in this step: its history restarts from zero (SPEC §2), δ0 ← 0
             L.xi[s] = ti.Vector([0.0, 0.0, 0.0])

@@ -12,18 +12,29 @@ last with ``mode = FINISH``), checking the rebuild flag between launches.
 
 ``mode``: SETUP forces only (no history update, no kick: the initial force
 of velocity Verlet, like LAMMPS' ``setup``); FINISH forces + second kick;
-CONTINUE forces + second kick + the next step's kick and drift.
+CONTINUE forces + second kick + the next step's kick and drift.  Only
+SETUP and FINISH store ``force``, ``torque``, ``max_overlap_ratio`` and
+(FINISH) ``v``, ``w``; CONTINUE keeps them in registers (nothing reads them
+before the next FINISH), see :mod:`kernels.integrate`.
 """
 
 import taichi as ti
 
 from .bodies import advance_bodies_to_half_step, finish_bodies_kick
-from .integrate import finish_kick, kick_and_drift
+from .breakage import check_in_step
+from .integrate import finished_velocities, kick_and_drift, kick_and_drift_from
 from .pair_contacts import pair_contact_forces
 from .run_control import record_event
 from .wall_contacts import sum_wall_forces_on_bodies, wall_contact_forces
 
 SETUP, FINISH, CONTINUE = 0, 1, 2
+
+
+class _NoBreakage:
+    """Stands for the breakage tables when ``has_breakage`` is False (never read)."""
+
+
+NO_BREAKAGE = _NoBreakage()
 
 
 @ti.kernel
@@ -37,24 +48,48 @@ def begin_step(P: ti.template(), S: ti.template(), C: ti.template(), parity: ti.
 @ti.kernel
 def compute_forces_and_advance(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.template(),
                                H: ti.template(), T: ti.template(), C: ti.template(), parity: ti.i32,
-                               step: ti.i32, mode: ti.i32, has_rigid_bodies: ti.template(), M: ti.template()):
-    """Contact forces at parity slot ``parity`` of step ``step``, then the kicks ``mode`` asks for."""
+                               step: ti.i32, mode: ti.i32, has_rigid_bodies: ti.template(), M: ti.template(),
+                               has_breakage: ti.template(), BM: ti.template(), BB: ti.template()):
+    """Contact forces at parity slot ``parity`` of step ``step``, then the kicks ``mode`` asks for.
+
+    ``has_breakage``: check every particle's stressing event after its forces
+    (:func:`kernels.breakage.check_in_step`, parameters ``BM``, state
+    ``BB``); then force, torque and v, ω are stored in every mode, and the
+    bodies are not advanced when the check raised ``BB.action``, so the host
+    can stop at this step (see ``Simulation._advance``).
+    """
     update_history = ti.select(mode == SETUP, 0, 1)
     for i in range(P.n_live[None]):
         f_pair, t_pair, ratio_pair, work_pair = pair_contact_forces(P, G, L, T, C, i, parity, update_history)
         f_wall, t_wall, ratio_wall, work_wall = wall_contact_forces(P, S, H, T, C, i, parity, update_history, M)
-        P.force[i] = f_pair + f_wall
-        P.torque[i] = t_pair + t_wall
-        P.normal_work_loading[i] += work_pair + work_wall
+        force = f_pair + f_wall
+        torque = t_pair + t_wall
+        work = work_pair + work_wall
+        if work != 0.0:  # most particles do no loading work in a step: skip the read-modify-write
+            P.normal_work_loading[i] += work
         ratio = ti.max(ratio_pair, ratio_wall)
-        P.max_overlap_ratio[i] = ratio
         if ratio > C.max_overlap_fraction[None]:
             record_event(C, P.overlap_step, i, step)
+        keep = 1  # store force, torque, v, ω (else they stay in registers, see kernels/integrate.py)
+        if ti.static(not has_breakage):
+            keep = ti.select(mode == CONTINUE, 0, 1)
+        if keep == 1:
+            P.force[i] = force
+            P.torque[i] = torque
+            P.max_overlap_ratio[i] = ratio
         if mode != SETUP:
-            finish_kick(P, C, i, parity)
-        if mode == CONTINUE:
-            kick_and_drift(P, C, i, parity, step + 1)
+            if ti.static(has_breakage):
+                check_in_step(P, G, L, S, H, BM, BB, i, P.normal_work_loading[i])
+            v, w = finished_velocities(P, C, i, parity, force, torque)
+            if keep == 1:
+                P.v[i] = v
+                P.w[i] = w
+            if mode == CONTINUE:
+                kick_and_drift_from(P, C, i, parity, step + 1, v, w, force, torque)
     if ti.static(has_rigid_bodies):
         sum_wall_forces_on_bodies(P, S, H)
     finish_bodies_kick(S, C, ti.select(mode != SETUP, 1, 0))
-    advance_bodies_to_half_step(S, C, ti.select(mode == CONTINUE, 1, 0))
+    advance = ti.select(mode == CONTINUE, 1, 0)
+    if ti.static(has_breakage):
+        advance *= 1 - BB.action[None]
+    advance_bodies_to_half_step(S, C, advance)
