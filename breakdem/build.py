@@ -111,18 +111,9 @@ class BuiltScene:
 
 
 def set_body_state(sim, handle, position, velocity) -> None:
-    """Move a body to ``position`` [m] with ``velocity`` [m/s] (between steps).
-
-    The engine has no public call for this yet; it writes the body's
-    displacement and velocities and asks for a set-up before the next step
-    (which recomputes the half-step velocities).
-    """
-    b = handle.body.index if hasattr(handle, "body") else handle.index
-    reference = sim._bodies[b].reference
-    sim.S.displacement[b] = (np.asarray(position, float) - reference).tolist()
-    sim.S.velocity[b] = list(map(float, velocity))
-    sim.S.velocity_half[b] = list(map(float, velocity))
-    sim.mark_particles_changed()
+    """Move a body to ``position`` [m] (its reference point) with ``velocity`` [m/s], between steps
+    (:meth:`breakdem.simulation.Simulation.set_body_state`; the next step runs a set-up)."""
+    sim.set_body_state(handle, position=position, velocity=velocity)
 
 
 def scene_domain(scene: model.Scene, placed: PlacedParticles) -> tuple[np.ndarray, np.ndarray]:
