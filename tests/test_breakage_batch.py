@@ -15,17 +15,21 @@ i.e. the expectation over the broken particles' E of B(s/d; t10), by
 quadrature (``benchmarks/analysis_batch_eq23.py``,
 ``expected_passing_per_particle``); the model library's
 :func:`breakdem.model.single_stressing_event` uses Eq. 20's continuum t10 at
-E50b instead, which differs by the model's definition (by 0.008-0.016 of the
-product at these sieves: ``benchmarks/analysis_batch_eq23.md``), so it is
-not what a per-particle DEM reproduces.  Unbroken particles lose ξ by Eq. 15
+E50b instead, which differs by the model's definition (by 0.002-0.015 of the
+product at these sieves for this material, 0.008-0.020 for Table 4's b':
+``benchmarks/analysis_batch_eq23.md``), so it is not what a per-particle DEM
+reproduces.  Unbroken particles lose ξ by Eq. 15
 with products by Eq. 19 in both.
 
 Statistical error: each parent's product (its fragments, fines and surface
 products) passes sieve s in a fraction F_i(s); the batch product is their
 mean (equal parent masses), with standard error SE = sd(F_i)/√N.  The test
 asserts |F_dem − F_23| ≤ z·SE at every sieve where SE > 0, z = 3.29
-(two-sided α = 0.001 per sieve, Bonferroni: < 0.8 % for the 8 sieves; the
-seed is fixed, so the outcome is deterministic anyway).  The material's b'
+(two-sided α = 0.001 per sieve, Bonferroni: < 0.8 % for the 8 sieves of one
+comparison; the seed is fixed, so the outcome is deterministic anyway).  A
+second test compares the broken parents alone with E[B | E ≤ eEk] (no
+Bernoulli term in the SE: it detects the whole-sphere bias of the "floor"
+families, z = 13, which the whole batch at N = 800 does not).  The material's b'
 is 0.3 instead of Table 4's 0.027 so that t10 is 12-47 %: at t10 ≲ 2 % (B
 almost all in the top 10 % of sizes) whole spheres cannot follow B in
 expectation with the sequential scheme (a measured residual bias,
