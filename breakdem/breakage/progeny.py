@@ -364,9 +364,12 @@ def unbiased_fragment_sizes(parent_diameter, parent_mass, cumulative_passing: Cu
     sub-edge (inside a sub-interval of 1/8 of a bin the law is log-uniform
     in number: a departure far below 1e-3 in the tests).  Mass is conserved
     per parent with no debt.  The bias left: where the removed layer is
-    larger than ρ' (a bin's sphere outweighs all that is finer), or spheres
-    drawn outweigh R (then the last go back to the target); both are
-    counted in ``benchmarks/analysis_batch_eq23.md``.  A single parent's
+    larger than ρ' (n₀ + 1 spheres outweigh all that is left: what is left
+    then takes the shape ρ' had), or spheres drawn outweigh R (the last go
+    back to the target).  Both happen where B puts most of the mass into
+    the top bins (t10 ≲ 3 %): measured in ``benchmarks/analysis_batch_eq23.md``
+    (Table 4's granulite at eEk = 1.5 E50: +0.003 of the product, +8 %,
+    below 0.3 d; none seen at t10 ≥ 0.1).  A single parent's
     family is not within one sphere of B (unlike "floor"): the scheme
     trades that bound for an unbiased batch mean.  Fines: the fines target
     (distributed as B below the cut) and, where the cap cut the family
@@ -436,6 +439,7 @@ def unbiased_fragment_sizes(parent_diameter, parent_mass, cumulative_passing: Cu
                 break
             layer = _removed_layer(rest, rest_sphere, (1.0 - f) * mean_mass,
                                    remaining - (n0 + 1) * mean_mass)
+            before = rest
             rest = rest - layer if up else rest + (f / (1.0 - f)) * layer
             if n:
                 cumulative = np.cumsum(number) / float(np.sum(number))
@@ -445,6 +449,8 @@ def unbiased_fragment_sizes(parent_diameter, parent_mass, cumulative_passing: Cu
                     drawn = drawn[:-1]          # never more than the mass left (rare: bias)
             remaining = max(remaining - m * math.fsum(drawn ** 3), 0.0)
             total = math.fsum(rest)
+            if total <= 0.0:        # the extra sphere took more than the finer target: B's shape
+                rest, total = before, math.fsum(before)
             rest = rest * (remaining / total) if total > 0.0 else np.append(np.zeros(rest.size - 1), remaining)
             rho[r + 1:] = rest[:-1].reshape(rho[r + 1:].shape)
             fines_target = float(rest[-1])
