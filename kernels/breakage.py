@@ -334,15 +334,14 @@ def assign_fracture_energy(P: ti.template(), M: ti.template(), B: ti.template(),
 
 
 @ti.func
-def surface_loss_due(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.template(),
-                     H: ti.template(), B: ti.template(), i, pid, work):
-    """1 if i's pending Eq. 15 loss is to be applied now: no open event, no loading work, and no
-    contact carrying load (a smaller radius inside a loaded contact would delete its stored
-    elastic energy and leave the last, stale, contact force acting for half a step)."""
+def surface_loss_due(B: ti.template(), pid, work, force):
+    """1 if id ``pid``'s pending Eq. 15 loss is to be applied now: no open event, no loading work
+    ``work`` [J], and no contact carrying load (ΣF_n ``force`` [N] = 0: a smaller radius inside a
+    loaded contact would delete its stored elastic energy and leave the last, stale, contact
+    force acting for half a step)."""
     due = 0
-    if B.pending_surface_loss[pid] > 0.0 and B.in_event[pid] == NO_EVENT and work == 0.0:
-        if total_normal_force(P, G, L, S, H, i) == 0.0:
-            due = 1
+    if B.pending_surface_loss[pid] > 0.0 and B.in_event[pid] == NO_EVENT and work == 0.0 and force == 0.0:
+        due = 1
     return due
 
 
@@ -362,9 +361,9 @@ def apply_surface_loss(P: ti.template(), B: ti.template(), i, pid):
 
 
 @ti.func
-def advance_event(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.template(), H: ti.template(),
-                  M: ti.template(), B: ti.template(), i, pid, m, work):
-    """One check of particle i's stressing event, loading work ``work`` [J] so far.
+def advance_event(P: ti.template(), M: ti.template(), B: ti.template(), i, pid, m, work, force):
+    """One check of particle i's stressing event, loading work ``work`` [J] so far, ΣF_n ``force`` [N]
+    (Σ max(F_n, 0) over its contacts of the last step, pairs and walls).
 
     Starts an event (W > 0), tracks the peak ΣF_n, marks ``will_break``
     (eEk ≥ E), and returns 1 when i is to be replaced now (``replace_now``
@@ -380,7 +379,6 @@ def advance_event(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.te
         B.work_at_last_check[pid] = 0.0
         B.will_break[pid] = 0
     if B.in_event[pid] == IN_EVENT:
-        force = total_normal_force(P, G, L, S, H, i)
         B.peak_force[pid] = ti.max(B.peak_force[pid], force)
         energy = work / P.mass[i]                    # eEk [J/kg] of the event so far
         E = P.fracture_energy[i]
@@ -412,18 +410,18 @@ def advance_event(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.te
 
 
 @ti.func
-def check_in_step(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.template(), H: ti.template(),
-                  M: ti.template(), B: ti.template(), i, work):
+def check_in_step(P: ti.template(), M: ti.template(), B: ti.template(), i, work, force):
     """The check of particle i inside the fused step, after its contacts of this step were evaluated
-    (``work``: its ``normal_work_loading`` [J] now).  Replacement and a due surface loss are left to
+    (``work``: its ``normal_work_loading`` [J] now, ``force``: its ΣF_n [N] of this step, summed by
+    the contact loops in the order of :func:`total_normal_force`).  Replacement and a due surface loss are left to
     the host (``B.action``); a particle without a fracture energy yet (not prepared) is skipped."""
     m = P.material[i]
     if M.breakable[m] == 1 and P.alive[i] == 1:
         pid = P.id[i]
         if pid < B.id_capacity and P.fracture_energy[i] > 0.0:
-            if surface_loss_due(P, G, L, S, H, B, i, pid, work) == 1:
+            if surface_loss_due(B, pid, work, force) == 1:
                 B.action[None] = 1
-            if advance_event(P, G, L, S, H, M, B, i, pid, m, work) == 1:
+            if advance_event(P, M, B, i, pid, m, work, force) == 1:
                 B.action[None] = 1
 
 
@@ -477,7 +475,8 @@ def settle_actions(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.t
         if M.breakable[m] == 1 and P.alive[i] == 1:
             pid = P.id[i]
             if pid < B.id_capacity:
-                if surface_loss_due(P, G, L, S, H, B, i, pid, P.normal_work_loading[i]) == 1:
+                work = P.normal_work_loading[i]
+                if surface_loss_due(B, pid, work, total_normal_force(P, G, L, S, H, i)) == 1:
                     apply_surface_loss(P, B, i, pid)
     collect_broken(P, M, B)
     B.action[None] = 0
@@ -506,9 +505,10 @@ def evaluate_breakage(P: ti.template(), G: ti.template(), L: ti.template(), S: t
             assign_fracture_energy(P, M, B, i, m)
             work = P.normal_work_loading[i]
             # i changes only its own mass and radius here, and nothing else in this loop reads them
-            if surface_loss_due(P, G, L, S, H, B, i, pid, work) == 1:
+            force = total_normal_force(P, G, L, S, H, i)
+            if surface_loss_due(B, pid, work, force) == 1:
                 apply_surface_loss(P, B, i, pid)
-            advance_event(P, G, L, S, H, M, B, i, pid, m, work)
+            advance_event(P, M, B, i, pid, m, work, force)
     collect_broken(P, M, B)
     result = B.n_broken[None]
     if B.id_overflow[None] == 1:

@@ -36,9 +36,11 @@ def pair_contact_forces(P: ti.template(), G: ti.template(), L: ti.template(), T:
                         C: ti.template(), i, parity, update_history):
     """Contact force and torque on particle i from its row; updates the row's history.
 
-    Returns ``(force, torque, max_overlap_ratio, loading_work)``: the sums
-    over i's contacts [N, N m], the largest δ_eff / min(r_i, r_j) and i's
-    share of the normal loading work done in this step [J].
+    Returns ``(force, torque, max_overlap_ratio, loading_work, normal_force_sum)``:
+    the sums over i's contacts [N, N m], the largest δ_eff / min(r_i, r_j),
+    i's share of the normal loading work done in this step [J] and
+    Σ max(F_n, 0) over its contacts [N] (in row order; read by the breakage
+    check, compiled out where nothing uses it).
     """
     xi = P.x[parity, i]
     vi = P.vh[parity, i]
@@ -50,6 +52,7 @@ def pair_contact_forces(P: ti.template(), G: ti.template(), L: ti.template(), T:
     torque = ti.Vector([0.0, 0.0, 0.0])
     max_ratio = 0.0
     work_share = 0.0
+    normal_sum = 0.0
     for s in range(G.row_start[i], G.row_start[i + 1]):
         j = L.partner[s]
         d = xi - P.x[parity, j]
@@ -75,6 +78,7 @@ def pair_contact_forces(P: ti.template(), G: ti.template(), L: ti.template(), T:
                                                     wi - wj, c_i, L.xi[s])
                 force += fn * normal + ft
                 torque += tq
+                normal_sum += ti.max(fn, 0.0)
                 max_ratio = ti.max(max_ratio, effective / ti.min(ri, rj))
                 if update_history == 1:
                     dW = loading_work_increment(effective, L.delta_prev[s], fn, L.normal_force_prev[s])
@@ -102,4 +106,4 @@ def pair_contact_forces(P: ti.template(), G: ti.template(), L: ti.template(), T:
             L.work[s] = 0.0
             L.tangential_force[s] = ti.Vector([0.0, 0.0, 0.0])
             L.initial_overlap[s] = 0.0
-    return force, torque, max_ratio, work_share
+    return force, torque, max_ratio, work_share, normal_sum

@@ -60,8 +60,10 @@ def compute_forces_and_advance(P: ti.template(), G: ti.template(), L: ti.templat
     """
     update_history = ti.select(mode == SETUP, 0, 1)
     for i in range(P.n_live[None]):
-        f_pair, t_pair, ratio_pair, work_pair = pair_contact_forces(P, G, L, T, C, i, parity, update_history)
-        f_wall, t_wall, ratio_wall, work_wall = wall_contact_forces(P, S, H, T, C, i, parity, update_history, M)
+        f_pair, t_pair, ratio_pair, work_pair, fn_pair = pair_contact_forces(P, G, L, T, C, i, parity,
+                                                                             update_history)
+        f_wall, t_wall, ratio_wall, work_wall, fn_total = wall_contact_forces(P, S, H, T, C, i, parity,
+                                                                              update_history, M, fn_pair)
         force = f_pair + f_wall
         torque = t_pair + t_wall
         work = work_pair + work_wall
@@ -79,7 +81,7 @@ def compute_forces_and_advance(P: ti.template(), G: ti.template(), L: ti.templat
             P.max_overlap_ratio[i] = ratio
         if mode != SETUP:
             if ti.static(has_breakage):
-                check_in_step(P, G, L, S, H, BM, BB, i, P.normal_work_loading[i])
+                check_in_step(P, BM, BB, i, P.normal_work_loading[i], fn_total)
             v, w = finished_velocities(P, C, i, parity, force, torque)
             if keep == 1:
                 P.v[i] = v

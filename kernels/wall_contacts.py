@@ -1,5 +1,10 @@
 """Particle–wall contacts: history per (wall, particle), reaction forces onto the bodies.
 
+The contact law is the pair law of :mod:`contact_response` with R* = r
+(planes, meshes) or r R_s/(r + R_s) (sphere surfaces) and the damping mass
+m* = m for walls of fixed and prescribed bodies, m M/(m + M) for walls of a
+rigid body of mass M (``tests/test_rigid_body_damping.py``).
+
 The history arrays are indexed ``[w, i]`` (wall, particle slot) and follow
 the particles through the rebuild sort (:func:`sort_wall_history`).  The
 contact force of wall w on particle i is kept in ``force[w, i]`` so the
@@ -20,7 +25,7 @@ bodies, meshes and spheres are always evaluated.  ``far`` starts at 0
 
 import taichi as ti
 
-from .bodies import FIXED, PLANE
+from .bodies import FIXED, PLANE, RIGID
 from .contact_response import contact_response, loading_work_increment
 from .field_group import FieldGroup, real_type
 from .mesh_contacts import MESH, SPHERE
@@ -62,8 +67,10 @@ class WallContactHistory:
 
 @ti.func
 def wall_contact_forces(P: ti.template(), S: ti.template(), H: ti.template(), T: ti.template(),
-                        C: ti.template(), i, parity, update_history, M: ti.template()):
-    """Force and torque of all walls on particle i; returns them with max δ/r and i's loading work."""
+                        C: ti.template(), i, parity, update_history, M: ti.template(), normal_sum_before):
+    """Force and torque of all walls on particle i; returns them with max δ/r, i's loading work and
+    ``normal_sum_before`` + Σ max(F_n, 0) over the walls [N] (wall order: with the pairs' sum
+    before, the sum of :func:`kernels.breakage.total_normal_force`, bit for bit)."""
     xi = P.x[parity, i]
     vi = P.vh[parity, i]
     wi = P.wh[parity, i]
@@ -74,6 +81,7 @@ def wall_contact_forces(P: ti.template(), S: ti.template(), H: ti.template(), T:
     torque = ti.Vector([0.0, 0.0, 0.0])
     max_ratio = 0.0
     work_share = 0.0
+    normal_sum = normal_sum_before
     far = H.far[i]
     for w in range(S.n_walls[None]):
         if w < FAR_BITS and (far >> w) & 1 == 1:
@@ -100,13 +108,20 @@ def wall_contact_forces(P: ti.template(), S: ti.template(), H: ti.template(), T:
         if overlap > 0.0 and distance > 0.0:
             mat_w = S.wall_material[w]
             c_i = ri - 0.5 * overlap
-            fn, ft, hist, tq = contact_response(T, C, mat_i, mat_w, R_eff, mi, overlap, normal,
+            # damping mass m* (Tsuji): m against a fixed or prescribed wall (M infinite), the
+            # reduced mass m M / (m + M) against a free rigid body of mass M
+            m_eff = mi
+            if S.body_kind[b] == RIGID:
+                M_b = S.body_mass[b]
+                m_eff = mi * M_b / (mi + M_b)
+            fn, ft, hist, tq = contact_response(T, C, mat_i, mat_w, R_eff, m_eff, overlap, normal,
                                                 vi - S.velocity_half[b], normal.cross(c_i * wi), wi, c_i,
                                                 H.xi[w, i])
             wall_force = fn * normal + ft
             H.force[w, i] = wall_force
             force += wall_force
             torque += tq
+            normal_sum += ti.max(fn, 0.0)
             max_ratio = ti.max(max_ratio, overlap / ri)
             if update_history == 1:
                 dW = loading_work_increment(overlap, H.delta_prev[w, i], fn, H.normal_force_prev[w, i])
@@ -125,7 +140,7 @@ def wall_contact_forces(P: ti.template(), S: ti.template(), H: ti.template(), T:
                 H.normal_force_prev[w, i] = 0.0
                 H.work[w, i] = 0.0
                 H.tangential_force[w, i] = ti.Vector([0.0, 0.0, 0.0])
-    return force, torque, max_ratio, work_share
+    return force, torque, max_ratio, work_share, normal_sum
 
 
 @ti.func
