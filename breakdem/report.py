@@ -479,7 +479,7 @@ def plot_proportion_broken(run: RunData, case: ModelCase | None, case_problem: s
     ax.set_ylim(-2, 102)
     ax.grid(True, which="both", alpha=0.3)
     ax.set_title("Proportion broken" + "".join("\n" + note for note in notes), fontsize=9)
-    ax.legend(fontsize=7, loc="lower right")   # the S-curve leaves that corner free; upper left hid a point at 100 %
+    ax.legend(fontsize=7, loc="best")   # a fixed corner hid the DEM point (at 100 % or low on the curve)
     return _save(fig, path), notes
 
 
