@@ -854,9 +854,13 @@ class Simulation:
             ks.compute_forces_and_advance(P, G, self.L, S, H, T, C, self._parity, first + k,
                                           ks.FINISH if last else ks.CONTINUE, rigid, self.M, breakage, BM, BB)
             if breakage and not last and BB.action[None]:
-                # stop after step first + k: x, v, ω, forces of that step are stored (the kernel
-                # stores them when breakage is on, and held the bodies back); the kick and drift
-                # it did into the other parity slot are dropped and redone by the next begin_step
+                # stop after step first + k: x and the forces of that step are stored (the kernel
+                # stores forces when breakage is on, and held the bodies back), v and ω follow
+                # from them exactly as in the kernel; the kick and drift it did into the other
+                # parity slot are dropped and redone by the next begin_step
+                from breakdem.kernels.integrate import finish_kicks
+
+                finish_kicks(P, C, self._parity)
                 C.rebuild_needed[None] = 0
                 done = k + 1
                 break

@@ -69,6 +69,14 @@ def finish_kick(P: ti.template(), C: ti.template(), i, parity):
 
 
 @ti.kernel
+def finish_kicks(P: ti.template(), C: ti.template(), parity: ti.i32):
+    """:func:`finish_kick` of every particle: v, ω of the step whose forces were just stored (the host
+    stops a run of fused steps after one whose check called it, see ``Simulation._advance``)."""
+    for i in range(P.n_live[None]):
+        finish_kick(P, C, i, parity)
+
+
+@ti.kernel
 def set_half_step_velocities(P: ti.template(), parity: ti.i32):
     """Before a force evaluation at a synchronised state: v_half := v (set-up)."""
     for i in range(P.n_live[None]):

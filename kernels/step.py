@@ -15,7 +15,8 @@ of velocity Verlet, like LAMMPS' ``setup``); FINISH forces + second kick;
 CONTINUE forces + second kick + the next step's kick and drift.  Only
 SETUP and FINISH store ``force``, ``torque``, ``max_overlap_ratio`` and
 (FINISH) ``v``, ``w``; CONTINUE keeps them in registers (nothing reads them
-before the next FINISH), see :mod:`kernels.integrate`.
+before the next FINISH), see :mod:`kernels.integrate`; with breakage on,
+force, torque and the ratio are stored in every step (``has_breakage``).
 """
 
 import taichi as ti
@@ -54,9 +55,10 @@ def compute_forces_and_advance(P: ti.template(), G: ti.template(), L: ti.templat
 
     ``has_breakage``: check every particle's stressing event after its forces
     (:func:`kernels.breakage.check_in_step`, parameters ``BM``, state
-    ``BB``); then force, torque and v, ω are stored in every mode, and the
-    bodies are not advanced when the check raised ``BB.action``, so the host
-    can stop at this step (see ``Simulation._advance``).
+    ``BB``); then force and torque are stored in every mode, and the bodies
+    are not advanced when the check raised ``BB.action``, so the host can stop
+    at this step (``Simulation._advance``: it recomputes v, ω with
+    :func:`kernels.integrate.finish_kicks`).
     """
     update_history = ti.select(mode == SETUP, 0, 1)
     for i in range(P.n_live[None]):
@@ -72,7 +74,10 @@ def compute_forces_and_advance(P: ti.template(), G: ti.template(), L: ti.templat
         ratio = ti.max(ratio_pair, ratio_wall)
         if ratio > C.max_overlap_fraction[None]:
             record_event(C, P.overlap_step, i, step)
-        keep = 1  # store force, torque, v, ω (else they stay in registers, see kernels/integrate.py)
+        # store force and torque (else they stay in registers, see kernels/integrate.py); with
+        # breakage in every step, so that the host can stop after any step (it then recomputes
+        # v, ω from them with integrate.finish_kicks, the same arithmetic as below)
+        keep = 1
         if ti.static(not has_breakage):
             keep = ti.select(mode == CONTINUE, 0, 1)
         if keep == 1:
@@ -83,7 +88,7 @@ def compute_forces_and_advance(P: ti.template(), G: ti.template(), L: ti.templat
             if ti.static(has_breakage):
                 check_in_step(P, BM, BB, i, P.normal_work_loading[i], fn_total)
             v, w = finished_velocities(P, C, i, parity, force, torque)
-            if keep == 1:
+            if mode == FINISH:
                 P.v[i] = v
                 P.w[i] = w
             if mode == CONTINUE:
