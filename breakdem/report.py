@@ -90,6 +90,7 @@ class RunData:
     first_particles: dict | None        # point data of the first and last particle snapshots
     last_particles: dict | None
     particle_snapshot_times: tuple = ()
+    mass: dict | None = None            # mass.csv: the mass balance per snapshot
 
 
 @dataclasses.dataclass
@@ -179,7 +180,7 @@ def load_run(directory) -> RunData:
     if (directory / "run.json").is_file():
         record = json.loads((directory / "run.json").read_text(encoding="utf-8"))
     tables = {name: read_table(directory / f"{name}.csv")
-              for name in ("striker", "energy", "size_distribution", "breakage_events")}
+              for name in ("striker", "energy", "size_distribution", "breakage_events", "mass")}
     if record is None and all(t is None for t in tables.values()):
         raise FileNotFoundError(f"{directory}: not a run folder (no run.json and no CSV tables; "
                                 f"see scenes/README.md for the output folder)")
@@ -193,7 +194,8 @@ def load_run(directory) -> RunData:
             problem = f"the scene in run.json could not be rebuilt: {exc}"
     times, first, last = _particle_snapshots(directory)
     return RunData(directory, record, scene, problem, tables["striker"], tables["energy"],
-                   tables["size_distribution"], tables["breakage_events"], first, last, times)
+                   tables["size_distribution"], tables["breakage_events"], first, last, times,
+                   mass=tables["mass"])
 
 
 # ---------------------------------------------------------------------------
@@ -534,8 +536,18 @@ def key_numbers(run: RunData, case: ModelCase | None) -> dict:
         numbers["body-breakage events"] = int(broken.sum())
         if broken.any():
             numbers["mean t10 of broken particles [%]"] = float(np.mean(events["t10"][broken]) * 100)
-    fines = float(math.fsum(events["fines_mass_kg"])) if _rows(events) else 0.0
-    if run.first_particles is not None and "mass_kg" in run.first_particles:
+    mass = run.mass
+    if mass is not None and _rows(mass):
+        # mass.csv: resolved + body fines + surface fines at every snapshot (nothing is lost)
+        numbers["initial total mass [kg]"] = float(mass["total_mass_kg"][0])
+        numbers["final resolved particle mass [kg]"] = float(mass["resolved_mass_kg"][-1])
+        numbers["final fines of body breakage [kg]"] = float(mass["body_fines_mass_kg"][-1])
+        numbers["final fines of surface breakage (Eq. 15) [kg]"] = float(mass["surface_fines_mass_kg"][-1])
+        numbers["mass balance (resolved + fines) / initial - 1"] = \
+            float(mass["total_mass_kg"][-1]) / float(mass["total_mass_kg"][0]) - 1.0
+    elif run.first_particles is not None and "mass_kg" in run.first_particles:
+        # a run folder from before mass.csv: body-breakage fines of the event log only
+        fines = float(math.fsum(events["fines_mass_kg"])) if _rows(events) else 0.0
         initial = math.fsum(run.first_particles["mass_kg"])
         resolved = math.fsum(run.last_particles["mass_kg"])
         numbers["initial particle mass [kg]"] = initial
@@ -584,7 +596,10 @@ def write_index(run: RunData, report: Report) -> pathlib.Path:
         lines += [f"Note: {run.scene_problem}", ""]
     lines += ["## Key numbers", "", "| quantity | value |", "|---|---|"]
     lines += [f"| {k} | {_format(v)} |" for k, v in report.numbers.items()]
-    if "initial particle mass [kg]" in report.numbers:
+    if "initial total mass [kg]" in report.numbers:
+        lines += ["", "Mass balance (mass.csv): resolved particles + unresolved fines of body breakage "
+                  "(Eqs. 16-18) + fines of surface breakage (Eq. 15), first vs last snapshot."]
+    elif "initial particle mass [kg]" in report.numbers:
         lines += ["", "Mass balance: resolved = Σ mass_kg of the last particle snapshot, initial = of the "
                   "first; fines = Σ fines_mass_kg of breakage_events.csv (body breakage). Mass lost by "
                   "surface breakage (Eq. 15) is not in the event log, so it shows as a shortfall."]

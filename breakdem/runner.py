@@ -185,12 +185,15 @@ class Runner:
         self._last_snapshot_time = sim.time
         p = self._particles_with_mass()
         self.output.snapshot(sim.time, p, self.built.surfaces())
-        if self.built.breakage is None:
+        breakage = self.built.breakage
+        if breakage is None:
             self.output.record_size_distribution(sim.time, 2 * p["radius"], p["mass"])
+            self.output.record_mass(sim.time, math.fsum(p["mass"]))
         else:       # mass-equivalent sizes, plus the unresolved fines
-            _, diameters, masses = self.built.breakage.sizes()
-            self.output.record_size_distribution(sim.time, diameters, masses,
-                                                 fines=self.built.breakage.fines_at_sizes())
+            _, diameters, masses = breakage.sizes()
+            self.output.record_size_distribution(sim.time, diameters, masses, fines=breakage.fines_at_sizes())
+            self.output.record_mass(sim.time, math.fsum(masses), breakage.fines.total_mass,
+                                    math.fsum(breakage.surface_mass_lost().values()))
         energy = sim.energy()
         if self.built.striker_handle is not None:
             body = sim.body(self.built.striker_handle)

@@ -64,6 +64,9 @@ def write_run(directory, *, breakage=True, fines_fraction=FINES_FRACTION, outcom
         out.record_size_distribution(0.0, d0, m0)
         out.record_size_distribution(2e-4, final_d, final_m,
                                      fines=(np.full(len(BROKEN), 5e-4), np.full(len(BROKEN), PARENT_MASS * fines_fraction)))
+    if "mass" in tables:   # the runner's mass balance: lost_mass is surface breakage here
+        out.record_mass(0.0, math.fsum(m0))
+        out.record_mass(2e-4, math.fsum(final_m), len(BROKEN) * PARENT_MASS * fines_fraction, lost_mass)
     if "striker" in tables:
         for t in np.linspace(0, 2e-4, 5):
             out.record_striker(float(t), 0.03 - t, -1.0, 100.0 * t / 2e-4)
@@ -130,6 +133,19 @@ def test_mass_balance_shows_missing_mass(tmp_path):
     expected = -lost / (10 * PARENT_MASS)     # -0.1 %
     assert report.numbers["mass balance (resolved + fines) / initial - 1"] == pytest.approx(expected, rel=1e-9)
     assert "surface breakage (Eq. 15) is not in the event log" in report.index.read_text()
+
+
+def test_mass_balance_from_the_mass_table_counts_surface_breakage(tmp_path):
+    """With mass.csv (written by the runner) the surface-breakage mass is part of the balance."""
+    lost = 0.01 * PARENT_MASS
+    run = write_run(tmp_path / "run", lost_mass=lost,
+                    tables=("striker", "energy", "size_distribution", "events", "mass"))
+    numbers = make_report(run).numbers
+    assert numbers["initial total mass [kg]"] == pytest.approx(10 * PARENT_MASS, rel=1e-14)
+    assert numbers["final fines of surface breakage (Eq. 15) [kg]"] == pytest.approx(lost, rel=1e-14)
+    assert numbers["final fines of body breakage [kg]"] == pytest.approx(4 * FINES_FRACTION * PARENT_MASS, rel=1e-14)
+    assert abs(numbers["mass balance (resolved + fines) / initial - 1"]) < 1e-13
+    assert "initial particle mass [kg]" not in numbers          # the event-log fallback is not used
 
 
 def test_t10_numbers_against_eq23_and_the_table(tmp_path):

@@ -72,7 +72,7 @@ def test_a_breakage_run_interrupted_twice_and_resumed_equals_the_uninterrupted_r
     fines = a["breakage/fines.masses"]
     assert fines.sum() > 0.0
 
-    for name in ("breakage_events.csv", "size_distribution.csv", "energy.csv", "particles.pvd"):
+    for name in ("breakage_events.csv", "size_distribution.csv", "mass.csv", "energy.csv", "particles.pvd"):
         assert (tmp_path / "part" / name).read_text() == (tmp_path / "whole" / name).read_text(), name
     last_a = meshio.read(tmp_path / "whole" / read_pvd(tmp_path / "whole" / "particles.pvd")[-1][1])
     last_b = meshio.read(tmp_path / "part" / read_pvd(tmp_path / "part" / "particles.pvd")[-1][1])

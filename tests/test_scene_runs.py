@@ -140,7 +140,7 @@ def test_interrupt_and_resume_matches_the_uninterrupted_run(tmp_path, ti_arch):
     assert (resumed.steps, resumed.time) == (whole.steps, whole.time)
     events = _rows(tmp_path / "whole" / "breakage_events.csv")
     assert events and float(events[0]["time_s"]) < part.time     # broken before the cut
-    for table in ("striker.csv", "energy.csv", "size_distribution.csv", "breakage_events.csv"):
+    for table in ("striker.csv", "energy.csv", "size_distribution.csv", "mass.csv", "breakage_events.csv"):
         assert (tmp_path / "part" / table).read_text() == (tmp_path / "whole" / table).read_text(), table
     a, b = read_pvd(tmp_path / "whole" / "particles.pvd"), read_pvd(tmp_path / "part" / "particles.pvd")
     assert [t for t, _ in a] == [t for t, _ in b]
@@ -220,11 +220,29 @@ def test_breakage_on_runs_the_tavares_model_in_the_dem(tmp_path, ti_arch):
     sizes = _rows(broken.directory / "size_distribution.csv")
     finest = list(sizes[0])[-1]
     assert float(sizes[0][finest]) == 0.0 and float(sizes[-1][finest]) > 0.0      # fines
+    assert_mass_conserved(broken.directory, body_fines=True)
     whole = run_scene(scene, out=tmp_path / "c", small=True, progress=False,
                       overrides=SESSION + ["geometry[1].impact_energy_J_kg=36.0", "stop.max_duration_s=2e-3"])
     assert whole.impacts == 1 and not _rows(whole.directory / "breakage_events.csv")
     sizes = _rows(whole.directory / "size_distribution.csv")
     assert float(sizes[0][finest]) == 0.0 and float(sizes[-1][finest]) > 0.0      # surface breakage
+    assert assert_mass_conserved(whole.directory, surface_fines=True)[1] == 0.0     # no body breakage
+
+
+def assert_mass_conserved(directory, body_fines=False, surface_fines=False):
+    """mass.csv: resolved + body fines + surface fines stays the initial mass to round-off (1e-13
+    relative: a few ulps per fsum over at most hundreds of masses); the fines named are > 0.
+    Returns the last row's (resolved, body fines, surface fines) [kg]."""
+    rows = _rows(directory / "mass.csv")
+    total = np.array([float(r["total_mass_kg"]) for r in rows])
+    parts = np.array([[float(r[k]) for k in ("resolved_mass_kg", "body_fines_mass_kg", "surface_fines_mass_kg")]
+                      for r in rows])
+    assert len(rows) >= 2 and np.all(np.abs(total / total[0] - 1.0) <= 1e-13), total
+    if body_fines:
+        assert parts[-1, 1] > 0.0, parts[-1]
+    if surface_fines:
+        assert parts[-1, 2] > 0.0, parts[-1]
+    return parts[-1]
 
 
 def test_repeated_impact_control_parks_and_relaunches_the_striker():

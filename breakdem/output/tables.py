@@ -12,6 +12,9 @@ Tables of a run (column names carry units):
 - ``energy.csv``: time_s and one column per energy term [J]
 - ``size_distribution.csv``: time_s, then the cumulative mass fraction
   passing each sieve (``passing_<size>_mm``)
+- ``mass.csv``: time_s, resolved_mass_kg (live particles), body_fines_mass_kg
+  (unresolved progeny of body breakage), surface_fines_mass_kg (Eq. 15),
+  total_mass_kg: the mass balance, constant to round-off
 - ``breakage_events.csv``: the breakage event log (columns in EVENT_COLUMNS)
 """
 
@@ -27,6 +30,7 @@ import numpy as np
 EVENT_COLUMNS = ("time_s", "particle_id", "parent_id", "generation", "diameter_m",
                  "specific_energy_J_kg", "fracture_energy_J_kg", "outcome", "t10",
                  "progeny_count", "fines_mass_kg")
+MASS_COLUMNS = ("time_s", "resolved_mass_kg", "body_fines_mass_kg", "surface_fines_mass_kg", "total_mass_kg")
 STRIKER_COLUMNS = ("time_s", "position_z_m", "velocity_z_m_s", "force_z_N")
 
 

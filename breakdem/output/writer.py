@@ -6,7 +6,7 @@ Layout of ``DIR``::
     particles.pvd             time series of particles/particles_NNNNNN.vtu
     walls.pvd                 time series of walls/walls_NNNNNN.vtu (planes, boxes, anvil, meshes, target)
     striker.pvd               time series of striker/striker_NNNNNN.vtu (when there is a striker)
-    striker.csv, energy.csv, size_distribution.csv, breakage_events.csv
+    striker.csv, energy.csv, size_distribution.csv, mass.csv, breakage_events.csv
     checkpoints/              written by the runner
 
 :class:`RunOutput` takes plain numpy data (the dicts of
@@ -23,7 +23,7 @@ from breakdem.output.pvd import PvdCollection
 from breakdem.output.run_info import write_run_json
 
 # tables written with each VTK snapshot (cut at the last scheduled snapshot on resume)
-SNAPSHOT_TABLES = ("energy", "size_distribution")
+SNAPSHOT_TABLES = ("energy", "size_distribution", "mass")
 
 
 class RunOutput:
@@ -97,6 +97,16 @@ class RunOutput:
         names = sorted(energy)
         table = self._table("energy", ("time_s",) + tuple(f"{n}_J" for n in names))
         table.append([[time] + [float(energy.get(c[:-2], float("nan"))) for c in table.columns[1:]]])
+
+    def record_mass(self, time: float, resolved_kg: float, body_fines_kg: float = 0.0,
+                    surface_fines_kg: float = 0.0) -> None:
+        """One row of the mass balance [kg]: resolved particles, unresolved fines of body breakage
+        (Eqs. 16-18 below the resolved size) and of surface breakage (Eq. 15), and their sum."""
+        import math
+
+        total = math.fsum([resolved_kg, body_fines_kg, surface_fines_kg])
+        self._table("mass", tables.MASS_COLUMNS).append(
+            [[time, float(resolved_kg), float(body_fines_kg), float(surface_fines_kg), total]])
 
     def record_size_distribution(self, time: float, diameters_m, masses_kg, fines=None) -> None:
         """One row of the product size distribution (cumulative mass fraction passing each sieve)."""
