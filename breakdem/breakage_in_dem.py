@@ -71,32 +71,37 @@ setting ``interval`` is no longer used (kept so that older scripts run).
 Cost on the settle benchmark with nothing breaking:
 ``benchmarks/results_breakage.md``.
 
-Replacement (host, at the check where the particle broke)
-    Progeny sizes for the t10 from a :class:`ProgenyFamilyTable` (nearest
-    grid t10) or built for the exact t10 (``families = "on_the_fly"``),
-    cut at ``min_resolved_diameter`` and capped at ``max_progeny_per_parent``
-    and by ``max_particles`` (the rest: fines).  Placed inside the parent
-    shrunk by the parent's current deepest overlap (bounded by
-    max δ/r_min × R), rotated by a random rotation drawn from
-    ``numpy.random.default_rng([seed, parent id])``: no fragment starts in
-    contact with the walls, striker or neighbours that were loading the
-    parent, whose contact forces end with it.  Velocities v + ω × s (rigid
-    motion, :mod:`breakdem.breakage.kinematics`); masses exactly m (D/d)³ of
-    the family, fines = the exact remainder (added with their distribution
-    to a :class:`FinesAccumulator`), so resolved + fines = parent; momentum
-    conserved, ΔKE = ½ ωᵀ (I_family − I_p) ω.  Siblings' initial overlaps:
-    where the engine offers ``Simulation.add_sibling_overlaps(ids_a, ids_b,
-    overlaps)`` (the δ0 ratchet of :mod:`breakdem.breakage.placement`) they
-    are handed to it; until then (the engine has no such hook yet) each
-    fragment of an overlapping pair gets a *contact* radius reduced so that
-    no sibling pair overlaps (:func:`contact_radii_without_sibling_overlaps`),
-    while its mass and inertia are those of its true size: no elastic energy
-    is released, mass is exact, and the particle's size everywhere in the
-    model (Eqs. 10, 15, size distributions) is its mass-equivalent
-    diameter.  ``unneutralised_sibling_pairs`` counts the pairs so treated.
-    The time step follows the smallest contact radius (engine set-up).
-    Fragments get generation + 1, parent id, family = parent id, fresh
-    fracture energies at the next check (they can break again).
+Replacement (host, at the step where the particle broke)
+    Progeny sizes for the particle's t10 (Eq. 21 -> Eqs. 16-18), cut at
+    ``min_resolved_diameter`` and capped at ``max_progeny_per_parent`` and
+    by ``max_particles`` (the rest: fines).  With ``rounding = "unbiased"``
+    (default) the sizes are drawn per parent for the exact t10 by
+    :func:`breakdem.breakage.progeny.unbiased_fragment_sizes` (stochastic
+    rounding of the sphere counts with the parent's generator), so the mean
+    product of a batch is B itself (``tests/test_breakage_batch.py``, and
+    ``benchmarks/analysis_batch_eq23.md`` for why the deterministic families
+    are not); they are placed on the fly whatever ``families`` says.  With
+    ``rounding = "floor"`` the deterministic whole-sphere families come from a
+    :class:`ProgenyFamilyTable` (nearest grid t10) or are built for the exact
+    t10 (``families = "on_the_fly"``).  Placed inside the parent shrunk by
+    its current deepest effective overlap, rotated by a random rotation
+    drawn from ``numpy.random.default_rng([seed, parent id])``: no fragment
+    starts in contact with the walls, striker or neighbours that were
+    loading the parent, whose contact forces end with it (the elastic
+    energy of those contacts is the energy the fracture consumed).
+    Velocities v + ω × s (rigid motion, :mod:`breakdem.breakage.kinematics`);
+    masses exactly m (D/d)³, fines = the exact remainder (added with their
+    distribution to a :class:`FinesAccumulator`), so resolved + fines =
+    parent; momentum conserved, ΔKE = ½ ωᵀ (I_family − I_p) ω.  Overlaps
+    between siblings (and with a former sibling of the parent, when a
+    fragment breaks again) are neutralised by the engine's δ0 ratchet
+    (``Simulation.add_sibling_overlaps`` and ``shield_current_overlaps``;
+    :func:`breakdem.breakage.placement.sibling_effective_overlap` is its
+    numpy twin): such a pair feels max(δ − δ0, 0) with δ0 its overlap at
+    creation, so no elastic energy is released and fragments keep their
+    true radii.  The time step follows the smallest radius (engine
+    set-up).  Fragments get generation + 1, parent id, family = parent id,
+    fresh fracture energies before the next step (they can break again).
 
 Determinism: all random numbers are keyed by (seed, particle id), and the
 broken particles of a check are processed in id order, so a run does not
@@ -123,6 +128,7 @@ from breakdem.model.sieves import root2_series
 
 REPLACE_AT = {"fracture": 0, "end_of_loading": 1}
 FAMILY_SOURCES = ("table", "on_the_fly")
+ROUNDINGS = ("unbiased", "floor")
 REFERENCE = ("Tavares (2022) KONA 39, 62-83: Eqs. 7-10 (fracture energy), 11-12 (damage), "
              "15/19 (surface breakage), 16-18/21 (progeny)")
 
@@ -192,7 +198,11 @@ class BreakageSettings:
     ``min_resolved_diameter`` [m], ``max_progeny_per_parent``, ``max_particles``
     (None: no cap), ``min_event_energy`` [J/kg], ``end_fraction`` of the peak
     ΣF_n that ends an event, ``replace_at`` ("fracture" | "end_of_loading"),
-    ``interval`` (unused: every step is a check), ``families`` ("table" | "on_the_fly"),
+    ``interval`` (unused: every step is a check), ``rounding`` of the progeny
+    sizes ("unbiased", default: drawn per parent so that the batch mean is B of
+    Eqs. 16-18, see :func:`breakdem.breakage.progeny.unbiased_fragment_sizes`;
+    "floor": the deterministic whole-sphere families, finer than B on average),
+    ``families`` ("table" | "on_the_fly": where "floor" families come from),
     ``t10_grid`` of the table (fractions; default 40 values from 0.5 % to A),
     ``bins_per_decade`` of the progeny series, ``sieves`` [m] of the fines and
     product distribution (default √2 series from the largest particle down
@@ -207,6 +217,7 @@ class BreakageSettings:
     end_fraction: float = 0.1
     replace_at: str = "fracture"
     interval: int = 1
+    rounding: str = "unbiased"
     families: str = "table"
     t10_grid: np.ndarray | None = None
     bins_per_decade: int = 20
@@ -229,6 +240,8 @@ class BreakageSettings:
             problems.append(f"replace_at must be one of {sorted(REPLACE_AT)}, got {self.replace_at!r}")
         if not (isinstance(self.interval, (int, np.integer)) and self.interval >= 1):
             problems.append(f"interval must be an integer >= 1 (steps), got {self.interval!r}")
+        if self.rounding not in ROUNDINGS:
+            problems.append(f"rounding must be one of {ROUNDINGS}, got {self.rounding!r}")
         if self.families not in FAMILY_SOURCES:
             problems.append(f"families must be one of {FAMILY_SOURCES}, got {self.families!r}")
         if problems:
@@ -262,7 +275,6 @@ class DemBreakage:
         self.seed = int(sim.seed if seed is None else seed) & 0xFFFFFFFF
         self.models: dict[int, _MaterialModel] = {}
         self.event_log: list[BreakageEvent] = []
-        self.unneutralised_sibling_pairs = 0
         self.fines_body_mass = 0.0
         self.damage_events = 0
         from breakdem.kernels.field_group import acquire
@@ -304,7 +316,7 @@ class DemBreakage:
             M.Emax_over_E50[m] = 0.0 if emax is None or math.isinf(emax) else float(emax)
             M.kappa[m] = kappa
             model = _MaterialModel(material, surface_products=surface)
-            if settings.families == "table":
+            if settings.families == "table" and settings.rounding == "floor":   # else never used
                 model.table = self._build_table(material, parts, m)
             self.models[m] = model
         self.initial_mass = self.total_mass()
@@ -403,8 +415,7 @@ class DemBreakage:
     def _family(self, model, material_id, t10, parent_diameter, parent_mass, margin, rng, cap):
         """The progeny of one parent (a :class:`ScaledFamily`), sizes by ``settings.rounding``.
 
-        "unbiased" (the default while :class:`BreakageSettings` has no ``rounding``
-        field): sizes drawn per parent for the exact t10 with ``rng``
+        "unbiased" (the default of ``BreakageSettings.rounding``): sizes drawn per parent for the exact t10 with ``rng``
         (:func:`breakdem.breakage.progeny.unbiased_fragment_sizes`: the expected
         mass of a batch's progeny passing every sieve is B of Eqs. 16-18, so a
         batch reproduces Eq. 23 with Eq. 21's t10, ``tests/test_breakage_batch.py``),
@@ -415,7 +426,7 @@ class DemBreakage:
         s = self.settings
         d, m = parent_diameter, parent_mass
         rotation = _random_rotation(rng)
-        rounding = getattr(s, "rounding", "unbiased")
+        rounding = s.rounding
         if s.families == "table" and rounding == "floor":
             plain = model.table.scaled(t10, d, m, s.min_resolved_diameter, max_fragments=cap)
             if plain.count:
@@ -460,7 +471,7 @@ class DemBreakage:
         ratio = P.max_overlap_ratio.to_numpy()
         live = sim.num_particles
         cap_total = self.settings.max_particles
-        new = {k: [] for k in ("position", "radius", "true_radius", "mass", "velocity", "angular_velocity", "material",
+        new = {k: [] for k in ("position", "radius", "mass", "velocity", "angular_velocity", "material",
                                "generation", "parent_id")}
         families = []
         for k in order:
@@ -481,13 +492,7 @@ class DemBreakage:
             live += family.count - 1
             n = family.count
             new["position"].append(x[i] + family.offsets)
-            contact = family.radii
-            if family.sibling_pairs.size and not hasattr(sim, "add_sibling_overlaps"):
-                contact = contact_radii_without_sibling_overlaps(family.offsets, family.radii,
-                                                                 family.sibling_pairs)
-                self.unneutralised_sibling_pairs += int(len(family.sibling_overlaps))
-            new["radius"].append(contact)
-            new["true_radius"].append(family.radii)
+            new["radius"].append(family.radii)     # true radii: sibling overlaps go to the δ0 ratchet
             new["mass"].append(family.masses)
             new["velocity"].append(kin.velocities)
             new["angular_velocity"].append(kin.angular_velocities)
@@ -508,7 +513,7 @@ class DemBreakage:
             P = sim.P   # add_particles may have grown the buffers
             sl = slice(first_slot, first_slot + total)
             for name, value in (("mass", arrays["mass"]),
-                                ("inertia", 0.4 * arrays["mass"] * arrays["true_radius"] ** 2),
+                                ("inertia", 0.4 * arrays["mass"] * arrays["radius"] ** 2),
                                 ("generation", arrays["generation"]), ("parent_id", arrays["parent_id"]),
                                 ("family", arrays["parent_id"])):
                 f = getattr(P, name)
@@ -519,7 +524,7 @@ class DemBreakage:
         for family, pid, i, k, kin in families:
             n = family.count
             fragment_ids = new_ids[start:start + n]
-            if family.sibling_pairs.size and hasattr(sim, "add_sibling_overlaps"):
+            if family.sibling_pairs.size:
                 sim.add_sibling_overlaps(fragment_ids[family.sibling_pairs[:, 0]],
                                          fragment_ids[family.sibling_pairs[:, 1]], family.sibling_overlaps)
             start += n
@@ -532,7 +537,7 @@ class DemBreakage:
                 progeny_ids=tuple(int(j) for j in fragment_ids), velocity=tuple(v[i].tolist()),
                 angular_velocity=tuple(w[i].tolist()), kinetic_energy_before=kin.kinetic_energy_before,
                 kinetic_energy_after=kin.kinetic_energy_after))
-        if total and hasattr(sim, "shield_current_overlaps"):
+        if total:
             # fragments can also overlap a former sibling of their parent (under its ratchet):
             # δ0 = the engine's δ for every overlap of the new ids, so none starts loaded
             sim.shield_current_overlaps(new_ids)
@@ -540,6 +545,16 @@ class DemBreakage:
     # ------------------------------------------------------------------
     # read-out
     # ------------------------------------------------------------------
+    def save_state(self):
+        """The breakage state for a checkpoint (:func:`breakdem.breakage_state.save_state`)."""
+        from breakdem.breakage_state import save_state
+        return save_state(self)
+
+    def load_state(self, arrays, source="checkpoint"):
+        """Restore what :meth:`save_state` returned, on a DemBreakage built from the same scene."""
+        from breakdem.breakage_state import load_state
+        load_state(self, arrays, source)
+
     def reset_events(self):
         """Forget the open events and the loading work so far (e.g. after a settling phase)."""
         if self.B is not None:
@@ -626,25 +641,6 @@ def _release_all(held):
 
     while held:
         release(held.pop())
-
-
-def contact_radii_without_sibling_overlaps(offsets, radii, pairs):
-    """Contact radii ρ_k ≤ r_k with ρ_i + ρ_j ≤ |c_i − c_j| for every overlapping sibling pair [m].
-
-    The interim treatment of sibling overlaps while the engine has no
-    sibling-contact ratchet: each fragment of an overlapping pair takes the
-    radius r_k · min_j |c_k − c_j| / (r_k + r_j) over its overlapping
-    siblings, so no sibling contact starts loaded (no elastic energy is
-    released); its mass and inertia stay those of its true size.
-    """
-    c = np.asarray(offsets, dtype=float)
-    r = np.asarray(radii, dtype=float)
-    factor = np.ones(r.size)
-    i, j = np.asarray(pairs, dtype=np.int64).T
-    scale = np.linalg.norm(c[i] - c[j], axis=1) / (r[i] + r[j]) * (1.0 - 1e-9)
-    np.minimum.at(factor, i, scale)
-    np.minimum.at(factor, j, scale)
-    return r * factor
 
 
 def _random_rotation(rng):

@@ -316,8 +316,8 @@ def total_normal_force(P: ti.template(), G: ti.template(), L: ti.template(), S: 
 
 @ti.func
 def particle_size(P: ti.template(), M: ti.template(), i, m):
-    """Mass-equivalent diameter [m] (= 2 r, except for a fragment whose contact radius was
-    reduced to avoid a sibling overlap)."""
+    """Mass-equivalent diameter [m]: 2 r to rounding (radius and mass change together, Eq. 15
+    included); from the mass so that the size the model sees follows the mass exactly."""
     return pow_(6.0 * P.mass[i] / (3.141592653589793 * M.density[m]), 1.0 / 3.0)
 
 

@@ -245,9 +245,8 @@ def test_replacement_conserves_mass_and_momentum_and_bounds_kinetic_energy(ti_ar
 
 def _break_all_at_once(material, energy, count, rounding=None, **extra):
     """count identical spheres hit the plane together; step until all parents broke."""
-    chosen = settings(interval=1, families="on_the_fly", **extra)
-    if rounding is not None:
-        chosen.rounding = rounding   # read by DemBreakage._family (no BreakageSettings field yet)
+    chosen = settings(interval=1, families="on_the_fly", **({} if rounding is None else {"rounding": rounding}),
+                      **extra)
     sim, breakage, ids = impact_scene(material, [energy] * count, chosen)
     for _ in range(400):
         breakage.step(1)
