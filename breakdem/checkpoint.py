@@ -35,9 +35,7 @@ def state_arrays(sim, breakage=None, record: dict | None = None) -> dict[str, np
     """The checkpoint's contents: engine state, breakage state (prefixed), record."""
     arrays = dict(sim.save_state())
     if breakage is not None:
-        from breakdem.breakage_state import save_state
-
-        arrays.update({BREAKAGE_PREFIX + k: v for k, v in save_state(breakage).items()})
+        arrays.update({BREAKAGE_PREFIX + k: v for k, v in breakage.save_state().items()})
     if record is not None:
         arrays[RECORD] = np.frombuffer(json.dumps(record).encode(), dtype=np.uint8)
     return arrays
@@ -83,6 +81,4 @@ def load_into(sim, path, breakage=None, arrays=None) -> None:
     engine = {k: v for k, v in arrays.items() if not k.startswith(BREAKAGE_PREFIX) and k != RECORD}
     sim.load_state(engine, source=source)
     if breakage is not None:
-        from breakdem.breakage_state import load_state
-
-        load_state(breakage, saved_breakage, source=source)
+        breakage.load_state(saved_breakage, source=source)
