@@ -32,7 +32,7 @@ Outcomes
     - Body breakage: as soon as eEk ≥ E at a check during the event.  With
       ``replace_at = "fracture"`` (default) the particle is replaced at that
       check: E is the energy absorbed up to fracture (Eq. 5), so eEk at
-      replacement is E plus what one check interval adds; its progeny take
+      replacement is E plus what one step adds; its progeny take
       the rest of the event's load and can break again.  With
       ``replace_at = "end_of_loading"`` it is replaced at the first check
       where its loading work stopped growing (or the event ended), with eEk
@@ -112,14 +112,14 @@ from __future__ import annotations
 
 import math
 import weakref
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from breakdem.breakage.family_table import ProgenyFamilyTable, ScaledFamily
 from breakdem.breakage.fines import FinesAccumulator
 from breakdem.breakage.kinematics import fragment_velocities
-from breakdem.breakage.placement import allowed_radius, place_fragments, sibling_overlaps
+from breakdem.breakage.placement import place_fragments, sibling_overlaps
 from breakdem.breakage.progeny import fragment_sizes, material_distribution
 from breakdem.model.damage import DAMAGE_TOLERANCE, damage
 from breakdem.model.fracture_energy import (STEEL_POISSON_RATIO, STEEL_YOUNG_MODULUS, energy_share,
@@ -276,7 +276,6 @@ class DemBreakage:
         self.models: dict[int, _MaterialModel] = {}
         self.event_log: list[BreakageEvent] = []
         self.fines_body_mass = 0.0
-        self.damage_events = 0
         from breakdem.kernels.field_group import acquire
 
         # containers from the engine's pool (compiled kernels are reused), given back with this object

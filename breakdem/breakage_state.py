@@ -8,8 +8,7 @@ What changes during a run with breakage, besides the engine's own fields:
   counters), every field at its allocated id capacity;
 - host values: the event log (``BreakageEvent`` records), the unresolved
   fines per size class (``FinesAccumulator.masses`` on its sieve series),
-  ``fines_body_mass`` [kg], ``damage_events``,
-  ``initial_mass`` [kg].
+  ``fines_body_mass`` [kg], ``initial_mass`` [kg].
 
 What the scene defines (settings, per-material parameters ``M``, progeny
 family tables, the seed) is rebuilt from the scene by
@@ -31,7 +30,7 @@ import json
 import numpy as np
 
 FORMAT = 1
-HOST_VALUES = ("fines_body_mass", "damage_events", "initial_mass")
+HOST_VALUES = ("fines_body_mass", "initial_mass")
 _TUPLE_FIELDS = ("progeny_ids", "velocity", "angular_velocity")
 
 

@@ -101,7 +101,6 @@ class BreakageState:
         g.scalar(self, "broken_slot", ti.i32, cap)
         for name in ("broken_energy", "broken_fracture_energy", "broken_t10"):
             g.scalar(self, name, real, cap)
-        g.scalar(self, "n_damaged", ti.i32, ())        # events ended below E (damage, Eq. 15)
         g.scalar(self, "id_overflow", ti.i32, ())
         # set by advance_event, read by settle_actions (never copied: cleared at every hand-over)
         g.scalar(self, "replace_now", ti.i32, cap)       # 1: replace this id at this check

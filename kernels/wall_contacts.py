@@ -2,8 +2,10 @@
 
 The contact law is the pair law of :mod:`contact_response` with R* = r
 (planes, meshes) or r R_s/(r + R_s) (sphere surfaces) and the damping mass
-m* = m for walls of fixed and prescribed bodies, m M/(m + M) for walls of a
-rigid body of mass M (``tests/test_rigid_body_damping.py``).
+m* = m for walls of fixed and prescribed bodies, m M/(M + f m) for walls of a
+rigid body of mass M, f = Σ a_k n_k² its mobility along the contact normal
+(a_k = 1 on its free axes): m M/(m + M) when free along n, m when locked
+(``tests/test_rigid_body_damping.py``).
 
 The history arrays are indexed ``[w, i]`` (wall, particle slot) and follow
 the particles through the rebuild sort (:func:`sort_wall_history`).  The
@@ -108,12 +110,15 @@ def wall_contact_forces(P: ti.template(), S: ti.template(), H: ti.template(), T:
         if overlap > 0.0 and distance > 0.0:
             mat_w = S.wall_material[w]
             c_i = ri - 0.5 * overlap
-            # damping mass m* (Tsuji): m against a fixed or prescribed wall (M infinite), the
-            # reduced mass m M / (m + M) against a free rigid body of mass M
+            # damping mass m* (Tsuji): m against a fixed or prescribed wall (M infinite); against
+            # a rigid body of mass M free along the axes a_k (0/1), whose acceleration along the
+            # normal per unit normal force is f / M with f = Σ a_k n_k², m* = m M / (M + f m):
+            # the reduced mass m M / (m + M) when free along n, m when n is locked
             m_eff = mi
             if S.body_kind[b] == RIGID:
                 M_b = S.body_mass[b]
-                m_eff = mi * M_b / (mi + M_b)
+                mobility = (S.body_free_axes[b] * normal * normal).sum()
+                m_eff = mi * M_b / (M_b + mobility * mi)
             fn, ft, hist, tq = contact_response(T, C, mat_i, mat_w, R_eff, m_eff, overlap, normal,
                                                 vi - S.velocity_half[b], normal.cross(c_i * wi), wi, c_i,
                                                 H.xi[w, i])

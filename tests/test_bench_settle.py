@@ -5,7 +5,6 @@ need no Taichi; the small run (nside = 6, 216 spheres) goes through the
 benchmark's own ``build_simulation``/``end_state_figures``/``warm_up``.
 """
 
-import importlib.util
 import math
 import os
 import sys
@@ -18,15 +17,10 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 GEN_INIT = "/work/shared/bench/liggghts/gen_init.py"
 
 
-def _load(path, name):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
+sys.path.insert(0, HERE)
+from benchmark_modules import load_benchmark, load_module  # noqa: E402
 
-
-bench = _load(os.path.join(HERE, "..", "benchmarks", "bench_settle.py"), "bench_settle")
+bench = load_benchmark("bench_settle")
 
 
 def test_particle_zero_and_sums_match_spec():
@@ -59,7 +53,7 @@ def test_box_edge_is_the_exact_double_liggghts_gets():
 
 @pytest.mark.skipif(not os.path.exists(GEN_INIT), reason="the shared LIGGGHTS reference folder is not here")
 def test_lattice_is_bit_identical_to_the_reference_generator():
-    gen = _load(GEN_INIT, "settle_gen_init")
+    gen = load_module(GEN_INIT, "settle_gen_init")
     reference = np.array([xyz for _, *xyz in gen.positions(7)])
     assert np.array_equal(bench.lattice_positions(7), reference)
 

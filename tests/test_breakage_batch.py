@@ -36,7 +36,6 @@ expectation with the sequential scheme (a measured residual bias,
 ``benchmarks/analysis_batch_eq23.md``).
 """
 
-import importlib.util
 import math
 import os
 import sys
@@ -48,7 +47,8 @@ from breakdem import model
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from test_breakage_dem import RADIUS, SHARE, broken_parents, cpu_only, granulite, impact_scene, settings  # noqa: E402
+from benchmark_modules import load_benchmark  # noqa: E402
+from test_breakage_dem import RADIUS, broken_parents, cpu_only, granulite, impact_scene, settings  # noqa: E402
 
 pytestmark = pytest.mark.taichi
 
@@ -56,15 +56,7 @@ Z = 3.29
 COUNT = 800
 
 
-def _load(path, name):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-analysis = _load(os.path.join(HERE, "..", "benchmarks", "analysis_batch_eq23.py"), "analysis_batch_eq23")
+analysis = load_benchmark("analysis_batch_eq23")
 
 
 def material_of_test():

@@ -84,6 +84,19 @@ def law_rtol():
     return 1e-5 if transcendentals_in_f32() else 1e-12
 
 
+def stir(sim, seed=5):
+    """Add a random sideways velocity (±2 m/s along x) and spin (±500 rad/s) to every particle."""
+    rng = np.random.default_rng(seed)
+    P = sim.P
+    n = sim.num_particles
+    v = P.v.to_numpy()
+    v[:n, 0] += rng.uniform(-2, 2, n)
+    w = P.w.to_numpy()
+    w[:n] = rng.uniform(-500, 500, (n, 3))
+    P.v.from_numpy(v)
+    P.w.from_numpy(w)
+
+
 def settings(**values):
     from breakdem.breakage_in_dem import BreakageSettings
 
@@ -195,16 +208,7 @@ def test_replacement_conserves_mass_and_momentum_and_bounds_kinetic_energy(ti_ar
                                                                    max_progeny_per_parent=30,
                                                                    replace_at="fracture", interval=1),
                                       spacing=6.0)
-    # give each a sideways velocity and a spin, so v + ω × r matters
-    rng = np.random.default_rng(5)
-    P = sim.P
-    n = sim.num_particles
-    v = P.v.to_numpy()
-    v[:n, 0] += rng.uniform(-2, 2, n)
-    w = P.w.to_numpy()
-    w[:n] = rng.uniform(-500, 500, (n, 3))
-    P.v.from_numpy(v)
-    P.w.from_numpy(w)
+    stir(sim)          # a sideways velocity and a spin each, so v + ω × r matters
     breakage.evaluate()
     for _ in range(2000):
         if len(breakage.event_log) >= 6:

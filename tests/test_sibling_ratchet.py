@@ -280,7 +280,7 @@ def test_breakage_run_neutralises_every_sibling_overlap_with_true_radii(ti_arch)
     (fragments that break again overlap their parent's former siblings): without the shield this
     run stops with SimulationUnstable when the first fragment breaks again.
     """
-    from test_breakage_dem import granulite, impact_scene, median_energy, settings
+    from test_breakage_dem import granulite, impact_scene, median_energy, settings, stir
 
     material = granulite(sigma=0.2)
     ek = 4.0 * median_energy(material)       # all six break
@@ -288,15 +288,7 @@ def test_breakage_run_neutralises_every_sibling_overlap_with_true_radii(ti_arch)
                                                                    max_progeny_per_parent=30,
                                                                    replace_at="fracture", interval=1),
                                       spacing=6.0)
-    rng = np.random.default_rng(5)
-    P = sim.P
-    n = sim.num_particles
-    v = P.v.to_numpy()
-    v[:n, 0] += rng.uniform(-2, 2, n)
-    w = P.w.to_numpy()
-    w[:n] = rng.uniform(-500, 500, (n, 3))
-    P.v.from_numpy(v)
-    P.w.from_numpy(w)
+    stir(sim)
     breakage.evaluate()
     seen = 0
     ke_after_first = None
