@@ -42,7 +42,9 @@ def test_striker_starts_above_the_particle_with_its_impact_speed():
     top = placed.position[0, 2] + placed.radius[0]
     gap = 0.01 * placed.radius[0]       # the documented default gap
     assert start.face_height == pytest.approx(top + gap, rel=1e-15)
-    assert start.specific_energy == pytest.approx(36.0, rel=1e-12)
+    # the scene gives the striker by its Eq. 2 specific energy: the start reproduces it
+    assert scene.striker().impact_energy == pytest.approx(200.0, rel=1e-15)
+    assert start.specific_energy == pytest.approx(scene.striker().impact_energy, rel=1e-12)
     # falling the gap from the start speed gives exactly the free-fall speed sqrt(2 g h)
     g = 9.81
     assert math.sqrt(start.velocity ** 2 + 2 * g * gap) == pytest.approx(
