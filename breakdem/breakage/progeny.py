@@ -255,15 +255,7 @@ def fragment_sizes(parent_diameter, parent_mass, cumulative_passing: CumulativeP
         available = max(available - used, 0.0)
         carry[k] = available
 
-    relative = np.concatenate(sizes) if sizes else np.zeros(0)
-    bin_index = np.concatenate(bin_of) if bin_of else np.zeros(0, dtype=int)
-    order = np.argsort(-relative, kind="stable")
-    relative, bin_index = relative[order], bin_index[order]
-    masses = m * relative ** 3
-    fines = m - math.fsum(masses)
-    while fines < 0.0:   # only by round-off of the carries: move the smallest sphere to fines
-        relative, masses, bin_index = relative[:-1], masses[:-1], bin_index[:-1]
-        fines = m - math.fsum(masses)
+    relative, bin_index, masses, fines = _spheres_largest_first(sizes, bin_of, m)
 
     # Fines: the carry out of the last resolved bin sits at the cut size; the rest is
     # m·B(x_cut), distributed as B below the cut (with the cap, the bins it turned into
@@ -460,15 +452,7 @@ def unbiased_fragment_sizes(parent_diameter, parent_mass, cumulative_passing: Cu
         bin_of.append(np.full(drawn.size, k))
         carry[k] = remaining - m * float(passing[r, -1])        # (F(x_k) − B(x_k)) m
 
-    relative = np.concatenate(sizes) if sizes else np.zeros(0)
-    bin_index = np.concatenate(bin_of) if bin_of else np.zeros(0, dtype=int)
-    order = np.argsort(-relative, kind="stable")
-    relative, bin_index = relative[order], bin_index[order]
-    masses = m * relative ** 3
-    fines = m - math.fsum(masses)
-    while fines < 0.0:   # only by round-off of the sums: the smallest sphere becomes fines
-        relative, masses, bin_index = relative[:-1], masses[:-1], bin_index[:-1]
-        fines = m - math.fsum(masses)
+    relative, bin_index, masses, fines = _spheres_largest_first(sizes, bin_of, m)
     # fines: the target of bins the cap turned into fines at their sub-interval sizes (lumps),
     # the fines target below the cut distributed as B there
     lump_masses = rho[cut:].ravel() if bins else np.zeros(0)
@@ -593,3 +577,19 @@ def distribution_measure(sizes: FragmentSizes, cumulative_passing: CumulativePas
         sieves=apertures, family_passing=family, target_passing=target, lower_bound=lower_bound,
         bound=bound, max_abs_difference=float(np.max(np.abs(family - target))) if x.size else 0.0,
         t10_family=t10_family, t10_target=t10_target, t10_bound=t10_bound)
+
+
+def _spheres_largest_first(sizes, bin_of, m):
+    """The drawn relative sizes (per bin) as one list, largest first, with their masses m x³ [kg]
+    and the fines m − Σ masses [kg]; should round-off of the sums make the fines negative, the
+    smallest sphere becomes fines.  Returns (relative, bin_index, masses, fines)."""
+    relative = np.concatenate(sizes) if sizes else np.zeros(0)
+    bin_index = np.concatenate(bin_of) if bin_of else np.zeros(0, dtype=int)
+    order = np.argsort(-relative, kind="stable")
+    relative, bin_index = relative[order], bin_index[order]
+    masses = m * relative ** 3
+    fines = m - math.fsum(masses)
+    while fines < 0.0:
+        relative, masses, bin_index = relative[:-1], masses[:-1], bin_index[:-1]
+        fines = m - math.fsum(masses)
+    return relative, bin_index, masses, fines
