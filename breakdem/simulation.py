@@ -767,6 +767,12 @@ class Simulation:
         nb.snapshot_history(P, G, self.L)
         nb.bin_particles_by_bucket(P, G, parity)
         n_before = P.n_live[None]
+        filed = G.bucket_start[G.table_size + 1]
+        if filed != n_before:
+            # never drop particles silently (a driver that cut a loop short did, see kernels/scan.py)
+            raise RuntimeError(
+                f"neighbour rebuild filed {filed} of {n_before} particle slots in the bucket table "
+                f"(backend {self.arch}); this is a defect of the backend or of breakdem, please report it")
         nb.sort_particles_by_bucket(P, G, parity)
         sort_wall_history(self.H, self.S, G, n_before)
         multilevel = int(self._n_levels > 1)

@@ -40,6 +40,7 @@ of the history: both slots of a pair carry the same value.
 import taichi as ti
 
 from .field_group import FieldGroup, real_type
+from .scan import block_count, inclusive_scan
 
 HISTORY_FIELDS = ("xi", "delta_prev", "normal_force_prev", "work", "initial_overlap")
 
@@ -60,6 +61,8 @@ class NeighborGrid:
         g.scalar(self, "reverse_count", ti.i32, cap)
         g.scalar(self, "reverse_cursor", ti.i32, cap)
         g.scalar(self, "order", ti.i32, cap)
+        g.scalar(self, "scatter", ti.i32, cap)  # bucket order before the in-bucket ranking
+        g.scalar(self, "scan_block_sum", ti.i32, block_count(self.table_size + 2))
         g.scalar(self, "bucket_count", ti.i32, self.table_size + 1)
         g.scalar(self, "bucket_start", ti.i32, self.table_size + 2)
         g.scalar(self, "bucket_cursor", ti.i32, self.table_size + 1)
@@ -94,6 +97,7 @@ class NeighborSlots:
         g.scalar(self, "work", real, n)               # normal loading work of the contact [J]
         g.scalar(self, "initial_overlap", real, n)    # sibling δ0 of the pair [m] (0: an ordinary pair)
         g.vector(self, "tangential_force", real, n)   # last F_t on the row's particle [N]
+        g.scalar(self, "partner_scratch", ti.i32, n)  # cross-level finds before their ranking
         g.scalar(self, "old_partner_id", ti.i32, n)
         g.vector(self, "old_xi", real, n)
         g.scalar(self, "old_delta_prev", real, n)
@@ -194,7 +198,13 @@ def snapshot_history(P: ti.template(), G: ti.template(), L: ti.template()):
 
 @ti.kernel
 def bin_particles_by_bucket(P: ti.template(), G: ti.template(), parity: ti.i32):
-    """Write each particle's level and bucket (removed ones: bucket T) and count per bucket."""
+    """Write each particle's level and bucket (removed ones: bucket T), count per bucket, and put
+    the slots in bucket order (``order``; slot order inside a bucket).
+
+    The in-bucket ranking costs k per particle of a bucket of k (cells hold a
+    few particles; the removed ones share bucket T).  ``bucket_start[T + 1]``
+    = n afterwards: the host checks it (:meth:`Simulation._rebuild`).
+    """
     n = P.n_live[None]
     for b in range(G.table_size + 1):
         G.bucket_count[b] = 0
@@ -210,17 +220,23 @@ def bin_particles_by_bucket(P: ti.template(), G: ti.template(), parity: ti.i32):
             ti.atomic_add(G.population[level], 1)
         P.bucket[i] = bucket
         ti.atomic_add(G.bucket_count[bucket], 1)
-    # prefix sum (serial: T is O(capacity), and this runs only at rebuilds)
-    G.bucket_start[0] = 0
-    ti.loop_config(serialize=True)
+    # bucket_start[b + 1] = particles in buckets ≤ b (blocked scan: T is O(capacity))
     for b in range(G.table_size + 1):
-        G.bucket_start[b + 1] = G.bucket_start[b] + G.bucket_count[b]
-    # scatter in slot order: deterministic order inside a bucket
-    ti.loop_config(serialize=True)
+        G.bucket_start[b + 1] = G.bucket_count[b]
+    G.bucket_start[0] = 0
+    inclusive_scan(G.bucket_start, 1, G.table_size + 1, G.scan_block_sum)
+    # file each particle in its bucket (any order), then rank it among the bucket's
+    # particles by slot: the final order inside a bucket is slot order (deterministic)
     for i in range(n):
         b = P.bucket[i]
-        G.order[G.bucket_start[b] + G.bucket_cursor[b]] = i
-        G.bucket_cursor[b] += 1
+        G.scatter[G.bucket_start[b] + ti.atomic_add(G.bucket_cursor[b], 1)] = i
+    for i in range(n):
+        b = P.bucket[i]
+        rank = 0
+        for q in range(G.bucket_start[b], G.bucket_start[b + 1]):
+            if G.scatter[q] < i:
+                rank += 1
+        G.order[G.bucket_start[b] + rank] = i
 
 
 @ti.kernel
@@ -292,42 +308,57 @@ def count_neighbors(P: ti.template(), G: ti.template(), L: ti.template(), parity
 
 @ti.func
 def row_offsets(P: ti.template(), G: ti.template()):
-    """Prefix sum of the row lengths own + reverse (serial: O(N), at rebuilds only)."""
+    """Row offsets: row_start[i + 1] = Σ_{k ≤ i} (own + reverse row lengths) (blocked scan)."""
     n = P.n_live[None]
-    G.row_start[0] = 0
-    ti.loop_config(serialize=True)
     for i in range(n):
-        G.row_start[i + 1] = G.row_start[i] + G.own_count[i] + G.reverse_count[i]
+        G.row_start[i + 1] = G.own_count[i] + G.reverse_count[i]
+    G.row_start[0] = 0
+    inclusive_scan(G.row_start, 1, n, G.scan_block_sum)
     G.total_entries[None] = G.row_start[n]
 
 
 @ti.kernel
 def count_reverse_neighbors(P: ti.template(), G: ti.template(), L: ti.template()):
-    """After a fill of the own rows: count, for each particle, the smaller ones that found it (serial,
-    deterministic), then recompute the row offsets with room for them."""
+    """After a fill of the own rows: count, for each particle, the smaller ones that found it
+    (integer atomics: the counts do not depend on the order), then recompute the row offsets
+    with room for them."""
     n = P.n_live[None]
-    ti.loop_config(serialize=True)
     for i in range(n):
         for s in range(G.row_start[i], G.row_start[i] + G.own_count[i]):
             j = L.partner[s]
             if P.level[j] < P.level[i]:
-                G.reverse_count[j] = G.reverse_count[j] + 1
+                ti.atomic_add(G.reverse_count[j], 1)
     row_offsets(P, G)
 
 
 @ti.kernel
 def fill_neighbors(P: ti.template(), G: ti.template(), L: ti.template(), parity: ti.i32, multilevel: ti.i32):
-    """Write the rows, then (serially, deterministic) copy cross-level pairs into the bigger particle's row."""
+    """Write the rows, then copy each cross-level pair into the bigger particle's row.
+
+    The copies land in the bigger particle's reverse part in any order
+    (atomic cursor, into ``partner_scratch``); each is then placed by its rank
+    among them, so the reverse part lists the smaller partners in slot order:
+    deterministic, whatever the thread count.
+    """
     n = P.n_live[None]
     for i in range(n):
         visit_candidates(P, G, L, parity, i, True)
-    ti.loop_config(serialize=True)
     for i in range(n * multilevel):
         for s in range(G.row_start[i], G.row_start[i] + G.own_count[i]):
             j = L.partner[s]
             if P.level[j] < P.level[i]:
-                L.partner[G.row_start[j] + G.own_count[j] + G.reverse_cursor[j]] = i
-                G.reverse_cursor[j] = G.reverse_cursor[j] + 1
+                at = G.row_start[j] + G.own_count[j] + ti.atomic_add(G.reverse_cursor[j], 1)
+                L.partner_scratch[at] = i
+    for i in range(n * multilevel):
+        for s in range(G.row_start[i], G.row_start[i] + G.own_count[i]):
+            j = L.partner[s]
+            if P.level[j] < P.level[i]:
+                first = G.row_start[j] + G.own_count[j]
+                rank = 0
+                for t in range(first, G.row_start[j + 1]):
+                    if L.partner_scratch[t] < i:
+                        rank += 1
+                L.partner[first + rank] = i
 
 
 @ti.kernel

@@ -1,25 +1,20 @@
-"""A large particle capacity must not change what the engine holds.
+"""Large buffers must not change what the engine holds.
 
-Known defect (found 2026-12-14, session 2): on Vulkan over Mesa lavapipe,
-a Simulation with capacity ≥ 20000 loses every particle in its set-up
-(``P.n_live`` becomes 0; 8000 is fine), silently.  Not yet located (a
-driver buffer limit is suspected: the neighbour-grid or list buffers
-scale with the capacity).  The test is a strict xfail on Vulkan so that it
-turns red once the cause is fixed; CPU must pass.
+Defect found by session 2's CI trial: on Vulkan over Mesa lavapipe, a
+Simulation with capacity ≥ 16 385 lost every particle in its set-up
+(``P.n_live`` → 0, silently).  Cause: llvmpipe ends a shader invocation
+after 65 535 loop iterations in total (``LP_MAX_TGSI_LOOP_ITERATIONS``), and
+the bucket table's prefix sum (2 × capacity entries) was one serial loop.
+The rebuild now uses blocked scans (:mod:`kernels.scan`) and parallel,
+ranked scatters, and the host checks that every slot was filed.
 """
-
-import os
 
 import numpy as np
 import pytest
 
 pytestmark = pytest.mark.taichi
 
-ON_VULKAN = os.environ.get("BREAKDEM_TEST_ARCH", "cpu") == "vulkan"
 
-
-@pytest.mark.xfail(ON_VULKAN, strict=True,
-                   reason="lavapipe: capacity >= 20000 loses every particle in the set-up (open defect)")
 def test_set_up_keeps_every_particle_at_a_large_capacity(ti_arch):
     from breakdem.simulation import Simulation
 
@@ -32,3 +27,28 @@ def test_set_up_keeps_every_particle_at_a_large_capacity(ti_arch):
     sim.set_up()
     sim.step(10)
     assert sorted(sim.particles()["id"].tolist()) == sorted(np.asarray(ids).tolist())
+
+
+@pytest.mark.parametrize("length", [1, 1023, 1024, 1025, 65535, 65536, 200_003])
+def test_blocked_scan_equals_the_serial_sum(ti_arch, length):
+    """inclusive_scan gives numpy's cumsum exactly (integers), on both sides of the block size and
+    past lavapipe's 65 535-iteration limit; the entry before ``first`` is untouched."""
+    import taichi as ti
+
+    from breakdem.kernels.scan import block_count, inclusive_scan
+
+    rng = np.random.default_rng(length)
+    counts = rng.integers(0, 7, size=length).astype(np.int32)
+    values = ti.field(ti.i32, length + 1)
+    scratch = ti.field(ti.i32, block_count(length))
+
+    @ti.kernel
+    def scan(n: ti.i32):
+        inclusive_scan(values, 1, n, scratch)
+
+    host = np.concatenate([[-5], counts]).astype(np.int32)
+    values.from_numpy(host)
+    scan(length)
+    result = values.to_numpy()
+    assert result[0] == -5
+    np.testing.assert_array_equal(result[1:], np.cumsum(counts))
