@@ -10,6 +10,7 @@ the fused loop's pieces; they overwrite force/torque and advance the state,
 so the simulation is thrown away afterwards.
 
     BREAKDEM_CPU_THREADS=1 python benchmarks/profile_step.py NSIDE PRE [REPS]
+    (PROFILE_STATE=file.npz: start from that engine state of step PRE instead of stepping there)
     e.g. 30 2000 (N = 27000, early), 20 30000 100 (N = 8000, dense)
 """
 import os, sys, time
@@ -50,9 +51,16 @@ def k_empty(P: ti.template()):
         P.max_overlap_ratio[i] = 0.0
 
 nside = int(sys.argv[1]); pre = int(sys.argv[2]); reps = int(sys.argv[3]) if len(sys.argv) > 3 else 200
+state = os.environ.get("PROFILE_STATE")  # an engine state of step PRE (e.g. from ab_step.py's cache)
 sim = bs.build_simulation(nside)
 sim.step(1)
-if pre: sim.step(pre)
+if state:
+    import numpy as np
+    with np.load(state) as data:
+        sim.load_state(dict(data))
+    sim.step(1)
+elif pre:
+    sim.step(pre)
 n = nside**3
 P, G, L, S, H, T, C, M = sim.P, sim.G, sim.L, sim.S, sim.H, sim.T, sim.C, sim.M
 p = sim._parity

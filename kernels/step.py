@@ -26,6 +26,7 @@ from .breakage import check_in_step
 from .integrate import finished_velocities, kick_and_drift, kick_and_drift_from
 from .pair_contacts import pair_contact_forces
 from .run_control import record_event
+from .schedule import iteration_count, slot_of_iteration
 from .wall_contacts import sum_wall_forces_on_bodies, wall_contact_forces
 
 SETUP, FINISH, CONTINUE = 0, 1, 2
@@ -42,8 +43,11 @@ NO_BREAKAGE = _NoBreakage()
 def begin_step(P: ti.template(), S: ti.template(), C: ti.template(), parity: ti.i32, step: ti.i32):
     """First half kick and drift of step ``step`` (bodies, then particles)."""
     advance_bodies_to_half_step(S, C, 1)
-    for i in range(P.n_live[None]):
-        kick_and_drift(P, C, i, parity, step)
+    n = P.n_live[None]
+    for k in range(iteration_count(n)):
+        i = slot_of_iteration(k, n)  # balanced order (kernels/schedule.py)
+        if i < n:
+            kick_and_drift(P, C, i, parity, step)
 
 
 @ti.kernel
@@ -61,38 +65,41 @@ def compute_forces_and_advance(P: ti.template(), G: ti.template(), L: ti.templat
     :func:`kernels.integrate.finish_kicks`).
     """
     update_history = ti.select(mode == SETUP, 0, 1)
-    for i in range(P.n_live[None]):
-        f_pair, t_pair, ratio_pair, work_pair, fn_pair = pair_contact_forces(P, G, L, T, C, i, parity,
-                                                                             update_history)
-        f_wall, t_wall, ratio_wall, work_wall, fn_total = wall_contact_forces(P, S, H, T, C, i, parity,
-                                                                              update_history, M, fn_pair)
-        force = f_pair + f_wall
-        torque = t_pair + t_wall
-        work = work_pair + work_wall
-        if work != 0.0:  # most particles do no loading work in a step: skip the read-modify-write
-            P.normal_work_loading[i] += work
-        ratio = ti.max(ratio_pair, ratio_wall)
-        if ratio > C.max_overlap_fraction[None]:
-            record_event(C, P.overlap_step, i, step)
-        # store force and torque (else they stay in registers, see kernels/integrate.py); with
-        # breakage in every step, so that the host can stop after any step (it then recomputes
-        # v, ω from them with integrate.finish_kicks, the same arithmetic as below)
-        keep = 1
-        if ti.static(not has_breakage):
-            keep = ti.select(mode == CONTINUE, 0, 1)
-        if keep == 1:
-            P.force[i] = force
-            P.torque[i] = torque
-            P.max_overlap_ratio[i] = ratio
-        if mode != SETUP:
-            if ti.static(has_breakage):
-                check_in_step(P, BM, BB, i, P.normal_work_loading[i], fn_total)
-            v, w = finished_velocities(P, C, i, parity, force, torque)
-            if mode == FINISH:
-                P.v[i] = v
-                P.w[i] = w
-            if mode == CONTINUE:
-                kick_and_drift_from(P, C, i, parity, step + 1, v, w, force, torque)
+    n = P.n_live[None]
+    for k in range(iteration_count(n)):
+        i = slot_of_iteration(k, n)  # balanced order (kernels/schedule.py)
+        if i < n:
+            f_pair, t_pair, ratio_pair, work_pair, fn_pair = pair_contact_forces(P, G, L, T, C, i, parity,
+                                                                                 update_history)
+            f_wall, t_wall, ratio_wall, work_wall, fn_total = wall_contact_forces(P, S, H, T, C, i, parity,
+                                                                                  update_history, M, fn_pair)
+            force = f_pair + f_wall
+            torque = t_pair + t_wall
+            work = work_pair + work_wall
+            if work != 0.0:  # most particles do no loading work in a step: skip the read-modify-write
+                P.normal_work_loading[i] += work
+            ratio = ti.max(ratio_pair, ratio_wall)
+            if ratio > C.max_overlap_fraction[None]:
+                record_event(C, P.overlap_step, i, step)
+            # store force and torque (else they stay in registers, see kernels/integrate.py); with
+            # breakage in every step, so that the host can stop after any step (it then recomputes
+            # v, ω from them with integrate.finish_kicks, the same arithmetic as below)
+            keep = 1
+            if ti.static(not has_breakage):
+                keep = ti.select(mode == CONTINUE, 0, 1)
+            if keep == 1:
+                P.force[i] = force
+                P.torque[i] = torque
+                P.max_overlap_ratio[i] = ratio
+            if mode != SETUP:
+                if ti.static(has_breakage):
+                    check_in_step(P, BM, BB, i, P.normal_work_loading[i], fn_total)
+                v, w = finished_velocities(P, C, i, parity, force, torque)
+                if mode == FINISH:
+                    P.v[i] = v
+                    P.w[i] = w
+                if mode == CONTINUE:
+                    kick_and_drift_from(P, C, i, parity, step + 1, v, w, force, torque)
     if ti.static(has_rigid_bodies):
         sum_wall_forces_on_bodies(P, S, H)
     finish_bodies_kick(S, C, ti.select(mode != SETUP, 1, 0))
