@@ -437,7 +437,7 @@ def _parse_keys(mapping: Mapping[str, Any], where: str) -> tuple[dict, dict]:
     problems, values, sources = [], {}, {}
     key_sources = mapping.get("sources", {})
     if not isinstance(key_sources, Mapping):
-        problems.append(f"sources: expected a table of key = \"where the value came from\"")
+        problems.append("sources: expected a table of key = \"where the value came from\"")
         key_sources = {}
     allowed = set(KEY_TO_FIELD) | {"name", "base", "sources"}
     for key, value in mapping.items():

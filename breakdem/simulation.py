@@ -227,7 +227,6 @@ class Simulation:
 
     def _grow_walls(self):
         from breakdem.kernels.bodies import WallSet
-        from breakdem.kernels.field_group import copy_into
         from breakdem.kernels.wall_contacts import WallContactHistory
 
         oS, oH = self.S, self.H

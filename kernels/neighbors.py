@@ -17,8 +17,9 @@ smaller), and has its own cell size h_ℓ = 2 r_ref/2^ℓ + skin.  A particle
 of level ℓ_i searches the 27 cells around it in its own level and in every
 *coarser* level ℓ ≤ ℓ_i: since r_i ≤ r_ref/2^ℓ, the reach r_i + r_j + skin
 never exceeds h_ℓ, so 27 cells suffice.  A pair of one level is found from
-both sides; a pair across levels only by its smaller particle, and a serial,
-deterministic pass copies it into the bigger particle's row.  Each particle
+both sides; a pair across levels only by its smaller particle, and a parallel
+pass copies it into the bigger particle's row, each copy placed by its rank
+among them (deterministic).  Each particle
 visits at most 27 × (number of levels) cells, whatever the size ratio, so
 the search stays O(N).
 
@@ -27,8 +28,9 @@ the search stays O(N).
 grid, particles outside it are clamped to its boundary cells); finer levels
 are hashed.  Bucket collisions only add candidates (distance and level are
 checked), never lose one; hashed levels skip a bucket already visited.
-Particles are sorted by bucket at every rebuild (count, prefix sum, serial
-scatter: deterministic), which also moves removed particles to the end.
+Particles are sorted by bucket at every rebuild (count, blocked prefix sum,
+scatter ranked by slot inside each bucket: deterministic, and no O(N) serial
+loop, see :mod:`scan`), which also moves removed particles to the end.
 
 **History carry-over.** Before a rebuild the list is copied to ``old_*``;
 each new slot (i, j) then looks for the partner id of j in the old row of
