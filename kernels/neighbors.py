@@ -17,9 +17,8 @@ smaller), and has its own cell size h_ℓ = 2 r_ref/2^ℓ + skin.  A particle
 of level ℓ_i searches the 27 cells around it in its own level and in every
 *coarser* level ℓ ≤ ℓ_i: since r_i ≤ r_ref/2^ℓ, the reach r_i + r_j + skin
 never exceeds h_ℓ, so 27 cells suffice.  A pair of one level is found from
-both sides; a pair across levels only by its smaller particle, and a parallel
-pass copies it into the bigger particle's row, each copy placed by its rank
-among them (deterministic).  Each particle
+both sides; a pair across levels only by its smaller particle, and a serial,
+deterministic pass copies it into the bigger particle's row.  Each particle
 visits at most 27 × (number of levels) cells, whatever the size ratio, so
 the search stays O(N).
 
@@ -30,7 +29,7 @@ are hashed.  Bucket collisions only add candidates (distance and level are
 checked), never lose one; hashed levels skip a bucket already visited.
 Particles are sorted by bucket at every rebuild (count, blocked prefix sum,
 scatter ranked by slot inside each bucket: deterministic, and no O(N) serial
-loop, see :mod:`scan`), which also moves removed particles to the end.
+loop, see :mod:`scan`; the cross-level pass is still serial), which also moves removed particles to the end.
 
 **History carry-over.** Before a rebuild the list is copied to ``old_*``;
 each new slot (i, j) then looks for the partner id of j in the old row of
@@ -99,7 +98,6 @@ class NeighborSlots:
         g.scalar(self, "work", real, n)               # normal loading work of the contact [J]
         g.scalar(self, "initial_overlap", real, n)    # sibling δ0 of the pair [m] (0: an ordinary pair)
         g.vector(self, "tangential_force", real, n)   # last F_t on the row's particle [N]
-        g.scalar(self, "partner_scratch", ti.i32, n)  # cross-level finds before their ranking
         g.scalar(self, "old_partner_id", ti.i32, n)
         g.vector(self, "old_xi", real, n)
         g.scalar(self, "old_delta_prev", real, n)
@@ -321,46 +319,40 @@ def row_offsets(P: ti.template(), G: ti.template()):
 
 @ti.kernel
 def count_reverse_neighbors(P: ti.template(), G: ti.template(), L: ti.template()):
-    """After a fill of the own rows: count, for each particle, the smaller ones that found it
-    (integer atomics: the counts do not depend on the order), then recompute the row offsets
-    with room for them."""
+    """After a fill of the own rows: count, for each particle, the smaller ones that found it (serial,
+    deterministic), then recompute the row offsets with room for them.
+
+    Serial on purpose: the parallel form with ``ti.atomic_add`` lost counts on
+    Vulkan over lavapipe (session 3: 36 of 45 reverse entries in a fragment
+    scene, right on cpu).  Its one loop runs n × (own row) iterations, so on
+    lavapipe (65 535 iterations per invocation, :mod:`scan`) a multi-level list
+    of more than a few thousand particles would stop short: not yet met in a
+    test, and a real GPU has no such limit (there this pass is slow, not wrong).
+    """
     n = P.n_live[None]
+    ti.loop_config(serialize=True)
     for i in range(n):
         for s in range(G.row_start[i], G.row_start[i] + G.own_count[i]):
             j = L.partner[s]
             if P.level[j] < P.level[i]:
-                ti.atomic_add(G.reverse_count[j], 1)
+                G.reverse_count[j] = G.reverse_count[j] + 1
     row_offsets(P, G)
 
 
 @ti.kernel
 def fill_neighbors(P: ti.template(), G: ti.template(), L: ti.template(), parity: ti.i32, multilevel: ti.i32):
-    """Write the rows, then copy each cross-level pair into the bigger particle's row.
-
-    The copies land in the bigger particle's reverse part in any order
-    (atomic cursor, into ``partner_scratch``); each is then placed by its rank
-    among them, so the reverse part lists the smaller partners in slot order:
-    deterministic, whatever the thread count.
-    """
+    """Write the rows, then (serially, deterministic) copy cross-level pairs into the bigger particle's row
+    (serial for the reason given at :func:`count_reverse_neighbors`)."""
     n = P.n_live[None]
     for i in range(n):
         visit_candidates(P, G, L, parity, i, True)
+    ti.loop_config(serialize=True)
     for i in range(n * multilevel):
         for s in range(G.row_start[i], G.row_start[i] + G.own_count[i]):
             j = L.partner[s]
             if P.level[j] < P.level[i]:
-                at = G.row_start[j] + G.own_count[j] + ti.atomic_add(G.reverse_cursor[j], 1)
-                L.partner_scratch[at] = i
-    for i in range(n * multilevel):
-        for s in range(G.row_start[i], G.row_start[i] + G.own_count[i]):
-            j = L.partner[s]
-            if P.level[j] < P.level[i]:
-                first = G.row_start[j] + G.own_count[j]
-                rank = 0
-                for t in range(first, G.row_start[j + 1]):
-                    if L.partner_scratch[t] < i:
-                        rank += 1
-                L.partner[first + rank] = i
+                L.partner[G.row_start[j] + G.own_count[j] + G.reverse_cursor[j]] = i
+                G.reverse_cursor[j] = G.reverse_cursor[j] + 1
 
 
 @ti.kernel
