@@ -177,3 +177,33 @@ def test_contact_history_survives_rebuilds(ti_arch):
     assert np.max(np.abs(c1["tangential_history"])) > 0.0  # the springs are loaded
     for key in ("position", "velocity", "angular_velocity", "normal_work_loading"):
         np.testing.assert_array_equal(p1[key][np.argsort(p1["id"])], p2[key][np.argsort(p2["id"])])
+
+
+@pytest.mark.taichi
+def test_many_small_spheres_around_one_big_one_are_all_in_its_row(ti_arch):
+    """Cross-level pairs: 200 fragment-sized spheres within reach of one big sphere must all appear
+    in the big sphere's row (200 reverse entries in one row, three grid levels).
+
+    (Session 3's parallel, atomic reverse count lost entries on lavapipe in the breakage tests'
+    fragment scenes; this scene did not reproduce that loss, so the breakage tests on vulkan
+    remain the ones that caught it.)"""
+    from breakdem.simulation import Simulation
+
+    big, small, skin = 1.0e-2, 5.0e-4, 4.0e-4
+    rng = np.random.default_rng(11)
+    direction = rng.normal(size=(200, 3))
+    direction /= np.linalg.norm(direction, axis=1)[:, None]
+    # on a shell just outside the big sphere, inside its reach r_big + r_small + skin
+    centres = direction * (big + small + 0.5 * skin)
+    sim = Simulation(arch=ti_arch, capacity=256, gravity=(0, 0, 0), skin=skin)
+    mat = sim.add_material("soft", 1000.0, 1.0e7, 0.3)
+    sim.set_contact(mat, mat, restitution=0.5)
+    big_id = sim.add_particles([[0.0, 0.0, 0.0]], big, mat)[0]
+    sim.add_particles(centres, small, mat)
+    sim.set_up()
+    assert sim.G.n_levels[None] >= 3
+    expected, _ = _brute_force_pairs(sim, skin)
+    listed = _list_pairs(sim)
+    in_big_row = {j for i, j in listed if i == big_id}
+    assert len(in_big_row) == 200
+    assert listed == expected
