@@ -77,7 +77,7 @@ def main(argv=None):
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--version", action="append", required=True, help="NAME=CHECKOUT (repeat)")
+    parser.add_argument("--version", action="append", default=[], help="NAME=CHECKOUT (repeat; two or more)")
     parser.add_argument("--cache", default="runs/ab_step_cache")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -86,12 +86,14 @@ def main(argv=None):
     if args.worker:
         worker(args.nside, args.pre, args.steps, cache)
         return
+    if len(args.version) < 2:
+        parser.error("give two or more --version NAME=CHECKOUT (the first is the base of the ratios)")
     versions = [v.split("=", 1) for v in args.version]
     results = {name: [] for name, _ in versions}
     env = dict(os.environ, BREAKDEM_CPU_THREADS=str(args.threads))
     for round_ in range(args.rounds):
         for name, checkout in versions:
-            command = [sys.executable, os.path.join(HERE, "ab_step.py"), "--worker", "--version", "x=x",
+            command = [sys.executable, os.path.join(HERE, "ab_step.py"), "--worker",
                        "--nside", str(args.nside), "--pre", str(args.pre), "--steps", str(args.steps),
                        "--cache", cache]
             out = subprocess.run(command, cwd=os.path.abspath(checkout), env=env,

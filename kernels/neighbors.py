@@ -28,8 +28,9 @@ grid, particles outside it are clamped to its boundary cells); finer levels
 are hashed.  Bucket collisions only add candidates (distance and level are
 checked), never lose one; hashed levels skip a bucket already visited.
 Particles are sorted by bucket at every rebuild (count, blocked prefix sum,
-scatter ranked by slot inside each bucket: deterministic, and no O(N) serial
-loop, see :mod:`scan`; the cross-level pass is still serial), which also moves removed particles to the end.
+scatter ranked by slot inside each bucket: deterministic, with no O(N)
+serial loop, see :mod:`scan`), which also moves removed particles to the
+end.  The cross-level pass below is still serial.
 
 **History carry-over.** Before a rebuild the list is copied to ``old_*``;
 each new slot (i, j) then looks for the partner id of j in the old row of
