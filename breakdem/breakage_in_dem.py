@@ -556,9 +556,22 @@ class DemBreakage:
 
     def reset_events(self):
         """Forget the open events and the loading work so far (e.g. after a settling phase)."""
-        if self.B is not None:
-            self.B.in_event.fill(0)
+        self.close_events()
         self.sim.reset_normal_work_loading()
+
+    def close_events(self, ids=None):
+        """Close the open stressing events of particles ``ids`` (all if None) without evaluating them."""
+        if self.B is None:
+            return
+        from breakdem.kernels.breakage import NO_EVENT
+
+        if ids is None:
+            self.B.in_event.fill(NO_EVENT)
+            return
+        state = self.B.in_event.to_numpy()
+        ids = np.asarray(ids, dtype=np.int64).ravel()
+        state[ids[(ids >= 0) & (ids < len(state))]] = NO_EVENT
+        self.B.in_event.from_numpy(state)
 
     def _mass_equivalent_radius(self, mass, material):
         density = np.array([m.density for m in self.sim._materials])[np.asarray(material)]

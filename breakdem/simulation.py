@@ -943,7 +943,15 @@ class Simulation:
         return particle_arrays(self)
 
     def reset_normal_work_loading(self, ids=None):
-        """Set ``normal_work_loading`` to 0 (of the given ids, or of all particles)."""
+        """Set ``normal_work_loading`` to 0 (of the given ids, or of all particles).
+
+        With breakage attached, the stressing events of those particles are closed too (not
+        evaluated): an open event always has W > 0, which the step's check relies on
+        (:func:`kernels.breakage.check_in_step`).
+        """
+        hook = self._breakage_hook()
+        if hook is not None:
+            hook.close_events(ids)
         a = self.P.normal_work_loading.to_numpy()
         if ids is None:
             a[:] = 0.0

@@ -413,15 +413,25 @@ def check_in_step(P: ti.template(), M: ti.template(), B: ti.template(), i, work,
     """The check of particle i inside the fused step, after its contacts of this step were evaluated
     (``work``: its ``normal_work_loading`` [J] now, ``force``: its ΣF_n [N] of this step, summed by
     the contact loops in the order of :func:`total_normal_force`).  Replacement and a due surface loss are left to
-    the host (``B.action``); a particle without a fracture energy yet (not prepared) is skipped."""
+    the host (``B.action``); a particle without a fracture energy yet (not prepared) is skipped.
+
+    The same decisions as :func:`surface_loss_due` then :func:`advance_event`, ordered so that a
+    particle that does no loading work reads almost nothing (this check runs for every particle
+    in every step): an open event always has W > 0 (W grows during it and is reset only where
+    the event closes, see :meth:`breakdem.simulation.Simulation.reset_normal_work_loading`), so
+    with W = 0 no event is open or starts, and only a pending Eq. 15 loss can be due (ΣF_n = 0).
+    """
     m = P.material[i]
-    if M.breakable[m] == 1 and P.alive[i] == 1:
+    if M.breakable[m] == 1:
         pid = P.id[i]
-        if pid < B.id_capacity and P.fracture_energy[i] > 0.0:
-            if surface_loss_due(B, pid, work, force) == 1:
-                B.action[None] = 1
-            if advance_event(P, M, B, i, pid, m, work, force) == 1:
-                B.action[None] = 1
+        if pid < B.id_capacity:
+            if work > 0.0:  # an event open or starting; a surface loss is never due with W > 0
+                if P.alive[i] == 1 and P.fracture_energy[i] > 0.0:
+                    if advance_event(P, M, B, i, pid, m, work, force) == 1:
+                        B.action[None] = 1
+            elif force == 0.0 and B.pending_surface_loss[pid] > 0.0:
+                if P.alive[i] == 1 and P.fracture_energy[i] > 0.0 and surface_loss_due(B, pid, work, force) == 1:
+                    B.action[None] = 1
 
 
 @ti.func

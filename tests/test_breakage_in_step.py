@@ -88,3 +88,26 @@ def test_stop_at_an_action_resumes_seamlessly(ti_arch):
     assert actions and actions[0] == 2          # stopped after the first step of a 299-step call
     assert float(breakage.B.pending_surface_loss.to_numpy()[:3].max()) == 0.0   # applied (no-op)
     np.testing.assert_array_equal(resumed, plain)
+
+
+def test_resetting_the_loading_work_closes_open_events(ti_arch):
+    """The step's check takes W = 0 to mean "no open event" (kernels/breakage.check_in_step), so
+    ``Simulation.reset_normal_work_loading`` must close the events of the particles it resets —
+    here in the middle of an impact — and the next loading step opens a fresh one."""
+    from breakdem.kernels.breakage import IN_EVENT, NO_EVENT
+
+    sim, breakage = scene(ti_arch, True)
+    for _ in range(400):                     # until sphere 0 (on the plane) is loading
+        breakage.step(1)
+        if breakage.B.in_event.to_numpy()[0] == IN_EVENT:
+            break
+    assert breakage.B.in_event.to_numpy()[0] == IN_EVENT
+    sim.reset_normal_work_loading([0])
+    p = sim.particles()
+    assert breakage.B.in_event.to_numpy()[0] == NO_EVENT
+    assert p["normal_work_loading"][p["id"] == 0][0] == 0.0
+    assert breakage.B.in_event.to_numpy()[1] == NO_EVENT or p["normal_work_loading"][p["id"] == 1][0] > 0.0
+    breakage.step(1)                         # still loading: W > 0 again, a fresh event is open
+    p = sim.particles()
+    assert p["normal_work_loading"][p["id"] == 0][0] > 0.0
+    assert breakage.B.in_event.to_numpy()[0] == IN_EVENT
