@@ -29,7 +29,7 @@ import json
 
 import numpy as np
 
-FORMAT = 1
+FORMAT = 2  # 2: pending_surface_loss moved from the breakage state (per id) to the particles (per slot)
 HOST_VALUES = ("fines_body_mass", "initial_mass")
 _TUPLE_FIELDS = ("progeny_ids", "velocity", "angular_velocity")
 

@@ -363,7 +363,7 @@ class Simulation:
         values = {"id": ids, "alive": 1, "material": material, "radius": radius, "mass": mass,
                   "inertia": 0.4 * mass * radius ** 2, "v": velocity, "w": angular_velocity, "force": 0.0,
                   "torque": 0.0, "normal_work_loading": 0.0, "fracture_energy": 0.0, "damage": 0.0,
-                  "generation": 0, "parent_id": -1, "family": 0, "x_build": position,
+                  "pending_surface_loss": 0.0, "generation": 0, "parent_id": -1, "family": 0, "x_build": position,
                   "overlap_step": NO_EVENT, "nonfinite_step": NO_EVENT, "outside_step": NO_EVENT}
         for name, value in values.items():
             f = getattr(P, name)

@@ -79,8 +79,7 @@ class BreakageState:
     ``will_break`` (eEk reached E; replaced at the end of loading),
     ``event_count`` (events evaluated), ``last_event_energy`` eEk and
     ``last_event_fracture_energy`` E before it [J/kg] of the last evaluated
-    event, ``pending_surface_loss`` (fraction ξ of Eq. 15 decided at an event end,
-    applied at the first check without any contact), ``surface_mass_lost`` [kg] (Eq. 15,
+    event, ``surface_mass_lost`` [kg] (Eq. 15,
     summed per particle so the total needs no float atomics),
     ``material_of_id``.  The broken list (slot, id, eEk, E, t10) is filled
     from ``replace_now`` through an integer atomic counter in a task of its
@@ -95,7 +94,7 @@ class BreakageState:
         for name in ("in_event", "will_break", "event_count", "material_of_id"):
             g.scalar(self, name, ti.i32, cap)
         for name in ("peak_force", "work_at_last_check", "surface_mass_lost", "last_event_energy",
-                     "last_event_fracture_energy", "pending_surface_loss"):
+                     "last_event_fracture_energy"):
             g.scalar(self, name, real, cap)
         g.scalar(self, "n_broken", ti.i32, ())
         g.scalar(self, "broken_slot", ti.i32, cap)
@@ -109,7 +108,7 @@ class BreakageState:
         g.finalize()
 
     names = ("in_event", "will_break", "event_count", "material_of_id", "peak_force", "work_at_last_check",
-             "surface_mass_lost", "last_event_energy", "last_event_fracture_energy", "pending_surface_loss")
+             "surface_mass_lost", "last_event_energy", "last_event_fracture_energy")
 
 
 # ---------------------------------------------------------------------------
@@ -333,13 +332,13 @@ def assign_fracture_energy(P: ti.template(), M: ti.template(), B: ti.template(),
 
 
 @ti.func
-def surface_loss_due(B: ti.template(), pid, work, force):
-    """1 if id ``pid``'s pending Eq. 15 loss is to be applied now: no open event, no loading work
+def surface_loss_due(P: ti.template(), B: ti.template(), i, pid, work, force):
+    """1 if particle i's (id ``pid``) pending Eq. 15 loss is to be applied now: no open event, no loading work
     ``work`` [J], and no contact carrying load (ΣF_n ``force`` [N] = 0: a smaller radius inside a
     loaded contact would delete its stored elastic energy and leave the last, stale, contact
     force acting for half a step)."""
     due = 0
-    if B.pending_surface_loss[pid] > 0.0 and B.in_event[pid] == NO_EVENT and work == 0.0 and force == 0.0:
+    if P.pending_surface_loss[i] > 0.0 and B.in_event[pid] == NO_EVENT and work == 0.0 and force == 0.0:
         due = 1
     return due
 
@@ -347,7 +346,7 @@ def surface_loss_due(B: ti.template(), pid, work, force):
 @ti.func
 def apply_surface_loss(P: ti.template(), B: ti.template(), i, pid):
     """Eq. 15: m ← m (1 − ξ), r ← r (1 − ξ)^(1/3), I ← 0.4 m r²; the lost mass kept per id."""
-    xi = B.pending_surface_loss[pid]
+    xi = P.pending_surface_loss[i]
     mass = P.mass[i]
     new_mass = mass * (1.0 - xi)
     radius = P.radius[i] * pow_(1.0 - xi, 1.0 / 3.0)
@@ -356,7 +355,7 @@ def apply_surface_loss(P: ti.template(), B: ti.template(), i, pid):
     P.radius[i] = radius
     # I = 0.4 m r² with m × (1 − ξ) and r² × (1 − ξ)^(2/3)
     P.inertia[i] = P.inertia[i] * (1.0 - xi) * pow_(1.0 - xi, 2.0 / 3.0)
-    B.pending_surface_loss[pid] = 0.0
+    P.pending_surface_loss[i] = 0.0
 
 
 @ti.func
@@ -400,8 +399,8 @@ def advance_event(P: ti.template(), M: ti.template(), B: ti.template(), i, pid, 
                 P.fracture_energy[i] = ti.max(E * (1.0 - D), E * 1e-30)
                 P.damage[i] = 1.0 - (1.0 - P.damage[i]) * (1.0 - D)  # accumulated
                 xi = surface_mass_loss(particle_size(P, M, i, m), energy, M.kappa[m])
-                q = B.pending_surface_loss[pid]
-                B.pending_surface_loss[pid] = 1.0 - (1.0 - q) * (1.0 - xi)
+                q = P.pending_surface_loss[i]
+                P.pending_surface_loss[i] = 1.0 - (1.0 - q) * (1.0 - xi)
                 B.event_count[pid] += 1
             P.normal_work_loading[i] = 0.0
             B.in_event[pid] = NO_EVENT
@@ -416,21 +415,23 @@ def check_in_step(P: ti.template(), M: ti.template(), B: ti.template(), i, work,
     the host (``B.action``); a particle without a fracture energy yet (not prepared) is skipped.
 
     The same decisions as :func:`surface_loss_due` then :func:`advance_event`, ordered so that a
-    particle that does no loading work reads almost nothing (this check runs for every particle
-    in every step): an open event always has W > 0 (W grows during it and is reset only where
-    the event closes, see :meth:`breakdem.simulation.Simulation.reset_normal_work_loading`), so
-    with W = 0 no event is open or starts, and only a pending Eq. 15 loss can be due (ΣF_n = 0).
+    particle doing no loading work reads only per-slot fields, in slot order (this runs for every
+    particle in every step; the per-id tables, in id order, would be read far apart).  An open
+    event always has W > 0: W grows during it and is reset only where the event closes (see
+    :meth:`breakdem.simulation.Simulation.reset_normal_work_loading`).  So with W = 0 no event is
+    open or starts, and only a pending Eq. 15 loss can be due (ΣF_n = 0).
     """
     m = P.material[i]
     if M.breakable[m] == 1:
-        pid = P.id[i]
-        if pid < B.id_capacity:
-            if work > 0.0:  # an event open or starting; a surface loss is never due with W > 0
-                if P.alive[i] == 1 and P.fracture_energy[i] > 0.0:
-                    if advance_event(P, M, B, i, pid, m, work, force) == 1:
-                        B.action[None] = 1
-            elif force == 0.0 and B.pending_surface_loss[pid] > 0.0:
-                if P.alive[i] == 1 and P.fracture_energy[i] > 0.0 and surface_loss_due(B, pid, work, force) == 1:
+        if work > 0.0:  # an event open or starting; a surface loss is never due with W > 0
+            pid = P.id[i]
+            if pid < B.id_capacity and P.alive[i] == 1 and P.fracture_energy[i] > 0.0:
+                if advance_event(P, M, B, i, pid, m, work, force) == 1:
+                    B.action[None] = 1
+        elif force == 0.0 and P.pending_surface_loss[i] > 0.0:
+            pid = P.id[i]
+            if pid < B.id_capacity and P.alive[i] == 1 and P.fracture_energy[i] > 0.0:
+                if surface_loss_due(P, B, i, pid, work, force) == 1:
                     B.action[None] = 1
 
 
@@ -485,7 +486,7 @@ def settle_actions(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.t
             pid = P.id[i]
             if pid < B.id_capacity:
                 work = P.normal_work_loading[i]
-                if surface_loss_due(B, pid, work, total_normal_force(P, G, L, S, H, i)) == 1:
+                if surface_loss_due(P, B, i, pid, work, total_normal_force(P, G, L, S, H, i)) == 1:
                     apply_surface_loss(P, B, i, pid)
     collect_broken(P, M, B)
     B.action[None] = 0
@@ -515,7 +516,7 @@ def evaluate_breakage(P: ti.template(), G: ti.template(), L: ti.template(), S: t
             work = P.normal_work_loading[i]
             # i changes only its own mass and radius here, and nothing else in this loop reads them
             force = total_normal_force(P, G, L, S, H, i)
-            if surface_loss_due(B, pid, work, force) == 1:
+            if surface_loss_due(P, B, i, pid, work, force) == 1:
                 apply_surface_loss(P, B, i, pid)
             advance_event(P, M, B, i, pid, m, work, force)
     collect_broken(P, M, B)

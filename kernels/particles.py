@@ -14,7 +14,10 @@ Positions and half-step velocities are double-buffered along a leading
 Room for the breakage state (Tavares 2022) is reserved here and initialised
 to defaults: ``fracture_energy`` [J/kg] (0 = not assigned), ``damage``
 (dimensionless, Tavares 2022 Eq. 12, 0 = intact), ``generation`` (0 = parent
-feed particle), ``parent_id`` (−1 = none) and ``family`` (an integer label).
+feed particle), ``parent_id`` (−1 = none), ``family`` (an integer label) and
+``pending_surface_loss`` (the mass fraction ξ of Eq. 15 decided at an event
+end, applied when the particle next touches nothing; per slot, so the
+breakage check of every step reads it in slot order).
 Kernels that insert fragments take a slot with :func:`allocate_particle_slot`.
 """
 
@@ -26,7 +29,8 @@ from .field_group import FieldGroup, real_type
 # overlap/nonfinite/outside_step: first step of a stability event (NO_EVENT = none)
 INT_FIELDS = ("id", "material", "generation", "parent_id", "family", "level", "bucket", "overlap_step",
               "nonfinite_step", "outside_step")
-REAL_FIELDS = ("radius", "mass", "inertia", "normal_work_loading", "fracture_energy", "damage")
+REAL_FIELDS = ("radius", "mass", "inertia", "normal_work_loading", "fracture_energy", "damage",
+               "pending_surface_loss")
 VECTOR_FIELDS = ("v", "w", "force", "torque")
 PARITY_FIELDS = ("x", "vh", "wh")
 

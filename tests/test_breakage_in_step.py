@@ -75,7 +75,7 @@ def test_stop_at_an_action_resumes_seamlessly(ti_arch):
     plain = trajectory(sim, sim.step)
     sim, breakage = scene(ti_arch, True)
     breakage.step(1)
-    breakage.B.pending_surface_loss.fill(1e-300)
+    sim.P.pending_surface_loss.fill(1e-300)
     actions = []
     original = breakage.on_action
 
@@ -86,7 +86,7 @@ def test_stop_at_an_action_resumes_seamlessly(ti_arch):
     breakage.on_action = on_action
     resumed = trajectory(sim, breakage.step, chunks=(299,) + (300,) * 4)
     assert actions and actions[0] == 2          # stopped after the first step of a 299-step call
-    assert float(breakage.B.pending_surface_loss.to_numpy()[:3].max()) == 0.0   # applied (no-op)
+    assert float(sim.P.pending_surface_loss.to_numpy()[:3].max()) == 0.0   # applied (no-op)
     np.testing.assert_array_equal(resumed, plain)
 
 
