@@ -4,8 +4,9 @@ What changes during a run with breakage, besides the engine's own fields:
 
 - the per-id event state ``B`` (a :class:`breakdem.kernels.breakage.BreakageState`:
   open events, peak forces, loading work at the last check, event counts,
-  pending surface losses, surface mass lost per id, the broken list and its
-  counters), every field at its allocated id capacity;
+  surface mass lost per id, the broken list and its counters), every field at
+  its allocated id capacity (the pending Eq. 15 losses are per particle, in
+  the engine's state: ``P.pending_surface_loss``);
 - host values: the event log (``BreakageEvent`` records), the unresolved
   fines per size class (``FinesAccumulator.masses`` on its sieve series),
   ``fines_body_mass`` [kg], ``initial_mass`` [kg].
