@@ -169,7 +169,11 @@ def skipped_damage_bound(min_event_energy, fracture_energy, gamma):
 class BreakageEvent:
     """One body-breakage event (SI): time [s], parent id, diameter [m], mass [kg],
     eEk and E [J/kg], t10 (fraction, Eq. 21), progeny count, fines mass [kg],
-    generation of the parent, material id, family t10 (the grid value used)."""
+    generation of the parent, material id, family t10 (the grid value used), and
+    ``elastic_energy_released`` [J]: the elastic energy the parent's contacts stored when it
+    was replaced (its fragments start unloaded, so this energy leaves the mechanical balance
+    there: the energy the fracture consumed; a contact between two parents replaced at the
+    same step counts half to each)."""
 
     time: float
     particle_id: int
@@ -189,6 +193,7 @@ class BreakageEvent:
     angular_velocity: tuple = (0.0, 0.0, 0.0)
     kinetic_energy_before: float = 0.0           # [J] parent; after: fragments + fines at v
     kinetic_energy_after: float = 0.0
+    elastic_energy_released: float = 0.0
 
 
 @dataclass
@@ -461,6 +466,7 @@ class DemBreakage:
         t10 = B.broken_t10.to_numpy()[:count]
         ids = P.id.to_numpy()[slots].astype(np.int64)
         order = np.argsort(ids, kind="stable")
+        released = self._elastic_energy_of_contacts(slots)
         x = P.x.to_numpy()[sim._parity]
         v, w = P.v.to_numpy(), P.w.to_numpy()
         mass = P.mass.to_numpy()
@@ -535,7 +541,7 @@ class DemBreakage:
                 parent_id=int(own_parent[i]),
                 progeny_ids=tuple(int(j) for j in fragment_ids), velocity=tuple(v[i].tolist()),
                 angular_velocity=tuple(w[i].tolist()), kinetic_energy_before=kin.kinetic_energy_before,
-                kinetic_energy_after=kin.kinetic_energy_after))
+                kinetic_energy_after=kin.kinetic_energy_after, elastic_energy_released=float(released[k])))
         if total:
             # fragments can also overlap a former sibling of their parent (under its ratchet):
             # δ0 = the engine's δ for every overlap of the new ids, so none starts loaded
@@ -572,6 +578,31 @@ class DemBreakage:
         ids = np.asarray(ids, dtype=np.int64).ravel()
         state[ids[(ids >= 0) & (ids < len(state))]] = NO_EVENT
         self.B.in_event.from_numpy(state)
+
+    def _elastic_energy_of_contacts(self, slots):
+        """Elastic energy [J] stored in the contacts of each particle slot in ``slots`` (normal and
+        tangential, as ``Simulation.energy``); a contact between two of them counts half to each."""
+        from breakdem.engine_views import contact_elastic_energies
+
+        slots = np.asarray(slots, dtype=np.int64)
+        out = np.zeros(len(slots))
+        if self.sim._dirty or not len(slots):
+            return out
+        contacts, normal, tangential = contact_elastic_energies(self.sim)
+        energy = normal + tangential
+        i, j = np.asarray(contacts["i"], dtype=np.int64), np.asarray(contacts["j"], dtype=np.int64)
+        in_i, in_j = np.isin(i, slots), np.isin(j, slots) & (j >= 0)
+        share = np.where(in_i & in_j, 0.5, 1.0) * energy
+        where = {int(s): k for k, s in enumerate(slots)}
+        for side, mask in ((i, in_i), (j, in_j)):
+            for slot, e in zip(side[mask].tolist(), share[mask].tolist()):
+                out[where[slot]] += e
+        return out
+
+    def elastic_energy_released(self):
+        """Elastic energy [J] removed with the replaced parents' contacts so far (sum over the
+        event log's ``elastic_energy_released``)."""
+        return math.fsum(e.elastic_energy_released for e in self.event_log)
 
     def _mass_equivalent_radius(self, mass, material):
         density = np.array([m.density for m in self.sim._materials])[np.asarray(material)]

@@ -128,31 +128,45 @@ def energies(sim):
            "gravitational_potential": float(np.sum((-m * (x @ sim.gravity))[alive]))}
     elastic_n = elastic_t = 0.0
     if not sim._dirty and n:
-        c = contact_arrays(sim)
-        Y = sim._host_tables["youngs_modulus_eff"]
-        Gs = sim._host_tables["shear_modulus_eff"]
-        r = P.radius.to_numpy()[:n]
-        mat = P.material.to_numpy()[:n]
-        is_wall = c["j"] < 0
-        _, _, _, wmat = _wall_geometry(sim)
-        wall_index = np.where(is_wall, -1 - c["j"], 0)
-        # a scene without walls has an empty wall table: nothing to look up
-        wall_material = wmat[wall_index] if len(wmat) else np.zeros_like(wall_index)
-        mj = np.where(is_wall, wall_material, mat[np.where(is_wall, 0, c["j"])])
-        rj = np.where(is_wall, np.inf, r[np.where(is_wall, 0, c["j"])])
-        ri = r[c["i"]]
-        R = np.where(is_wall, ri, ri * np.where(is_wall, 1.0, rj) / (ri + np.where(is_wall, 1.0, rj)))
-        from breakdem.mesh_bodies import wall_effective_radius  # R* of sphere surfaces
-        R = np.where(is_wall, wall_effective_radius(sim, -1 - c["j"], ri), R)
-        y = Y[mat[c["i"]], mj]
-        delta = c["overlap"]  # δ_eff: a sibling pair stores energy only beyond its δ0
-        elastic_n = float(np.sum(8.0 / 15.0 * y * np.sqrt(R) * delta ** 2.5))
-        kt = 8.0 * Gs[mat[c["i"]], mj] * np.sqrt(R * delta)
-        # the elastic part of F_t is −k_t ξ: the spring stores ½ k_t |ξ|²
-        xi = c["tangential_history"]
-        elastic_t = float(np.sum(0.5 * kt * np.sum(xi * xi, axis=1)))
+        _, normal, tangential = contact_elastic_energies(sim)
+        elastic_n, elastic_t = float(np.sum(normal)), float(np.sum(tangential))
     out["elastic_normal"] = elastic_n
     out["elastic_tangential"] = elastic_t
     out["total"] = sum(out.values())
     return out
+
+
+def contact_elastic_energies(sim):
+    """``(contacts, normal, tangential)``: :func:`contact_arrays` and the elastic energy [J] each
+    contact stores, normal 8/15 Y* √R* δ_eff^(5/2) and tangential ½ k_t |ξ|² (a synchronised
+    state: not while a set-up is pending)."""
+    P = sim.P
+    n, _ = _live(sim)
+    c = contact_arrays(sim)
+    if not n or not len(c["i"]):
+        empty = np.zeros(len(c["i"]))
+        return c, empty, empty
+    Y = sim._host_tables["youngs_modulus_eff"]
+    Gs = sim._host_tables["shear_modulus_eff"]
+    r = P.radius.to_numpy()[:n]
+    mat = P.material.to_numpy()[:n]
+    is_wall = c["j"] < 0
+    _, _, _, wmat = _wall_geometry(sim)
+    wall_index = np.where(is_wall, -1 - c["j"], 0)
+    # a scene without walls has an empty wall table: nothing to look up
+    wall_material = wmat[wall_index] if len(wmat) else np.zeros_like(wall_index)
+    mj = np.where(is_wall, wall_material, mat[np.where(is_wall, 0, c["j"])])
+    rj = np.where(is_wall, np.inf, r[np.where(is_wall, 0, c["j"])])
+    ri = r[c["i"]]
+    R = np.where(is_wall, ri, ri * np.where(is_wall, 1.0, rj) / (ri + np.where(is_wall, 1.0, rj)))
+    from breakdem.mesh_bodies import wall_effective_radius  # R* of sphere surfaces
+    R = np.where(is_wall, wall_effective_radius(sim, -1 - c["j"], ri), R)
+    y = Y[mat[c["i"]], mj]
+    delta = c["overlap"]  # δ_eff: a sibling pair stores energy only beyond its δ0
+    normal = 8.0 / 15.0 * y * np.sqrt(R) * delta ** 2.5
+    kt = 8.0 * Gs[mat[c["i"]], mj] * np.sqrt(R * delta)
+    # the elastic part of F_t is −k_t ξ: the spring stores ½ k_t |ξ|²
+    xi = c["tangential_history"]
+    tangential = 0.5 * kt * np.sum(xi * xi, axis=1)
+    return c, normal, tangential
 

@@ -195,6 +195,8 @@ class Runner:
             self.output.record_mass(sim.time, math.fsum(masses), breakage.fines.total_mass,
                                     math.fsum(breakage.surface_mass_lost().values()))
         energy = sim.energy()
+        if breakage is not None:   # outside "total": the energy the fractures consumed so far
+            energy = dict(energy, released_at_replacement=breakage.elastic_energy_released())
         if self.built.striker_handle is not None:
             body = sim.body(self.built.striker_handle)
             v = body["velocity"]

@@ -422,3 +422,38 @@ def test_mass_is_conserved_through_thousands_of_breakage_events(ti_arch):
     assert len(breakage.event_log) > 2000
     # by the third generation every fragment is finer than d_min: the mass is all in the fines
     assert breakage.fines.total_mass > 0.9 * breakage.initial_mass
+
+
+def test_elastic_energy_released_at_replacement_is_logged(ti_arch):
+    """In fracture mode a parent is replaced while its contact with the plane is loaded; the
+    fragments start unloaded, so the stored elastic energy drops by what the event log records
+    (``elastic_energy_released``), to round-off; the energy table reports the running sum."""
+    material = granulite(sigma=0.2)
+    ek = 4.0 * median_energy(material)     # all break, on their first impact
+    sim, breakage, _ = impact_scene(material, [ek] * 3, settings(min_resolved_diameter=0.3 * RADIUS,
+                                                                 replace_at="fracture", interval=1))
+    elastic = lambda: (lambda e: e["elastic_normal"] + e["elastic_tangential"])(sim.energy())
+    drops = []
+    original = breakage._replace
+
+    def replace(count):
+        before = elastic()
+        original(count)
+        sim.set_up()                         # the fragments' contacts, shielded by the ratchet
+        drops.append((before, elastic(), breakage.event_log[-count:]))
+
+    breakage._replace = replace
+    for _ in range(400):
+        breakage.step(1)
+        if len(breakage.event_log) == 3:
+            break
+    assert len(breakage.event_log) == 3 and drops
+    for before, after, events in drops:
+        released = math.fsum(e.elastic_energy_released for e in events)
+        assert released > 0.0
+        # the parents' contacts with the plane held all the stored energy (the spheres are apart)
+        assert before - after == pytest.approx(released, rel=1e-9, abs=1e-12 * before)
+        # ≈ what the fracture took: a fraction of the impact energy m eEk, not more
+        assert released < math.fsum(e.energy * e.mass for e in events)
+    assert breakage.elastic_energy_released() == pytest.approx(
+        math.fsum(e.elastic_energy_released for e in breakage.event_log), rel=1e-15)

@@ -9,7 +9,9 @@ rows later than the checkpoint it restarts from.
 Tables of a run (column names carry units):
 
 - ``striker.csv``: time_s, position_z_m, velocity_z_m_s, force_z_N
-- ``energy.csv``: time_s and one column per energy term [J]
+- ``energy.csv``: time_s and one column per energy term [J] (``Simulation.energy``; with
+  breakage also ``released_at_replacement_J``, the elastic energy of the replaced parents'
+  contacts so far, not part of ``total_J``)
 - ``size_distribution.csv``: time_s, then the cumulative mass fraction
   passing each sieve (``passing_<size>_mm``)
 - ``mass.csv``: time_s, resolved_mass_kg (live particles), body_fines_mass_kg
