@@ -562,8 +562,7 @@ class DemBreakage:
 
     def reset_events(self):
         """Forget the open events and the loading work so far (e.g. after a settling phase)."""
-        self.close_events()
-        self.sim.reset_normal_work_loading()
+        self.sim.reset_normal_work_loading()   # closes the events too (this object is its hook)
 
     def close_events(self, ids=None):
         """Close the open stressing events of particles ``ids`` (all if None) without evaluating them."""
@@ -593,10 +592,9 @@ class DemBreakage:
         i, j = np.asarray(contacts["i"], dtype=np.int64), np.asarray(contacts["j"], dtype=np.int64)
         in_i, in_j = np.isin(i, slots), np.isin(j, slots) & (j >= 0)
         share = np.where(in_i & in_j, 0.5, 1.0) * energy
-        where = {int(s): k for k, s in enumerate(slots)}
+        order = np.argsort(slots)
         for side, mask in ((i, in_i), (j, in_j)):
-            for slot, e in zip(side[mask].tolist(), share[mask].tolist()):
-                out[where[slot]] += e
+            np.add.at(out, order[np.searchsorted(slots[order], side[mask])], share[mask])
         return out
 
     def elastic_energy_released(self):

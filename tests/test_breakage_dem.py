@@ -455,5 +455,6 @@ def test_elastic_energy_released_at_replacement_is_logged(ti_arch):
         assert before - after == pytest.approx(released, rel=1e-9, abs=1e-12 * before)
         # ≈ what the fracture took: a fraction of the impact energy m eEk, not more
         assert released < math.fsum(e.energy * e.mass for e in events)
+    # the running sum (the energy table's column) is the sum of the measured drops
     assert breakage.elastic_energy_released() == pytest.approx(
-        math.fsum(e.elastic_energy_released for e in breakage.event_log), rel=1e-15)
+        math.fsum(before - after for before, after, _ in drops), rel=1e-9)
