@@ -21,16 +21,36 @@ from breakdem import backend
 backend.init("cpu", "f64")
 import bench_settle as bs
 from breakdem.kernels.pair_contacts import pair_contact_forces
+from breakdem.kernels.pair_blocks import BLOCK_WORKERS, ITERATIONS_PER_WORKER, block_count
 from breakdem.kernels.wall_contacts import wall_contact_forces
 from breakdem.kernels.integrate import finish_kick, kick_and_drift
 from breakdem.kernels import step as ks
 
+@ti.func
+def pair_part(P: ti.template(), G: ti.template(), L: ti.template(), T: ti.template(), C: ti.template(), i, parity, uh):
+    f, t, r, w, _ = pair_contact_forces(P, G, L, T, C, i, parity, uh)
+    P.force[i] = f
+    P.torque[i] = t
+
+
 @ti.kernel
 def k_pair(P: ti.template(), G: ti.template(), L: ti.template(), T: ti.template(), C: ti.template(), parity: ti.i32, uh: ti.i32):
-    for i in range(P.n_live[None]):
-        f, t, r, w, _ = pair_contact_forces(P, G, L, T, C, i, parity, uh)
-        P.force[i] = f
-        P.torque[i] = t
+    # the step's loop structure (kernels/step.py, kernels/pair_blocks.py): blocks of one slot in
+    # parallel, or blocks of rows claimed from the counter and evaluated serially
+    n = P.n_live[None]
+    size = ti.max(1, G.pair_block_size[None])
+    single = ti.select(size == 1, n, 0)
+    for i in range(single):
+        pair_part(P, G, L, T, C, i, parity, uh)
+    count = ti.select(size == 1, 0, block_count(n, size))
+    G.next_block[None] = 0
+    for k in range(BLOCK_WORKERS * ITERATIONS_PER_WORKER):
+        if k % ITERATIONS_PER_WORKER == 0:
+            block = ti.atomic_add(G.next_block[None], 1)
+            while block < count:
+                for i in range(block * size, ti.min(block * size + size, n)):
+                    pair_part(P, G, L, T, C, i, parity, uh)
+                block = ti.atomic_add(G.next_block[None], 1)
 
 @ti.kernel
 def k_wall(P: ti.template(), S: ti.template(), H: ti.template(), T: ti.template(), C: ti.template(), parity: ti.i32, uh: ti.i32, M: ti.template()):

@@ -38,7 +38,8 @@ import numpy as np
 CONTAINERS = ("P", "G", "L", "S", "H", "T", "C")
 HOST_SCALARS = ("time", "step_count", "rebuild_count", "_parity", "_dt", "rayleigh_time", "skin_in_use",
                 "_n_levels", "_dirty", "sibling_overlaps_applied", "sibling_overlaps_dropped")
-FORMAT = 2  # 2: pending_surface_loss moved from the breakage state (per id) to the particles (per slot)
+FORMAT = 3  # 2: pending_surface_loss moved from the breakage state (per id) to the particles (per slot)
+#            3: pair roles and mirror slots (L.role, L.mirror, G.pair_blocks: kernels/pair_blocks.py)
 
 
 def _scene_signature(sim) -> dict:

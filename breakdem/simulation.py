@@ -114,13 +114,17 @@ class Simulation:
     for a user dt in Rayleigh times (0.3), ``domain`` optional
     ((lower), (upper)) box a particle must not leave, ``normal_force_clip``
     clip attractive normal forces, ``check_interval`` steps between
-    stability checks.
+    stability checks, ``pair_blocks`` the number K of slot blocks whose
+    pairs are evaluated once (:mod:`kernels.pair_blocks`; default 16 on
+    ``cpu``, 0 elsewhere: every pair evaluated from both sides, all
+    particles in parallel; results depend on K in the last digits only,
+    never on the thread count).
     """
 
     def __init__(self, arch="cpu", precision="f64", gravity=(0.0, 0.0, -9.81), capacity=1000, dt=None,
                  dt_safety=0.2, seed=0, *, skin=None, max_overlap_fraction=0.1, max_dt_fraction=0.3,
                  domain=None, normal_force_clip=False, check_interval=1000, list_capacity_per_particle=16,
-                 max_walls=8):
+                 max_walls=8, pair_blocks=None):
         self._ti = backend.init(arch, precision)
         from breakdem.kernels.bodies import WallSet
         from breakdem.kernels.contact_table import ContactTable
@@ -133,6 +137,13 @@ class Simulation:
         if not (0.0 < max_overlap_fraction < 1.0):
             raise ValueError(f"max_overlap_fraction must lie in (0, 1), got {max_overlap_fraction!r}")
         self.arch, self.precision, self.seed = arch, precision, seed
+        if pair_blocks is None:
+            from breakdem.kernels.pair_blocks import DEFAULT_CPU_BLOCKS
+
+            pair_blocks = DEFAULT_CPU_BLOCKS if arch == "cpu" else 0
+        if isinstance(pair_blocks, bool) or not isinstance(pair_blocks, (int, np.integer)) or pair_blocks < 0:
+            raise ValueError(f"pair_blocks must be an integer >= 0 (0: one block per particle), got {pair_blocks!r}")
+        self.pair_blocks = int(pair_blocks)
         self.gravity = _vec3(gravity, "gravity")
         self._dt_safety = float(dt_safety)
         self.max_dt_fraction = float(max_dt_fraction)
@@ -200,8 +211,8 @@ class Simulation:
             copy_into(oP, P, oP.state_names)
             for name in ("n_live", "next_id", "overflow"):
                 getattr(P, name)[None] = getattr(oP, name)[None]
-            copy_into(oG, G, ("row_start", "old_row_start", "own_count", "reverse_count"))
-            for name in ("old_n_live", "built_n_live", "total_entries"):
+            copy_into(oG, G, ("row_start", "old_row_start", "own_count", "reverse_count", "evaluated_end"))
+            for name in ("old_n_live", "built_n_live", "total_entries", "pair_blocks", "pair_block_size"):
                 getattr(G, name)[None] = getattr(oG, name)[None]
             copy_into(oH, H, ("xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force"))
             L = oL
@@ -760,9 +771,11 @@ class Simulation:
 
     def _rebuild(self):
         from breakdem.kernels import neighbors as nb
+        from breakdem.kernels.pair_blocks import assign_pair_roles, mirror_pair_history, order_rows_by_role
         from breakdem.kernels.wall_contacts import mark_far_walls, sort_wall_history
 
         P, G, parity = self.P, self.G, self._parity
+        mirror_pair_history(G, self.L)  # both slots of every pair as the owner left them
         nb.snapshot_history(P, G, self.L)
         nb.bin_particles_by_bucket(P, G, parity)
         n_before = P.n_live[None]
@@ -783,7 +796,10 @@ class Simulation:
             nb.count_reverse_neighbors(P, G, self.L)
             self._ensure_list_capacity(G.total_entries[None])
         nb.fill_neighbors(P, G, self.L, parity, multilevel)
+        G.pair_blocks[None] = self.pair_blocks
+        order_rows_by_role(P, G, self.L)
         nb.carry_over_history(P, G, self.L, parity)
+        assign_pair_roles(P, G, self.L)
         self._apply_sibling_overlaps()
         mark_far_walls(P, self.S, self.H, G, parity)
         self.C.rebuild_needed[None] = 0
@@ -885,8 +901,12 @@ class Simulation:
         self.step(max(1, int(round(float(duration) / self._dt))))
 
     def _raise_on_events(self, step_now):
+        from breakdem.kernels.pair_blocks import mirror_pair_history
         from breakdem.kernels.run_control import NO_EVENT
 
+        # the step updates a pair's history in its owner slot only: make both slots agree before the
+        # host (or an error's reader) can look (kernels/pair_blocks.py)
+        mirror_pair_history(self.G, self.L)
         C = self.C
         from breakdem.mesh_bodies import check_mesh_overflow
         check_mesh_overflow(self)

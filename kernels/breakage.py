@@ -410,8 +410,9 @@ def advance_event(P: ti.template(), M: ti.template(), B: ti.template(), i, pid, 
 @ti.func
 def check_in_step(P: ti.template(), M: ti.template(), B: ti.template(), i, work, force):
     """The check of particle i inside the fused step, after its contacts of this step were evaluated
-    (``work``: its ``normal_work_loading`` [J] now, ``force``: its ΣF_n [N] of this step, summed by
-    the contact loops in the order of :func:`total_normal_force`).  Replacement and a due surface loss are left to
+    (``work``: its ``normal_work_loading`` [J] now, ``force``: its ΣF_n [N] of this step, the terms
+    of :func:`total_normal_force`, the pair part summed in the order of :mod:`pair_blocks`: the
+    check compares it with 0 and with the event's own peak, both from this sum).  Replacement and a due surface loss are left to
     the host (``B.action``); a particle without a fracture energy yet (not prepared) is skipped.
 
     The same decisions as :func:`surface_loss_due` then :func:`advance_event`, ordered so that a

@@ -23,8 +23,10 @@ def contact_response(T: ti.template(), C: ti.template(), material_i, material_j,
     e_n × (c_i ω_i + c_j ω_j) [m/s], ``relative_angular_velocity`` ω_i − ω_j
     [rad/s], contact radius c_i = r_i − δ/2 [m], tangential history ξ [m].
 
-    Returns ``(F_n, F_t, ξ_new, τ_i)``: signed normal force [N] (along e_n),
-    tangential force vector on i [N], new history, torque on i [N m].
+    Returns ``(F_n, F_t, ξ_new, τ_i, M_r)``: signed normal force [N] (along
+    e_n), tangential force vector on i [N], new history, torque on i [N m]
+    and its rolling-resistance part M_r [N m] (j's torque is
+    −c_j e_n × F_t − M_r: :mod:`pair_contacts`).
     """
     Y = T.youngs_modulus_eff[material_i, material_j]
     G = T.shear_modulus_eff[material_i, material_j]
@@ -41,9 +43,10 @@ def contact_response(T: ti.template(), C: ti.template(), material_i, material_j,
         history, tangential_velocity, normal, C.dt[None], tangential_stiffness,
         viscous_damping_coefficient(beta, tangential_stiffness, m_eff),
         T.friction[material_i, material_j], normal_force)
-    torque = -contact_radius_i * normal.cross(tangential_force) + rolling_resistance_torque(
-        T.rolling_friction[material_i, material_j], R_eff, normal_force, relative_angular_velocity)
-    return normal_force, tangential_force, history_new, torque
+    rolling = rolling_resistance_torque(T.rolling_friction[material_i, material_j], R_eff, normal_force,
+                                        relative_angular_velocity)
+    torque = -contact_radius_i * normal.cross(tangential_force) + rolling
+    return normal_force, tangential_force, history_new, torque, rolling
 
 
 @ti.func

@@ -3,7 +3,9 @@
 **List.** Every particle i has a row of candidate partners j with
 |x_i − x_j| < r_i + r_j + skin (a *full* list: the pair appears in both
 rows, so forces are gathered per particle without atomics, see
-:mod:`pair_contacts`).  Rows are stored CSR-style (``row_start``), and the
+:mod:`pair_contacts`; which of the two rows evaluates a pair is set at the
+rebuild by :mod:`pair_blocks`, which also puts the row's evaluated
+partners first).  Rows are stored CSR-style (``row_start``), and the
 contact history (tangential displacement ξ, previous overlap and normal
 force, loading work) lives in flat arrays indexed by list slot.  The list
 stays valid until some particle has moved more than skin/2 from where it was
@@ -60,6 +62,7 @@ class NeighborGrid:
         g.scalar(self, "row_start", ti.i32, cap + 1)
         g.scalar(self, "old_row_start", ti.i32, cap + 1)
         g.scalar(self, "own_count", ti.i32, cap)
+        g.scalar(self, "evaluated_end", ti.i32, cap)  # end of the slots the row's particle evaluates
         g.scalar(self, "reverse_count", ti.i32, cap)
         g.scalar(self, "reverse_cursor", ti.i32, cap)
         g.scalar(self, "order", ti.i32, cap)
@@ -80,6 +83,9 @@ class NeighborGrid:
         g.scalar(self, "old_n_live", ti.i32, ())
         g.scalar(self, "built_n_live", ti.i32, ())  # live count when the list was built
         g.scalar(self, "total_entries", ti.i32, ())
+        g.scalar(self, "pair_blocks", ti.i32, ())      # K of kernels/pair_blocks.py (0: one block per slot)
+        g.scalar(self, "pair_block_size", ti.i32, ())  # B of the last rebuild
+        g.scalar(self, "next_block", ti.i32, ())       # the step's block counter (kernels/pair_blocks.py)
         g.finalize()
 
 
@@ -99,6 +105,8 @@ class NeighborSlots:
         g.scalar(self, "work", real, n)               # normal loading work of the contact [J]
         g.scalar(self, "initial_overlap", real, n)    # sibling δ0 of the pair [m] (0: an ordinary pair)
         g.vector(self, "tangential_force", real, n)   # last F_t on the row's particle [N]
+        g.scalar(self, "role", ti.i32, n)             # who evaluates the pair (kernels/pair_blocks.py)
+        g.scalar(self, "mirror", ti.i32, n)           # slot of the same pair in the partner's row
         g.scalar(self, "old_partner_id", ti.i32, n)
         g.vector(self, "old_xi", real, n)
         g.scalar(self, "old_delta_prev", real, n)

@@ -1,13 +1,16 @@
 """Particle–particle contacts, gathered per particle over its neighbour row.
 
-Every pair sits in both rows of the full list and is evaluated from both
-sides: particle i sums the forces on itself only, in the fixed order of its
-row.  This costs two evaluations per pair but needs no float atomics, so a
-CPU run is bit-for-bit reproducible whatever the thread count and
-scheduling, and the same code runs on GPUs.  The two sides compute exactly
-negated quantities (IEEE subtraction and the cross product are
-antisymmetric), so Newton's third law holds to rounding and both slots
-carry the same history.
+Every pair sits in both rows of the full list.  Which row evaluates it is
+its slot's role (:mod:`pair_blocks`): an ``OWNER`` slot evaluates the pair
+and adds the reaction to the partner's ``P.pair_reaction``, a ``SKIP`` slot
+leaves it to its owner, a ``BOTH`` slot evaluates it for its own particle
+(the pair's other slot does the same).  Particle i starts from its reaction
+sum and adds its own row in row order.  No float atomics: a CPU run is
+bit-for-bit reproducible whatever the thread count and scheduling.  The
+two sides of a pair compute exactly negated quantities (IEEE subtraction
+and the cross product are antisymmetric), so a reaction is the partner's
+own evaluation, Newton's third law holds, and both slots of a ``BOTH``
+pair carry the same history (ξ and F_t negated).
 
 **Sibling pairs (the δ0 ratchet).**  Fragments of one broken particle are
 created overlapping (``breakdem.breakage.placement``).  A slot's
@@ -29,6 +32,8 @@ With δ0 = 0, δ − δ0 = δ exactly: ordinary contacts are unchanged bit for b
 import taichi as ti
 
 from .contact_response import contact_response, loading_work_increment
+from .pair_blocks import OWNER
+from .particles import REACTION_SIZE
 
 
 @ti.func
@@ -39,8 +44,12 @@ def pair_contact_forces(P: ti.template(), G: ti.template(), L: ti.template(), T:
     Returns ``(force, torque, max_overlap_ratio, loading_work, normal_force_sum)``:
     the sums over i's contacts [N, N m], the largest δ_eff / min(r_i, r_j),
     i's share of the normal loading work done in this step [J] and
-    Σ max(F_n, 0) over its contacts [N] (in row order; read by the breakage
-    check, compiled out where nothing uses it).
+    Σ max(F_n, 0) over its contacts [N] (read by the breakage check,
+    compiled out where nothing uses it): i's reaction sum (zeroed here),
+    then its row in row order.  Must run in the order of
+    :mod:`pair_blocks` (the rows of a block serially, in slot order: the
+    reactions of i's pairs owned by earlier rows are then complete); writes
+    the reaction sums of the partners of i's ``OWNER`` slots.
     """
     xi = P.x[parity, i]
     vi = P.vh[parity, i]
@@ -48,12 +57,16 @@ def pair_contact_forces(P: ti.template(), G: ti.template(), L: ti.template(), T:
     ri = P.radius[i]
     mi = P.mass[i]
     mat_i = P.material[i]
-    force = ti.Vector([0.0, 0.0, 0.0])
-    torque = ti.Vector([0.0, 0.0, 0.0])
-    max_ratio = 0.0
-    work_share = 0.0
-    normal_sum = 0.0
-    for s in range(G.row_start[i], G.row_start[i + 1]):
+    reaction = P.pair_reaction[i]
+    P.pair_reaction[i] = ti.Vector([0.0] * REACTION_SIZE)
+    force = ti.Vector([reaction[0], reaction[1], reaction[2]])
+    torque = ti.Vector([reaction[3], reaction[4], reaction[5]])
+    max_ratio = reaction[6]
+    work_share = reaction[7]
+    normal_sum = reaction[8]
+    # the row's skipped slots (SKIP, after evaluated_end) are evaluated by their owner (pair_blocks)
+    for s in range(G.row_start[i], G.evaluated_end[i]):
+        role = L.role[s]
         j = L.partner[s]
         d = xi - P.x[parity, j]
         rj = P.radius[j]
@@ -73,13 +86,17 @@ def pair_contact_forces(P: ti.template(), G: ti.template(), L: ti.template(), T:
                 c_i = ri - 0.5 * overlap
                 c_j = rj - 0.5 * overlap
                 wj = P.wh[parity, j]
-                fn, ft, hist, tq = contact_response(T, C, mat_i, mat_j, R_eff, m_eff, effective, normal,
-                                                    vi - P.vh[parity, j], normal.cross(c_i * wi + c_j * wj),
-                                                    wi - wj, c_i, L.xi[s])
-                force += fn * normal + ft
+                fn, ft, hist, tq, rolling = contact_response(T, C, mat_i, mat_j, R_eff, m_eff, effective, normal,
+                                                             vi - P.vh[parity, j],
+                                                             normal.cross(c_i * wi + c_j * wj), wi - wj, c_i,
+                                                             L.xi[s])
+                f_ij = fn * normal + ft
+                ratio = effective / ti.min(ri, rj)
+                force += f_ij
                 torque += tq
                 normal_sum += ti.max(fn, 0.0)
-                max_ratio = ti.max(max_ratio, effective / ti.min(ri, rj))
+                max_ratio = ti.max(max_ratio, ratio)
+                dW = 0.0
                 if update_history == 1:
                     dW = loading_work_increment(effective, L.delta_prev[s], fn, L.normal_force_prev[s])
                     L.work[s] += dW
@@ -88,6 +105,14 @@ def pair_contact_forces(P: ti.template(), G: ti.template(), L: ti.template(), T:
                     L.delta_prev[s] = effective
                     L.normal_force_prev[s] = fn
                     L.tangential_force[s] = ft
+                if role == OWNER:
+                    # j's own evaluation, exactly: e_n, F_t and M_r change sign, c_j replaces c_i
+                    torque_j = -c_j * normal.cross(ft) - rolling
+                    r = P.pair_reaction[j]
+                    P.pair_reaction[j] = ti.Vector([
+                        r[0] - f_ij[0], r[1] - f_ij[1], r[2] - f_ij[2],
+                        r[3] + torque_j[0], r[4] + torque_j[1], r[5] + torque_j[2],
+                        ti.max(r[6], ratio), r[7] + T.energy_share[mat_j, mat_i] * dW, r[8] + ti.max(fn, 0.0)])
             elif update_history == 1 and L.delta_prev[s] != 0.0:
                 # a sibling pair's effective contact ended: its law history restarts from zero
                 L.xi[s] = ti.Vector([0.0, 0.0, 0.0])

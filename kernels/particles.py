@@ -32,6 +32,7 @@ INT_FIELDS = ("id", "material", "generation", "parent_id", "family", "level", "b
 REAL_FIELDS = ("radius", "mass", "inertia", "normal_work_loading", "fracture_energy", "damage",
                "pending_surface_loss")
 VECTOR_FIELDS = ("v", "w", "force", "torque")
+REACTION_SIZE = 9  # components of pair_reaction (kernels/pair_contacts.py)
 PARITY_FIELDS = ("x", "vh", "wh")
 
 
@@ -55,6 +56,9 @@ class ParticleState:
         g.scalar(self, "alive", ti.i32, cap)
         g.vector(self, "x_build", real, cap)      # position at the last rebuild
         g.scalar(self, "max_overlap_ratio", real, cap)  # largest δ / r_min over its contacts (last step)
+        # reactions of the pairs another row evaluated in this step (kernels/pair_blocks.py): force [N],
+        # torque [N m], max δ_eff/r_min, loading-work share [J], Σ max(F_n, 0) [N]; 0 between launches
+        g.vector(self, "pair_reaction", real, cap, n=REACTION_SIZE)
         # scratch buffers for the sort permutation, one per permuted field
         for name in INT_FIELDS:
             g.scalar(self, "scratch_" + name, ti.i32, cap)

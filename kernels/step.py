@@ -17,6 +17,9 @@ SETUP and FINISH store ``force``, ``torque``, ``max_overlap_ratio`` and
 (FINISH) ``v``, ``w``; CONTINUE keeps them in registers (nothing reads them
 before the next FINISH), see :mod:`kernels.integrate`; with breakage on,
 force, torque and the ratio are stored in every step (``has_breakage``).
+
+The particle loop visits the slots in blocks whose rows run serially, so
+that a pair inside a block is evaluated once (:mod:`kernels.pair_blocks`).
 """
 
 import taichi as ti
@@ -24,6 +27,7 @@ import taichi as ti
 from .bodies import advance_bodies_to_half_step, finish_bodies_kick
 from .breakage import check_in_step
 from .integrate import finished_velocities, kick_and_drift, kick_and_drift_from
+from .pair_blocks import BLOCK_WORKERS, ITERATIONS_PER_WORKER, block_count
 from .pair_contacts import pair_contact_forces
 from .run_control import record_event
 from .schedule import iteration_count, slot_of_iteration
@@ -50,6 +54,44 @@ def begin_step(P: ti.template(), S: ti.template(), C: ti.template(), parity: ti.
             kick_and_drift(P, C, i, parity, step)
 
 
+@ti.func
+def particle_step(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.template(), H: ti.template(),
+                  T: ti.template(), C: ti.template(), i, parity, step, mode, update_history, M: ti.template(),
+                  has_breakage: ti.template(), BM: ti.template(), BB: ti.template()):
+    """Particle i's part of :func:`compute_forces_and_advance`: its contacts, then its kicks."""
+    f_pair, t_pair, ratio_pair, work_pair, fn_pair = pair_contact_forces(P, G, L, T, C, i, parity,
+                                                                         update_history)
+    f_wall, t_wall, ratio_wall, work_wall, fn_total = wall_contact_forces(P, S, H, T, C, i, parity,
+                                                                          update_history, M, fn_pair)
+    force = f_pair + f_wall
+    torque = t_pair + t_wall
+    work = work_pair + work_wall
+    if work != 0.0:  # most particles do no loading work in a step: skip the read-modify-write
+        P.normal_work_loading[i] += work
+    ratio = ti.max(ratio_pair, ratio_wall)
+    if ratio > C.max_overlap_fraction[None]:
+        record_event(C, P.overlap_step, i, step)
+    # store force and torque (else they stay in registers, see kernels/integrate.py); with
+    # breakage in every step, so that the host can stop after any step (it then recomputes
+    # v, ω from them with integrate.finish_kicks, the same arithmetic as below)
+    keep = 1
+    if ti.static(not has_breakage):
+        keep = ti.select(mode == CONTINUE, 0, 1)
+    if keep == 1:
+        P.force[i] = force
+        P.torque[i] = torque
+        P.max_overlap_ratio[i] = ratio
+    if mode != SETUP:
+        if ti.static(has_breakage):
+            check_in_step(P, BM, BB, i, P.normal_work_loading[i], fn_total)
+        v, w = finished_velocities(P, C, i, parity, force, torque)
+        if mode == FINISH:
+            P.v[i] = v
+            P.w[i] = w
+        if mode == CONTINUE:
+            kick_and_drift_from(P, C, i, parity, step + 1, v, w, force, torque)
+
+
 @ti.kernel
 def compute_forces_and_advance(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.template(),
                                H: ti.template(), T: ti.template(), C: ti.template(), parity: ti.i32,
@@ -66,40 +108,26 @@ def compute_forces_and_advance(P: ti.template(), G: ti.template(), L: ti.templat
     """
     update_history = ti.select(mode == SETUP, 0, 1)
     n = P.n_live[None]
-    for k in range(iteration_count(n)):
-        i = slot_of_iteration(k, n)  # balanced order (kernels/schedule.py)
-        if i < n:
-            f_pair, t_pair, ratio_pair, work_pair, fn_pair = pair_contact_forces(P, G, L, T, C, i, parity,
-                                                                                 update_history)
-            f_wall, t_wall, ratio_wall, work_wall, fn_total = wall_contact_forces(P, S, H, T, C, i, parity,
-                                                                                  update_history, M, fn_pair)
-            force = f_pair + f_wall
-            torque = t_pair + t_wall
-            work = work_pair + work_wall
-            if work != 0.0:  # most particles do no loading work in a step: skip the read-modify-write
-                P.normal_work_loading[i] += work
-            ratio = ti.max(ratio_pair, ratio_wall)
-            if ratio > C.max_overlap_fraction[None]:
-                record_event(C, P.overlap_step, i, step)
-            # store force and torque (else they stay in registers, see kernels/integrate.py); with
-            # breakage in every step, so that the host can stop after any step (it then recomputes
-            # v, ω from them with integrate.finish_kicks, the same arithmetic as below)
-            keep = 1
-            if ti.static(not has_breakage):
-                keep = ti.select(mode == CONTINUE, 0, 1)
-            if keep == 1:
-                P.force[i] = force
-                P.torque[i] = torque
-                P.max_overlap_ratio[i] = ratio
-            if mode != SETUP:
-                if ti.static(has_breakage):
-                    check_in_step(P, BM, BB, i, P.normal_work_loading[i], fn_total)
-                v, w = finished_velocities(P, C, i, parity, force, torque)
-                if mode == FINISH:
-                    P.v[i] = v
-                    P.w[i] = w
-                if mode == CONTINUE:
-                    kick_and_drift_from(P, C, i, parity, step + 1, v, w, force, torque)
+    size = ti.max(1, G.pair_block_size[None])
+    # Blocks of slots whose rows run serially (kernels/pair_blocks.py).  Blocks of one slot
+    # (pair_blocks = 0, GPUs): one iteration per slot, in the balanced order (kernels/schedule.py).
+    # Else BLOCK_WORKERS workers claim blocks from a counter (load balance: the blocks' costs differ).
+    # One call of particle_step: the kernel is compiled once, not once per scheme.
+    count = block_count(n, size)
+    iterations = ti.select(size == 1, iteration_count(n), BLOCK_WORKERS * ITERATIONS_PER_WORKER)
+    G.next_block[None] = 0
+    for k in range(iterations):
+        block = count  # (no block)
+        if size == 1:
+            block = slot_of_iteration(k, n)  # ≥ n for the padding iterations
+        elif k % ITERATIONS_PER_WORKER == 0:
+            block = ti.atomic_add(G.next_block[None], 1)
+        while block < count:
+            for i in range(block * size, ti.min(block * size + size, n)):
+                particle_step(P, G, L, S, H, T, C, i, parity, step, mode, update_history, M, has_breakage, BM, BB)
+            block = count
+            if size > 1:
+                block = ti.atomic_add(G.next_block[None], 1)
     if ti.static(has_rigid_bodies):
         sum_wall_forces_on_bodies(P, S, H)
     finish_bodies_kick(S, C, ti.select(mode != SETUP, 1, 0))

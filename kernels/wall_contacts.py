@@ -72,7 +72,8 @@ def wall_contact_forces(P: ti.template(), S: ti.template(), H: ti.template(), T:
                         C: ti.template(), i, parity, update_history, M: ti.template(), normal_sum_before):
     """Force and torque of all walls on particle i; returns them with max δ/r, i's loading work and
     ``normal_sum_before`` + Σ max(F_n, 0) over the walls [N] (wall order: with the pairs' sum
-    before, the sum of :func:`kernels.breakage.total_normal_force`, bit for bit)."""
+    before, the terms of :func:`kernels.breakage.total_normal_force`, whose pair part may be summed in
+    another order, see :mod:`pair_blocks`)."""
     xi = P.x[parity, i]
     vi = P.vh[parity, i]
     wi = P.wh[parity, i]
@@ -119,9 +120,9 @@ def wall_contact_forces(P: ti.template(), S: ti.template(), H: ti.template(), T:
                 M_b = S.body_mass[b]
                 mobility = (S.body_free_axes[b] * normal * normal).sum()
                 m_eff = mi * M_b / (M_b + mobility * mi)
-            fn, ft, hist, tq = contact_response(T, C, mat_i, mat_w, R_eff, m_eff, overlap, normal,
-                                                vi - S.velocity_half[b], normal.cross(c_i * wi), wi, c_i,
-                                                H.xi[w, i])
+            fn, ft, hist, tq, _ = contact_response(T, C, mat_i, mat_w, R_eff, m_eff, overlap, normal,
+                                                   vi - S.velocity_half[b], normal.cross(c_i * wi), wi, c_i,
+                                                   H.xi[w, i])
             wall_force = fn * normal + ft
             H.force[w, i] = wall_force
             force += wall_force

@@ -1,0 +1,144 @@
+"""Which side of a particle pair evaluates its contact: blocks of slots evaluated serially.
+
+The neighbour list is full (every pair in both rows, :mod:`neighbors`).
+Evaluating each pair from both sides needs no float atomics but does the
+contact arithmetic twice.  Here the slots ``0 .. n−1`` are cut into blocks
+of B consecutive slots (block b holds slots b B .. b B + B − 1; slots are
+sorted by grid cell, so a block is a compact piece of the packing).  The
+fused step (:mod:`kernels.step`) runs the blocks in parallel and the rows of
+one block one after the other, in slot order.  A pair (i, j) is evaluated
+
+- **once** when i and j are in the same block: by the row of the smaller
+  slot, which adds the reaction to the partner's ``P.pair_reaction``; the
+  partner's row comes later in the same serial block and starts from it;
+- **twice** otherwise, by both rows, each for itself, as in the full-list
+  scheme.
+
+The slot roles (``L.role``) are set at every neighbour rebuild: ``OWNER``
+evaluates and scatters, ``SKIP`` leaves the pair to its owner slot,
+``BOTH`` evaluates for its own particle only.  Each row lists the slots it
+evaluates first (up to ``G.evaluated_end``), so a skipped slot costs the
+step nothing.
+
+**No races, no atomics on floats, the same result for any thread count.**
+A block writes reaction sums of its own slots only, and its rows run
+serially, so every sum is formed in one fixed order: the result depends on
+B (the grouping of the sums), not on the number of threads or on which
+thread runs a block.  Every particle reads its sum after all contributions
+(they come from earlier rows of its block), then zeroes it, so every sum is
+0 between launches.
+
+The two sides of a pair compute exactly negated forces (the argument at
+:mod:`pair_contacts`), so the reaction the owner adds is the force the
+partner's own evaluation would give and Newton's third law holds exactly;
+only the order of the sums differs from a full-list evaluation (last-digit
+differences).  A skipped slot's history is not updated in the step;
+:func:`mirror_pair_history` copies the owner's into it (ξ and F_t negated)
+before the host looks (``Simulation._raise_on_events``, after every stepping
+call) and before a rebuild, so that outside the step both slots of a pair
+carry the same history, as before.
+
+**Block size.**  B = ⌈n / K⌉ for ``Simulation(pair_blocks=K)``.  K = 16 on
+the CPU: at the settle benchmark's N = 64 000 this evaluates 0.62 contacts
+per list entry in the dense phase and 0.57 in the early one (1 for the full
+list, 0.5 the least possible); smaller K evaluates fewer twice but gives the
+threads fewer blocks to share.  K = 0 gives B = 1: every pair is evaluated
+twice, all particles in parallel: the scheme for GPUs.
+"""
+
+import taichi as ti
+
+SKIP, OWNER, BOTH = 0, 1, 2
+DEFAULT_CPU_BLOCKS = 16
+# The blocks differ in cost (contacts per particle), and Taichi 1.7.4's CPU range-for gives
+# each thread one contiguous share of the iterations (below ~1024 iterations all to one thread;
+# measured, with or without loop_config(block_dim)).  So the step runs BLOCK_WORKERS workers, each
+# ITERATIONS_PER_WORKER iterations long of which the first works, claiming blocks from an atomic
+# counter until none is left: dynamic load balance for up to BLOCK_WORKERS threads.  Which worker
+# takes a block does not change any result (the blocks are independent).
+BLOCK_WORKERS = 16
+ITERATIONS_PER_WORKER = 512
+
+
+@ti.func
+def block_size(G: ti.template(), n):
+    """B: slots per block for n live particles (1 when ``pair_blocks`` is 0)."""
+    blocks = G.pair_blocks[None]
+    size = 1
+    if blocks > 0:
+        size = ti.max(1, (n + blocks - 1) // blocks)
+    return size
+
+
+@ti.func
+def block_count(n, size):
+    """Number of blocks of ``size`` slots that hold n slots."""
+    return (n + size - 1) // size
+
+
+@ti.func
+def pair_role(i, j, size):
+    """Role of the slot of row i whose partner is j (module docstring)."""
+    role = BOTH
+    if i // size == j // size:
+        role = ti.select(i < j, OWNER, SKIP)
+    return role
+
+
+@ti.kernel
+def order_rows_by_role(P: ti.template(), G: ti.template(), L: ti.template()):
+    """After the list fill, before the history carry-over: in every row, the partners i evaluates
+    (``OWNER``, ``BOTH``) first, then the skipped ones, each group in find order; ``G.evaluated_end[i]``
+    ends the first group (the step loops over it only: no load and no unpredictable branch for a
+    skipped slot).  ``L.partner_id`` is the scratch (the carry-over rewrites it from ``partner``)."""
+    n = P.n_live[None]
+    size = block_size(G, n)
+    G.pair_block_size[None] = size
+    for i in range(n):
+        start = G.row_start[i]
+        end = G.row_start[i + 1]
+        k = start
+        for s in range(start, end):
+            j = L.partner[s]
+            if pair_role(i, j, size) != SKIP:
+                L.partner_id[k] = j
+                k += 1
+        G.evaluated_end[i] = k
+        for s in range(start, end):
+            j = L.partner[s]
+            if pair_role(i, j, size) == SKIP:
+                L.partner_id[k] = j
+                k += 1
+        for s in range(start, end):
+            L.partner[s] = L.partner_id[s]
+
+
+@ti.kernel
+def assign_pair_roles(P: ti.template(), G: ti.template(), L: ti.template()):
+    """After a rebuild: the role of every slot and the slot of the same pair in the partner's row."""
+    n = P.n_live[None]
+    size = G.pair_block_size[None]
+    for i in range(n):
+        for s in range(G.row_start[i], G.row_start[i + 1]):
+            j = L.partner[s]
+            mirror = -1
+            for t in range(G.row_start[j], G.row_start[j + 1]):
+                if L.partner[t] == i:
+                    mirror = t
+            L.mirror[s] = mirror
+            L.role[s] = pair_role(i, j, size)  # (a full list holds every pair in both rows)
+
+
+@ti.kernel
+def mirror_pair_history(G: ti.template(), L: ti.template()):
+    """Copy each owner slot's history into the skipped slot of the same pair (ξ, F_t negated: the
+    partner's view), so that both slots agree outside the step."""
+    for s in range(G.row_start[G.built_n_live[None]]):
+        t = L.mirror[s]
+        if L.role[s] == OWNER and t >= 0:
+            L.xi[t] = -L.xi[s]
+            L.tangential_force[t] = -L.tangential_force[s]
+            L.delta_prev[t] = L.delta_prev[s]
+            L.normal_force_prev[t] = L.normal_force_prev[s]
+            L.work[t] = L.work[s]
+            L.initial_overlap[t] = L.initial_overlap[s]
