@@ -771,7 +771,7 @@ class Simulation:
 
     def _rebuild(self):
         from breakdem.kernels import neighbors as nb
-        from breakdem.kernels.pair_blocks import assign_pair_roles, mirror_pair_history, order_rows_by_role
+        from breakdem.kernels.pair_blocks import link_mirror_slots, mirror_pair_history, order_rows_by_role
         from breakdem.kernels.wall_contacts import mark_far_walls, sort_wall_history
 
         P, G, parity = self.P, self.G, self._parity
@@ -799,7 +799,7 @@ class Simulation:
         G.pair_blocks[None] = self.pair_blocks
         order_rows_by_role(P, G, self.L)
         nb.carry_over_history(P, G, self.L, parity)
-        assign_pair_roles(P, G, self.L)
+        link_mirror_slots(P, G, self.L)
         self._apply_sibling_overlaps()
         mark_far_walls(P, self.S, self.H, G, parity)
         self.C.rebuild_needed[None] = 0

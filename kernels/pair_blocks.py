@@ -87,10 +87,11 @@ def pair_role(i, j, size):
 
 @ti.kernel
 def order_rows_by_role(P: ti.template(), G: ti.template(), L: ti.template()):
-    """After the list fill, before the history carry-over: in every row, the partners i evaluates
-    (``OWNER``, ``BOTH``) first, then the skipped ones, each group in find order; ``G.evaluated_end[i]``
-    ends the first group (the step loops over it only: no load and no unpredictable branch for a
-    skipped slot).  ``L.partner_id`` is the scratch (the carry-over rewrites it from ``partner``)."""
+    """After the list fill, before the history carry-over: the role of every slot, and in every row
+    the partners i evaluates (``OWNER``, ``BOTH``) first, then the skipped ones, each group in find
+    order; ``G.evaluated_end[i]`` ends the first group (the step loops over it only: a skipped slot
+    costs no load and no unpredictable branch).  ``L.partner_id`` is the scratch (the carry-over
+    rewrites it from ``partner``)."""
     n = P.n_live[None]
     size = block_size(G, n)
     G.pair_block_size[None] = size
@@ -100,33 +101,37 @@ def order_rows_by_role(P: ti.template(), G: ti.template(), L: ti.template()):
         k = start
         for s in range(start, end):
             j = L.partner[s]
-            if pair_role(i, j, size) != SKIP:
+            role = pair_role(i, j, size)
+            if role != SKIP:
                 L.partner_id[k] = j
+                L.role[k] = role
                 k += 1
         G.evaluated_end[i] = k
         for s in range(start, end):
             j = L.partner[s]
             if pair_role(i, j, size) == SKIP:
                 L.partner_id[k] = j
+                L.role[k] = SKIP
                 k += 1
         for s in range(start, end):
             L.partner[s] = L.partner_id[s]
 
 
 @ti.kernel
-def assign_pair_roles(P: ti.template(), G: ti.template(), L: ti.template()):
-    """After a rebuild: the role of every slot and the slot of the same pair in the partner's row."""
-    n = P.n_live[None]
-    size = G.pair_block_size[None]
-    for i in range(n):
-        for s in range(G.row_start[i], G.row_start[i + 1]):
-            j = L.partner[s]
+def link_mirror_slots(P: ti.template(), G: ti.template(), L: ti.template()):
+    """After the carry-over: for every ``OWNER`` slot, the slot of the same pair in the partner's row
+    (among that row's skipped slots); −1 elsewhere."""
+    for i in range(P.n_live[None]):
+        for s in range(G.row_start[i], G.evaluated_end[i]):
             mirror = -1
-            for t in range(G.row_start[j], G.row_start[j + 1]):
-                if L.partner[t] == i:
-                    mirror = t
+            if L.role[s] == OWNER:
+                j = L.partner[s]
+                for t in range(G.evaluated_end[j], G.row_start[j + 1]):
+                    if L.partner[t] == i:
+                        mirror = t
             L.mirror[s] = mirror
-            L.role[s] = pair_role(i, j, size)  # (a full list holds every pair in both rows)
+        for s in range(G.evaluated_end[i], G.row_start[i + 1]):
+            L.mirror[s] = -1
 
 
 @ti.kernel

@@ -57,13 +57,20 @@ def pair_contact_forces(P: ti.template(), G: ti.template(), L: ti.template(), T:
     ri = P.radius[i]
     mi = P.mass[i]
     mat_i = P.material[i]
-    reaction = P.pair_reaction[i]
-    P.pair_reaction[i] = ti.Vector([0.0] * REACTION_SIZE)
-    force = ti.Vector([reaction[0], reaction[1], reaction[2]])
-    torque = ti.Vector([reaction[3], reaction[4], reaction[5]])
-    max_ratio = reaction[6]
-    work_share = reaction[7]
-    normal_sum = reaction[8]
+    force = ti.Vector([0.0, 0.0, 0.0])
+    torque = ti.Vector([0.0, 0.0, 0.0])
+    max_ratio = 0.0
+    work_share = 0.0
+    normal_sum = 0.0
+    if P.has_pair_reaction[i] == 1:  # (most particles of a loose packing receive none: no 144 B traffic)
+        reaction = P.pair_reaction[i]
+        P.pair_reaction[i] = ti.Vector([0.0] * REACTION_SIZE)
+        P.has_pair_reaction[i] = 0
+        force = ti.Vector([reaction[0], reaction[1], reaction[2]])
+        torque = ti.Vector([reaction[3], reaction[4], reaction[5]])
+        max_ratio = reaction[6]
+        work_share = reaction[7]
+        normal_sum = reaction[8]
     # the row's skipped slots (SKIP, after evaluated_end) are evaluated by their owner (pair_blocks)
     for s in range(G.row_start[i], G.evaluated_end[i]):
         role = L.role[s]
@@ -108,7 +115,8 @@ def pair_contact_forces(P: ti.template(), G: ti.template(), L: ti.template(), T:
                 if role == OWNER:
                     # j's own evaluation, exactly: e_n, F_t and M_r change sign, c_j replaces c_i
                     torque_j = -c_j * normal.cross(ft) - rolling
-                    r = P.pair_reaction[j]
+                    r = P.pair_reaction[j]  # (0 unless has_pair_reaction[j])
+                    P.has_pair_reaction[j] = 1
                     P.pair_reaction[j] = ti.Vector([
                         r[0] - f_ij[0], r[1] - f_ij[1], r[2] - f_ij[2],
                         r[3] + torque_j[0], r[4] + torque_j[1], r[5] + torque_j[2],

@@ -59,6 +59,7 @@ class ParticleState:
         # reactions of the pairs another row evaluated in this step (kernels/pair_blocks.py): force [N],
         # torque [N m], max δ_eff/r_min, loading-work share [J], Σ max(F_n, 0) [N]; 0 between launches
         g.vector(self, "pair_reaction", real, cap, n=REACTION_SIZE)
+        g.scalar(self, "has_pair_reaction", ti.i32, cap)  # 1: pair_reaction holds something (read it)
         # scratch buffers for the sort permutation, one per permuted field
         for name in INT_FIELDS:
             g.scalar(self, "scratch_" + name, ti.i32, cap)

@@ -116,9 +116,12 @@ def test_block_evaluation_reproduces_the_full_list(ti_arch, pair_blocks):
     n = blocks.P.n_live[None]
     start = blocks.G.row_start.to_numpy()[: n + 1]
     L = {k: getattr(blocks.L, k).to_numpy()[: start[-1]] for k in ("xi", "tangential_force", "work", "mirror")}
-    np.testing.assert_array_equal(L["xi"][L["mirror"]], -L["xi"])
-    np.testing.assert_array_equal(L["tangential_force"][L["mirror"]], -L["tangential_force"])
-    np.testing.assert_array_equal(L["work"][L["mirror"]], L["work"])
+    owner = L["mirror"] >= 0
+    assert owner.sum() > 100
+    m = L["mirror"][owner]
+    np.testing.assert_array_equal(L["xi"][m], -L["xi"][owner])
+    np.testing.assert_array_equal(L["tangential_force"][m], -L["tangential_force"][owner])
+    np.testing.assert_array_equal(L["work"][m], L["work"][owner])
 
 
 @pytest.mark.taichi
@@ -136,9 +139,11 @@ def test_roles_give_each_pair_one_evaluation_within_a_block(ti_arch):
     end = sim.G.evaluated_end.to_numpy()[:n]
     partner = sim.L.partner.to_numpy()[: start[-1]]
     role = sim.L.role.to_numpy()[: start[-1]]
-    mirror = sim.L.mirror.to_numpy()[: start[-1]]
     row = np.repeat(np.arange(n), np.diff(start))
     slot = np.arange(start[-1])
+    # the slot of the same pair in the partner's row, found here by brute force
+    where = {(a, b): k for k, (a, b) in enumerate(zip(row.tolist(), partner.tolist()))}
+    mirror = np.array([where[(b, a)] for a, b in zip(row.tolist(), partner.tolist())])
     # the mirror is the same pair seen from the partner's row
     np.testing.assert_array_equal(row[mirror], partner)
     np.testing.assert_array_equal(partner[mirror], row)
@@ -146,6 +151,10 @@ def test_roles_give_each_pair_one_evaluation_within_a_block(ti_arch):
     # one side owns, the other skips; or both evaluate
     pairs = {(a, b) for a, b in zip(role.tolist(), role[mirror].tolist())}
     assert pairs <= {(OWNER, SKIP), (SKIP, OWNER), (BOTH, BOTH)}
+    # the engine links each owner slot to its mirror (what mirror_pair_history copies into)
+    engine_mirror = sim.L.mirror.to_numpy()[: start[-1]]
+    np.testing.assert_array_equal(engine_mirror[role == OWNER], mirror[role == OWNER])
+    assert np.all(engine_mirror[role != OWNER] == -1)
     # a row evaluates its slots before evaluated_end and skips those after
     np.testing.assert_array_equal(role == SKIP, slot >= end[row])
     # an owner writes its partner's reaction sum only within its own block (which runs serially: no
