@@ -59,6 +59,7 @@ def worker(nside, pre, steps, cache_dir):
     else:
         sim.step(pre)
         np.savez(cache, **sim.save_state())
+    sim._rebuild()  # compile the rebuild kernels too (a loaded state needs no rebuild before the window)
     sim.step(10)  # compile and warm up, outside the timing
     t_wall, t_cpu = time.perf_counter(), time.process_time()
     sim.step(steps)
