@@ -2,10 +2,12 @@
 
 The block scheme changes which row evaluates a pair and the order of the
 force sums, nothing else, so it must reproduce the full list (every pair
-from both sides, ``pair_blocks=0``) to rounding, for any block count,
-with polydisperse spheres (several grid levels: partners far apart in slot
-order), friction, rolling resistance, two materials and walls; and its
-result must not depend on the number of CPU threads.
+from both sides, ``pair_blocks=0``) to rounding, for block counts that do
+and do not divide the particle count, on a dense packing with friction,
+rolling resistance, two materials and walls; its slot roles must hold
+their invariants on polydisperse spheres (several grid levels: partners far
+apart in slot order); and its result must not depend on the number of CPU
+threads.
 """
 
 import math
@@ -16,22 +18,9 @@ import sys
 import numpy as np
 import pytest
 
+from test_engine_neighbors import _random_polydisperse_packing as _packing
+
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-
-def _packing(n, box, r_min, r_max, seed):
-    """Non-overlapping spheres, radii log-uniform in [r_min, r_max], by random sequential addition."""
-    rng = np.random.default_rng(seed)
-    radii = np.sort(np.exp(rng.uniform(math.log(r_min), math.log(r_max), n)))[::-1]
-    centres, kept = [], []
-    for r in radii:
-        for _ in range(300):
-            x = rng.uniform(r, box - r, 3)
-            if not centres or np.all(np.linalg.norm(np.array(centres) - x, axis=1) > np.array(kept) + r):
-                centres.append(x)
-                kept.append(r)
-                break
-    return np.array(centres), np.array(kept)
 
 
 def _simulation(ti_arch, pair_blocks, x, r, velocity, spin, box=7 * 0.99 * 2.0e-3):
