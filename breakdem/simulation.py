@@ -771,11 +771,11 @@ class Simulation:
 
     def _rebuild(self):
         from breakdem.kernels import neighbors as nb
-        from breakdem.kernels.pair_blocks import link_mirror_slots, mirror_pair_history, order_rows_by_role
+        from breakdem.kernels.pair_blocks import link_mirror_slots, order_rows_by_role
         from breakdem.kernels.wall_contacts import mark_far_walls, sort_wall_history
 
         P, G, parity = self.P, self.G, self._parity
-        mirror_pair_history(G, self.L)  # both slots of every pair as the owner left them
+        self._mirror_pair_history()  # both slots of every pair as the owner left them
         nb.snapshot_history(P, G, self.L)
         nb.bin_particles_by_bucket(P, G, parity)
         n_before = P.n_live[None]
@@ -900,13 +900,19 @@ class Simulation:
             self._set_up()
         self.step(max(1, int(round(float(duration) / self._dt))))
 
-    def _raise_on_events(self, step_now):
+    def _mirror_pair_history(self):
+        """The step updates a once-evaluated pair's history in its owner slot only: copy it into the
+        other slot (kernels/pair_blocks.py).  Nothing to copy with blocks of one slot (GPUs, or fewer
+        particles than blocks): every pair is evaluated from both sides."""
         from breakdem.kernels.pair_blocks import mirror_pair_history
+
+        if self.G.pair_block_size[None] > 1:
+            mirror_pair_history(self.G, self.L)
+
+    def _raise_on_events(self, step_now):
         from breakdem.kernels.run_control import NO_EVENT
 
-        # the step updates a pair's history in its owner slot only: make both slots agree before the
-        # host (or an error's reader) can look (kernels/pair_blocks.py)
-        mirror_pair_history(self.G, self.L)
+        self._mirror_pair_history()  # before the host (or an error's reader) can look at the contacts
         C = self.C
         from breakdem.mesh_bodies import check_mesh_overflow
         check_mesh_overflow(self)

@@ -140,7 +140,7 @@ def mirror_pair_history(G: ti.template(), L: ti.template()):
     partner's view), so that both slots agree outside the step."""
     for s in range(G.row_start[G.built_n_live[None]]):
         t = L.mirror[s]
-        if L.role[s] == OWNER and t >= 0:
+        if t >= 0:  # (an owner slot: link_mirror_slots)
             L.xi[t] = -L.xi[s]
             L.tangential_force[t] = -L.tangential_force[s]
             L.delta_prev[t] = L.delta_prev[s]
