@@ -28,7 +28,7 @@ from breakdem.kernels import step as ks
 
 @ti.func
 def pair_part(P: ti.template(), G: ti.template(), L: ti.template(), T: ti.template(), C: ti.template(), i, parity, uh):
-    f, t, r, w, _ = pair_contact_forces(P, G, L, T, C, i, parity, uh)
+    f, t, r, w, _ = pair_contact_forces(P, G, L, T, C, i, parity, uh, 1)
     P.force[i] = f
     P.torque[i] = t
 

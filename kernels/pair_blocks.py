@@ -25,8 +25,11 @@ A block writes reaction sums of its own slots only, and its rows run
 serially, so every sum is formed in one fixed order: the result depends on
 B (the grouping of the sums), not on the number of threads or on which
 thread runs a block.  Every particle reads its sum after all contributions
-(they come from earlier rows of its block), then zeroes it, so every sum is
-0 between launches.
+(they come from earlier rows of its block).  The flag ``P.has_pair_reaction``
+says whether a sum holds anything: the first contribution is written, later
+ones added, and the particle clears the flag when it reads the sum, so every
+flag is 0 between launches and a sum is never zeroed (the memory traffic of
+the step matters at N = 64 000, see benchmarks/results_settle.md).
 
 The two sides of a pair compute exactly negated forces (the argument at
 :mod:`pair_contacts`), so the reaction the owner adds is the force the

@@ -33,23 +33,28 @@ import taichi as ti
 
 from .contact_response import contact_response, loading_work_increment
 from .pair_blocks import OWNER
-from .particles import REACTION_SIZE
 
 
 @ti.func
 def pair_contact_forces(P: ti.template(), G: ti.template(), L: ti.template(), T: ti.template(),
-                        C: ti.template(), i, parity, update_history):
+                        C: ti.template(), i, parity, update_history, store_tangential_force):
     """Contact force and torque on particle i from its row; updates the row's history.
 
     Returns ``(force, torque, max_overlap_ratio, loading_work, normal_force_sum)``:
     the sums over i's contacts [N, N m], the largest δ_eff / min(r_i, r_j),
     i's share of the normal loading work done in this step [J] and
     Σ max(F_n, 0) over its contacts [N] (read by the breakage check,
-    compiled out where nothing uses it): i's reaction sum (zeroed here),
-    then its row in row order.  Must run in the order of
+    compiled out where nothing uses it): i's reaction sum (its flag cleared
+    here), then its row in row order.  Must run in the order of
     :mod:`pair_blocks` (the rows of a block serially, in slot order: the
     reactions of i's pairs owned by earlier rows are then complete); writes
     the reaction sums of the partners of i's ``OWNER`` slots.
+
+    ``store_tangential_force`` (0/1): write F_t into ``L.tangential_force``
+    (read by the host only: ``Simulation.contacts``).  The step passes 1 where
+    it stores the particle forces too (the last step of a call, every step
+    with breakage on), so the array is not streamed through in the other
+    steps; an ended contact's F_t is zeroed in every step.
     """
     xi = P.x[parity, i]
     vi = P.vh[parity, i]
@@ -62,9 +67,8 @@ def pair_contact_forces(P: ti.template(), G: ti.template(), L: ti.template(), T:
     max_ratio = 0.0
     work_share = 0.0
     normal_sum = 0.0
-    if P.has_pair_reaction[i] == 1:  # (most particles of a loose packing receive none: no 144 B traffic)
+    if P.has_pair_reaction[i] == 1:  # (else pair_reaction[i] holds an old sum: not read)
         reaction = P.pair_reaction[i]
-        P.pair_reaction[i] = ti.Vector([0.0] * REACTION_SIZE)
         P.has_pair_reaction[i] = 0
         force = ti.Vector([reaction[0], reaction[1], reaction[2]])
         torque = ti.Vector([reaction[3], reaction[4], reaction[5]])
@@ -111,16 +115,23 @@ def pair_contact_forces(P: ti.template(), G: ti.template(), L: ti.template(), T:
                     L.xi[s] = hist
                     L.delta_prev[s] = effective
                     L.normal_force_prev[s] = fn
-                    L.tangential_force[s] = ft
+                    if store_tangential_force == 1:  # (for the readers only: not in every step)
+                        L.tangential_force[s] = ft
                 if role == OWNER:
                     # j's own evaluation, exactly: e_n, F_t and M_r change sign, c_j replaces c_i
                     torque_j = -c_j * normal.cross(ft) - rolling
-                    r = P.pair_reaction[j]  # (0 unless has_pair_reaction[j])
-                    P.has_pair_reaction[j] = 1
-                    P.pair_reaction[j] = ti.Vector([
-                        r[0] - f_ij[0], r[1] - f_ij[1], r[2] - f_ij[2],
-                        r[3] + torque_j[0], r[4] + torque_j[1], r[5] + torque_j[2],
-                        ti.max(r[6], ratio), r[7] + T.energy_share[mat_j, mat_i] * dW, r[8] + ti.max(fn, 0.0)])
+                    contribution = ti.Vector([
+                        -f_ij[0], -f_ij[1], -f_ij[2], torque_j[0], torque_j[1], torque_j[2],
+                        ratio, T.energy_share[mat_j, mat_i] * dW, ti.max(fn, 0.0)])
+                    if P.has_pair_reaction[j] == 1:
+                        r = P.pair_reaction[j]
+                        contribution = ti.Vector([
+                            r[0] + contribution[0], r[1] + contribution[1], r[2] + contribution[2],
+                            r[3] + contribution[3], r[4] + contribution[4], r[5] + contribution[5],
+                            ti.max(r[6], ratio), r[7] + contribution[7], r[8] + contribution[8]])
+                    else:
+                        P.has_pair_reaction[j] = 1  # the first term: written, not added (no read)
+                    P.pair_reaction[j] = contribution
             elif update_history == 1 and L.delta_prev[s] != 0.0:
                 # a sibling pair's effective contact ended: its law history restarts from zero
                 L.xi[s] = ti.Vector([0.0, 0.0, 0.0])

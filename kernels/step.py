@@ -13,8 +13,8 @@ last with ``mode = FINISH``), checking the rebuild flag between launches.
 ``mode``: SETUP forces only (no history update, no kick: the initial force
 of velocity Verlet, like LAMMPS' ``setup``); FINISH forces + second kick;
 CONTINUE forces + second kick + the next step's kick and drift.  Only
-SETUP and FINISH store ``force``, ``torque``, ``max_overlap_ratio`` and
-(FINISH) ``v``, ``w``; CONTINUE keeps them in registers (nothing reads them
+SETUP and FINISH store ``force``, ``torque``, ``max_overlap_ratio``, the
+pairs' F_t (``L.tangential_force``) and (FINISH) ``v``, ``w``; CONTINUE keeps them in registers (nothing reads them
 before the next FINISH), see :mod:`kernels.integrate`; with breakage on,
 force, torque and the ratio are stored in every step (``has_breakage``).
 
@@ -59,8 +59,14 @@ def particle_step(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.te
                   T: ti.template(), C: ti.template(), i, parity, step, mode, update_history, M: ti.template(),
                   has_breakage: ti.template(), BM: ti.template(), BB: ti.template()):
     """Particle i's part of :func:`compute_forces_and_advance`: its contacts, then its kicks."""
+    # store force and torque and the pairs' F_t (else they stay in registers, see
+    # kernels/integrate.py); with breakage in every step, so that the host can stop after any
+    # step (it then recomputes v, ω from them with integrate.finish_kicks, the same arithmetic)
+    keep = 1
+    if ti.static(not has_breakage):
+        keep = ti.select(mode == CONTINUE, 0, 1)
     f_pair, t_pair, ratio_pair, work_pair, fn_pair = pair_contact_forces(P, G, L, T, C, i, parity,
-                                                                         update_history)
+                                                                         update_history, keep)
     f_wall, t_wall, ratio_wall, work_wall, fn_total = wall_contact_forces(P, S, H, T, C, i, parity,
                                                                           update_history, M, fn_pair)
     force = f_pair + f_wall
@@ -71,12 +77,6 @@ def particle_step(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.te
     ratio = ti.max(ratio_pair, ratio_wall)
     if ratio > C.max_overlap_fraction[None]:
         record_event(C, P.overlap_step, i, step)
-    # store force and torque (else they stay in registers, see kernels/integrate.py); with
-    # breakage in every step, so that the host can stop after any step (it then recomputes
-    # v, ω from them with integrate.finish_kicks, the same arithmetic as below)
-    keep = 1
-    if ti.static(not has_breakage):
-        keep = ti.select(mode == CONTINUE, 0, 1)
     if keep == 1:
         P.force[i] = force
         P.torque[i] = torque

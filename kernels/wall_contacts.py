@@ -200,6 +200,8 @@ def mark_far_walls(P: ti.template(), S: ti.template(), H: ti.template(), G: ti.t
                 distance = (xi - S.plane_point[w] - S.displacement[b]).dot(S.plane_normal[w])
                 if distance > reach:
                     far |= 1 << w
+                if distance > reach and (H.delta_prev[w, i] != 0.0 or H.force[w, i].any()):
+                    # (a history is nonzero only while in contact: reading two values, not writing six)
                     H.force[w, i] = ti.Vector([0.0, 0.0, 0.0])
                     H.xi[w, i] = ti.Vector([0.0, 0.0, 0.0])
                     H.tangential_force[w, i] = ti.Vector([0.0, 0.0, 0.0])

@@ -54,3 +54,30 @@ def test_rigid_body_falls_freely_and_a_prescribed_plane_moves_at_its_velocity(ti
     np.testing.assert_allclose(sim.body(piston)["position"], [1.0 - 0.5 * t, 0.0, 0.0], rtol=1e-12)
     assert sim.body(piston)["kinematics"] == "prescribed"
     assert np.all(sim.body(weight)["force"] == 0.0)
+
+
+@pytest.mark.taichi
+def test_a_rebuild_clears_the_history_of_a_plane_left_out_of_reach(ti_arch):
+    """A fixed plane farther than r + skin from a particle is skipped by the step until the next
+    rebuild (kernels/wall_contacts.py, mark_far_walls), so the rebuild must leave the pair's history
+    at zero: here a sphere pressed on a frictional floor (history: F_n, F_t, ξ, W all nonzero) is
+    moved 10 radii up between two steps, as a particle that jumped by more than a skin would be."""
+    from breakdem.simulation import Simulation
+
+    sim = Simulation(arch=ti_arch, capacity=4, gravity=(0.0, 0.0, -9.81))
+    rock = sim.add_material("limestone", 2500.0, 2.0e10, 0.25)
+    sim.set_contact(rock, rock, restitution=0.5, friction=0.5)
+    R = 0.01
+    sim.add_plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), rock)
+    sim.add_particles([[0.0, 0.0, R - 1e-6]], R, rock, velocity=[[0.1, 0.0, 0.0]])
+    sim.step(20)
+    H = sim.H
+    history = {name: getattr(H, name).to_numpy()[0, 0] for name in
+               ("xi", "tangential_force", "force", "delta_prev", "normal_force_prev", "work")}
+    assert all(np.any(value != 0.0) for value in history.values()), history
+    for parity in (0, 1):
+        sim.P.x[parity, 0] = [0.0, 0.0, 10.0 * R]
+    sim._rebuild()
+    assert H.far.to_numpy()[0] & 1 == 1
+    for name in history:
+        assert np.all(getattr(H, name).to_numpy()[0, 0] == 0.0), name

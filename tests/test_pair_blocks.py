@@ -114,6 +114,27 @@ def test_block_evaluation_reproduces_the_full_list(ti_arch, pair_blocks):
 
 
 @pytest.mark.taichi
+def test_contact_forces_read_after_a_call_are_those_of_its_last_step(ti_arch):
+    """Inside a stepping call the pairs' F_t is not stored (only the last step stores it, as it stores
+    the particle forces): one call of 40 steps must give what 40 calls of one step give, bit for bit,
+    in the trajectory and in every contact's F_n, F_t, ξ and W."""
+    x, r, v, w = _scene()
+    runs = [_simulation(ti_arch, 16, x, r, v, w) for _ in range(2)]
+    runs[0].step(40)
+    for _ in range(40):
+        runs[1].step(1)
+    for key in ("position", "velocity", "angular_velocity", "force", "normal_work_loading"):
+        np.testing.assert_array_equal(_by_id(runs[0], key), _by_id(runs[1], key))
+    one_call, steps = _pair_history(runs[0]), _pair_history(runs[1])
+    assert len(one_call) > 500 and set(one_call) == set(steps)
+    changed = 0
+    for pair, values in one_call.items():
+        np.testing.assert_array_equal(values, steps[pair])
+        changed += np.any(values[1:4] != 0.0)
+    assert changed > 500  # (the scene's contacts carry tangential forces: the check is not of zeros)
+
+
+@pytest.mark.taichi
 def test_roles_give_each_pair_one_evaluation_within_a_block(ti_arch):
     from breakdem.kernels.pair_blocks import BOTH, OWNER, SKIP
 
