@@ -110,7 +110,8 @@ def pair_contact_forces(P: ti.template(), G: ti.template(), L: ti.template(), T:
                 dW = 0.0
                 if update_history == 1:
                     dW = loading_work_increment(effective, L.delta_prev[s], fn, L.normal_force_prev[s])
-                    L.work[s] += dW
+                    if dW != 0.0:  # (an unloading contact: no read-modify-write of W)
+                        L.work[s] += dW
                     work_share += T.energy_share[mat_i, mat_j] * dW
                     L.xi[s] = hist
                     L.delta_prev[s] = effective
