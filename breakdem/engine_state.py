@@ -120,6 +120,12 @@ def load_state(sim, arrays, source="the state") -> None:
         if tuple(value.shape) != tuple(expected):
             raise ValueError(f"{source}: field {key} has shape {tuple(value.shape)}, this simulation's "
                              f"{tuple(expected)}: it was saved from a simulation of other sizes")
+        if key == "L.role" and "L.initial_overlap" in arrays:
+            # the sibling flag of kernels/pair_blocks.py where a δ0 is held (states saved before the
+            # flag existed have none; setting it again is harmless)
+            from breakdem.kernels.pair_blocks import SIBLING_FLAG
+
+            value = np.where(np.asarray(arrays["L.initial_overlap"]) != 0.0, value | SIBLING_FLAG, value)
         field.from_numpy(np.array(value, order="C"))   # (ascontiguousarray makes 0-d arrays 1-d)
     missing = [f"{c}.{n}" for c in CONTAINERS for n in getattr(sim, c).group.names if f"{c}.{n}" not in arrays]
     if missing:

@@ -44,6 +44,7 @@ of the history: both slots of a pair carry the same value.
 import taichi as ti
 
 from .field_group import FieldGroup, real_type
+from .pair_blocks import SIBLING_FLAG
 from .scan import block_count, inclusive_scan
 
 HISTORY_FIELDS = ("xi", "delta_prev", "normal_force_prev", "work", "initial_overlap")
@@ -387,6 +388,8 @@ def carry_over_history(P: ti.template(), G: ti.template(), L: ti.template(), par
                         L.normal_force_prev[s] = L.old_normal_force_prev[t]
                         L.work[s] = L.old_work[t]
                         L.initial_overlap[s] = L.old_initial_overlap[t]
+                        if L.old_initial_overlap[t] != 0.0:
+                            L.role[s] = L.role[s] | SIBLING_FLAG  # (no atomic |=: see count_neighbors)
         P.x_build[a] = P.x[parity, a]
     G.built_n_live[None] = n
 
@@ -408,6 +411,7 @@ def set_initial_overlaps(L: ti.template(), G: ti.template(), slot: ti.types.ndar
         for s in range(G.row_start[slot[k]], G.row_start[slot[k] + 1]):
             if L.partner_id[s] == partner_id[k]:
                 L.initial_overlap[s] = value[k]
+                L.role[s] = L.role[s] | SIBLING_FLAG
                 found[k] = 1
 
 
@@ -433,3 +437,4 @@ def shield_current_overlaps(P: ti.template(), G: ti.template(), L: ti.template()
                 if dist2 < reach * reach:
                     overlap = reach - ti.sqrt(dist2)
                     L.initial_overlap[s] = ti.max(L.initial_overlap[s], overlap)
+                    L.role[s] = L.role[s] | SIBLING_FLAG

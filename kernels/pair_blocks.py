@@ -52,6 +52,11 @@ twice, all particles in parallel: the scheme for GPUs.
 import taichi as ti
 
 SKIP, OWNER, BOTH = 0, 1, 2
+ROLE_MASK = 3  # L.role & ROLE_MASK is the role; the bit above it:
+SIBLING_FLAG = 4  # the slot may hold a sibling δ0 (L.initial_overlap ≠ 0): set wherever one is written
+#                   (carry-over, set_initial_overlaps, shield_current_overlaps, Simulation.load_state),
+#                   cleared by the rebuild; the step reads δ0 of flagged slots only (one array less
+#                   streamed per step: ordinary packings have none)
 DEFAULT_CPU_BLOCKS = 16
 # The blocks differ in cost (contacts per particle), and Taichi 1.7.4's CPU range-for gives
 # each thread one contiguous share of the iterations (below ~1024 iterations all to one thread;
@@ -127,7 +132,7 @@ def link_mirror_slots(P: ti.template(), G: ti.template(), L: ti.template()):
     for i in range(P.n_live[None]):
         for s in range(G.row_start[i], G.evaluated_end[i]):
             mirror = -1
-            if L.role[s] == OWNER:
+            if L.role[s] & ROLE_MASK == OWNER:
                 j = L.partner[s]
                 for t in range(G.evaluated_end[j], G.row_start[j + 1]):
                     if L.partner[t] == i:

@@ -27,12 +27,15 @@ the law (no normal or tangential force, history zero); the lever arm
 c_i = r_i − δ/2 stays the geometric one.  δ and δ0 are the same in both
 slots, so both sides still compute negated forces and update δ0 alike.
 With δ0 = 0, δ − δ0 = δ exactly: ordinary contacts are unchanged bit for bit.
+The step reads δ0 only in slots whose role carries ``SIBLING_FLAG``
+(:mod:`pair_blocks`; set wherever a δ0 is written), so an ordinary packing
+does not stream the array through every step.
 """
 
 import taichi as ti
 
 from .contact_response import contact_response, loading_work_increment
-from .pair_blocks import OWNER
+from .pair_blocks import OWNER, ROLE_MASK, SIBLING_FLAG
 
 
 @ti.func
@@ -77,7 +80,8 @@ def pair_contact_forces(P: ti.template(), G: ti.template(), L: ti.template(), T:
         normal_sum = reaction[8]
     # the row's skipped slots (SKIP, after evaluated_end) are evaluated by their owner (pair_blocks)
     for s in range(G.row_start[i], G.evaluated_end[i]):
-        role = L.role[s]
+        role = L.role[s] & ROLE_MASK
+        sibling = L.role[s] & SIBLING_FLAG  # (δ0 is read only where it may be nonzero)
         j = L.partner[s]
         d = xi - P.x[parity, j]
         rj = P.radius[j]
@@ -87,7 +91,9 @@ def pair_contact_forces(P: ti.template(), G: ti.template(), L: ti.template(), T:
             dist = ti.sqrt(dist2)
             normal = d / dist
             overlap = reach - dist
-            initial = L.initial_overlap[s]
+            initial = 0.0
+            if sibling != 0:
+                initial = L.initial_overlap[s]
             effective = ti.max(overlap - initial, 0.0)  # δ_eff (module docstring)
             if effective > 0.0:
                 mj = P.mass[j]
@@ -111,7 +117,7 @@ def pair_contact_forces(P: ti.template(), G: ti.template(), L: ti.template(), T:
                 if update_history == 1:
                     dW = loading_work_increment(effective, L.delta_prev[s], fn, L.normal_force_prev[s])
                     if dW != 0.0:  # (an unloading contact: no read-modify-write of W)
-                        L.work[s] += dW
+                        L.work[s] = L.work[s] + dW  # (not +=: on a field that is an atomic add)
                     work_share += T.energy_share[mat_i, mat_j] * dW
                     L.xi[s] = hist
                     L.delta_prev[s] = effective
@@ -143,12 +149,17 @@ def pair_contact_forces(P: ti.template(), G: ti.template(), L: ti.template(), T:
             if update_history == 1 and overlap < initial:
                 L.initial_overlap[s] = overlap  # the ratchet δ0 ← min(δ0, δ), δ > 0 here (a store only
                 #                                  when it moves: most contacts have δ0 = 0)
-        elif update_history == 1 and (L.delta_prev[s] != 0.0 or L.initial_overlap[s] != 0.0):
-            # the contact ended in this step: its history restarts from zero (SPEC §2), δ0 ← 0
-            L.xi[s] = ti.Vector([0.0, 0.0, 0.0])
-            L.delta_prev[s] = 0.0
-            L.normal_force_prev[s] = 0.0
-            L.work[s] = 0.0
-            L.tangential_force[s] = ti.Vector([0.0, 0.0, 0.0])
-            L.initial_overlap[s] = 0.0
+        elif update_history == 1:
+            ended = L.delta_prev[s] != 0.0
+            if sibling != 0:
+                ended = ended or L.initial_overlap[s] != 0.0
+            if ended:
+                # the contact ended in this step: its history restarts from zero (SPEC §2), δ0 ← 0
+                L.xi[s] = ti.Vector([0.0, 0.0, 0.0])
+                L.delta_prev[s] = 0.0
+                L.normal_force_prev[s] = 0.0
+                L.work[s] = 0.0
+                L.tangential_force[s] = ti.Vector([0.0, 0.0, 0.0])
+                if sibling != 0:
+                    L.initial_overlap[s] = 0.0
     return force, torque, max_ratio, work_share, normal_sum

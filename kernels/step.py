@@ -73,7 +73,7 @@ def particle_step(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.te
     torque = t_pair + t_wall
     work = work_pair + work_wall
     if work != 0.0:  # most particles do no loading work in a step: skip the read-modify-write
-        P.normal_work_loading[i] += work
+        P.normal_work_loading[i] = P.normal_work_loading[i] + work  # (not +=: an atomic)
     ratio = ti.max(ratio_pair, ratio_wall)
     if ratio > C.max_overlap_fraction[None]:
         record_event(C, P.overlap_step, i, step)

@@ -131,7 +131,7 @@ def wall_contact_forces(P: ti.template(), S: ti.template(), H: ti.template(), T:
             max_ratio = ti.max(max_ratio, overlap / ri)
             if update_history == 1:
                 dW = loading_work_increment(overlap, H.delta_prev[w, i], fn, H.normal_force_prev[w, i])
-                H.work[w, i] += dW
+                H.work[w, i] = H.work[w, i] + dW  # (not +=: an atomic add)
                 work_share += T.energy_share[mat_i, mat_w] * dW
                 H.xi[w, i] = hist
                 H.delta_prev[w, i] = overlap

@@ -74,13 +74,15 @@ def _pair_history(sim):
 @pytest.mark.taichi
 @pytest.mark.parametrize("pair_blocks", [5, 16])
 def test_block_evaluation_reproduces_the_full_list(ti_arch, pair_blocks):
+    from breakdem.kernels.pair_blocks import ROLE_MASK
+
     x, r, v, w = _scene()
     reference = _simulation(ti_arch, 0, x, r, v, w)
     blocks = _simulation(ti_arch, pair_blocks, x, r, v, w)
     for sim in (reference, blocks):
         sim.step(1)
     assert blocks.G.pair_block_size[None] > 1 and reference.G.pair_block_size[None] == 1
-    roles = np.bincount(blocks.L.role.to_numpy()[: blocks.G.total_entries[None]], minlength=3)
+    roles = np.bincount(blocks.L.role.to_numpy()[: blocks.G.total_entries[None]] & ROLE_MASK, minlength=3)
     assert roles.min() > 0, f"the scene must exercise every role (SKIP, OWNER, BOTH): {roles}"
     # forces of one step: the same contacts, summed in another order: round-off of the sums only
     # (seen 2e-16 of the largest force; a sum of ~6 terms may differ by a few ulps)
@@ -136,7 +138,7 @@ def test_contact_forces_read_after_a_call_are_those_of_its_last_step(ti_arch):
 
 @pytest.mark.taichi
 def test_roles_give_each_pair_one_evaluation_within_a_block(ti_arch):
-    from breakdem.kernels.pair_blocks import BOTH, OWNER, SKIP
+    from breakdem.kernels.pair_blocks import BOTH, OWNER, ROLE_MASK, SKIP
 
     x, r = _packing(300, 0.05, 4.0e-4, 4.0e-3, seed=11)  # radii over 10x: partners far apart in slot order
     rng = np.random.default_rng(5)
@@ -148,7 +150,7 @@ def test_roles_give_each_pair_one_evaluation_within_a_block(ti_arch):
     start = sim.G.row_start.to_numpy()[: n + 1]
     end = sim.G.evaluated_end.to_numpy()[:n]
     partner = sim.L.partner.to_numpy()[: start[-1]]
-    role = sim.L.role.to_numpy()[: start[-1]]
+    role = sim.L.role.to_numpy()[: start[-1]] & ROLE_MASK
     row = np.repeat(np.arange(n), np.diff(start))
     slot = np.arange(start[-1])
     # the slot of the same pair in the partner's row, found here by brute force
