@@ -1,7 +1,9 @@
 """Host-side (numpy) views of the engine state: particles, contacts, energies.
 
 These copy the device fields once and compute in numpy, in a fixed order,
-so they are deterministic and cost nothing while the engine steps.
+so they are deterministic and cost nothing while the engine steps.  The
+contacts are picked out of the Verlet list on the device
+(:mod:`kernels.contact_views`), so that only active contacts are copied.
 """
 
 from __future__ import annotations
@@ -31,14 +33,6 @@ def particle_arrays(sim):
     return out
 
 
-def _wall_geometry(sim):
-    S = sim.S
-    nw = S.n_walls[None]
-    body = S.wall_body.to_numpy()[:nw]
-    point = S.plane_point.to_numpy()[:nw] + S.displacement.to_numpy()[body]
-    return nw, point, S.plane_normal.to_numpy()[:nw], S.wall_material.to_numpy()[:nw]
-
-
 def contact_arrays(sim):
     """Active contacts of the last step, each pair once (pairs whose spheres overlap, δ > 0).
 
@@ -58,45 +52,50 @@ def contact_arrays(sim):
     step: contacts of removed particles are left out, and particles added since
     have no particle–particle contacts yet.
     """
-    P, G, L, H = sim.P, sim.G, sim.L, sim.H
+    from breakdem.kernels import contact_views as views
+
+    P, G, L, H, S = sim.P, sim.G, sim.L, sim.H, sim.S
     n = P.n_live[None]
     x = P.x.to_numpy()[sim._parity, :n]
     r = P.radius.to_numpy()[:n]
     mat = P.material.to_numpy()[:n]
+    share = sim._host_tables["energy_share"]
+    # pairs: found and copied out on the device (kernels/contact_views.py), only the active slots travel
     listed = min(n, int(G.built_n_live[None])) if sim._dirty else n   # rows the list has
     start = G.row_start.to_numpy()[: listed + 1]
-    total = int(start[-1])
-    i = np.repeat(np.arange(listed), np.diff(start))
-    j = L.partner.to_numpy()[:total]
-    keep = i < j
-    d = x[i] - x[j]
-    dist = np.linalg.norm(d, axis=1)
-    overlap = r[i] + r[j] - dist
-    keep &= overlap > 0.0
-    share = sim._host_tables["energy_share"]
-    slots = np.nonzero(keep)[0]
-    i, j = i[slots], j[slots]
-    work = L.work.to_numpy()[slots]
-    initial = L.initial_overlap.to_numpy()[slots]
-    parts = {"i": i, "j": j, "overlap": np.maximum(overlap[slots] - initial, 0.0), "normal": d[slots] / dist[slots, None],
-             "normal_force": L.normal_force_prev.to_numpy()[slots],
-             "tangential_force": L.tangential_force.to_numpy()[slots], "work": work,
-             "tangential_history": L.xi.to_numpy()[slots],
+    overlap, row = np.zeros(int(start[-1])), np.zeros(int(start[-1]), np.int32)
+    if len(overlap):
+        views.pair_overlaps(P, G, L, sim._parity, listed, overlap, row)
+    slots = np.nonzero(overlap > 0.0)[0]
+    i = row[slots]
+    k = len(slots)
+    j, normal = np.zeros(k, np.int32), np.zeros((k, 3))
+    normal_force, tangential_force, work = np.zeros(k), np.zeros((k, 3)), np.zeros(k)
+    history, initial = np.zeros((k, 3)), np.zeros(k)
+    if k:
+        views.gather_pair_slots(P, L, sim._parity, slots.astype(np.int32), i, j, normal, normal_force,
+                                tangential_force, work, history, initial)
+    parts = {"i": i, "j": j, "overlap": np.maximum(overlap[slots] - initial, 0.0), "normal": normal,
+             "normal_force": normal_force, "tangential_force": tangential_force, "work": work,
+             "tangential_history": history,
              "normal_work_loading_i": share[mat[i], mat[j]] * work,
              "normal_work_loading_j": share[mat[j], mat[i]] * work}
-    nw, point, normal, wmat = _wall_geometry(sim)
-    if nw:
-        dist_w = np.einsum("wid,wd->wi", x[None, :, :] - point[:, None, :], normal)
-        overlap_w = r[None, :] - dist_w
-        w_idx, p_idx = np.nonzero((overlap_w > 0.0) & (dist_w > 0.0))
-        work_w = H.work.to_numpy()[w_idx, p_idx]
-        wall_parts = {"i": p_idx, "j": -1 - w_idx, "overlap": overlap_w[w_idx, p_idx], "normal": normal[w_idx],
-                      "normal_force": H.normal_force_prev.to_numpy()[w_idx, p_idx],
-                      "tangential_force": H.tangential_force.to_numpy()[w_idx, p_idx], "work": work_w,
-                      "tangential_history": H.xi.to_numpy()[w_idx, p_idx],
+    nw = S.n_walls[None]
+    if nw and n:
+        overlap_w = np.zeros((nw, n))
+        views.plane_overlaps(P, S, sim._parity, n, overlap_w)
+        w_idx, p_idx = (a.astype(np.int32) for a in np.nonzero(overlap_w > 0.0))
+        m = len(w_idx)
+        fn_w, ft_w, work_w, xi_w = np.zeros(m), np.zeros((m, 3)), np.zeros(m), np.zeros((m, 3))
+        if m:
+            views.gather_wall_slots(H, w_idx, p_idx, fn_w, ft_w, work_w, xi_w)
+        wmat = S.wall_material.to_numpy()[:nw]
+        wall_parts = {"i": p_idx, "j": -1 - w_idx, "overlap": overlap_w[w_idx, p_idx],
+                      "normal": S.plane_normal.to_numpy()[:nw][w_idx], "normal_force": fn_w,
+                      "tangential_force": ft_w, "work": work_w, "tangential_history": xi_w,
                       "normal_work_loading_i": share[mat[p_idx], wmat[w_idx]] * work_w,
                       "normal_work_loading_j": share[wmat[w_idx], mat[p_idx]] * work_w}
-        parts = {k: np.concatenate([parts[k], wall_parts[k]]) for k in parts}
+        parts = {key: np.concatenate([parts[key], wall_parts[key]]) for key in parts}
     from breakdem.mesh_bodies import mesh_contact_parts  # mesh and sphere surfaces
     mesh_parts = mesh_contact_parts(sim, x, r, mat, share)
     if mesh_parts is not None:
@@ -151,7 +150,7 @@ def contact_elastic_energies(sim):
     r = P.radius.to_numpy()[:n]
     mat = P.material.to_numpy()[:n]
     is_wall = c["j"] < 0
-    _, _, _, wmat = _wall_geometry(sim)
+    wmat = sim.S.wall_material.to_numpy()[:sim.S.n_walls[None]]
     wall_index = np.where(is_wall, -1 - c["j"], 0)
     # a scene without walls has an empty wall table: nothing to look up
     wall_material = wmat[wall_index] if len(wmat) else np.zeros_like(wall_index)

@@ -198,8 +198,12 @@ def mesh_contact_parts(sim, x, r, mat, share):
         return None
     P, S, H = sim.P, sim.S, sim.H
     n = x.shape[0]
-    overlap = np.zeros((S.max_walls, max(n, 1)))
-    normal = np.zeros((S.max_walls, max(n, 1), 3))
+    # exactly the elements the kernel writes (on Vulkan the others would come back undefined)
+    nw = S.n_walls[None]
+    overlap = np.zeros((nw, n))
+    normal = np.zeros((nw, n, 3))
+    if not nw or not n:
+        return None
     from breakdem.kernels.mesh_contacts import mesh_slot_geometry
 
     mesh_slot_geometry(M, P, S, sim._parity, n, overlap, normal)

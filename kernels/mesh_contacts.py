@@ -229,8 +229,8 @@ def mesh_slot_geometry(M: ti.template(), P: ti.template(), S: ti.template(), par
 
     Inputs: surfaces ``M`` (:class:`MeshWalls`), the engine's particles ``P``
     and walls ``S``, the parity slot and particle count ``n``; outputs
-    ``overlap`` (walls, n) and ``normal`` (walls, n, 3), left 0 where a wall
-    is not a mesh slot or sphere.
+    ``overlap`` (walls, n) and ``normal`` (walls, n, 3), of shape (``S.n_walls``, n)
+    at least; ``overlap`` is 0 where a wall is not a mesh slot or sphere.
     """
     for w, i in ti.ndrange(S.n_walls[None], n):
         overlap[w, i] = 0.0
@@ -243,5 +243,7 @@ def mesh_slot_geometry(M: ti.template(), P: ti.template(), S: ti.template(), par
             o, nv, R_eff = M.sphere_contact(w, local, P.radius[i])
         if S.wall_kind[w] == MESH or S.wall_kind[w] == SPHERE:
             overlap[w, i] = o
-            for k in ti.static(range(3)):
-                normal[w, i, k] = nv[k]
+        # every element is written: a write-only ndarray is not copied to the device (Vulkan),
+        # so an element left alone comes back holding whatever that device buffer held
+        for k in ti.static(range(3)):
+            normal[w, i, k] = nv[k]

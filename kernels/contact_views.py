@@ -1,0 +1,97 @@
+"""Read-out of the active contacts for the host (``breakdem.engine_views.contact_arrays``).
+
+The contact table of a run is a small subset of the list: at N = 64 000 in
+a settled bed about a third of the 460 000 list slots hold a pair once
+(i < j) and a fifth of those overlap.  Copying every list field to numpy to
+pick them out costs ~0.1 s a call; these kernels find the active contacts
+where the list lives and copy out only those slots.  The geometry is
+computed with the expressions of the step (:mod:`pair_contacts`,
+:mod:`wall_contacts`), on the positions of the parity slot given.
+
+Outputs are numpy arrays (``ti.types.ndarray``) allocated by the caller, of
+exactly the shape the kernel writes in full: Taichi does not copy an array
+that a kernel only writes to the device (Vulkan), so an element it leaves
+alone comes back holding whatever that device buffer last held.
+"""
+
+import taichi as ti
+
+from .bodies import PLANE
+
+
+@ti.kernel
+def pair_overlaps(P: ti.template(), G: ti.template(), L: ti.template(), parity: ti.i32, listed: ti.i32,
+                  overlap: ti.types.ndarray(), row: ti.types.ndarray()):
+    """``overlap[s]`` = r_i + r_j − |x_i − x_j| [m] of every list slot s of the rows i < ``listed``
+    whose partner j > i (each pair once), and 0 for the slots of pairs seen from j < i;
+    ``row[s]`` = i, the particle whose row holds slot s.
+
+    A pair is in contact where ``overlap[s] > 0`` (the geometric overlap; a
+    sibling pair's δ0 is not subtracted here).
+    """
+    for i in range(listed):
+        xi = P.x[parity, i]
+        ri = P.radius[i]
+        for s in range(G.row_start[i], G.row_start[i + 1]):
+            j = L.partner[s]
+            value = 0.0
+            if i < j:
+                value = ri + P.radius[j] - (xi - P.x[parity, j]).norm()
+            overlap[s] = value
+            row[s] = i
+
+
+@ti.kernel
+def gather_pair_slots(P: ti.template(), L: ti.template(), parity: ti.i32, slot: ti.types.ndarray(),
+                      row: ti.types.ndarray(), partner: ti.types.ndarray(), normal: ti.types.ndarray(),
+                      normal_force: ti.types.ndarray(), tangential_force: ti.types.ndarray(),
+                      work: ti.types.ndarray(), xi: ti.types.ndarray(), initial_overlap: ti.types.ndarray()):
+    """Copy the state of the list slots ``slot[k]`` (of row ``row[k]``) into the k-th output entries.
+
+    ``partner`` (index j), ``normal`` (unit, from j to i; (k, 3)), ``normal_force`` [N]
+    (signed), ``tangential_force`` [N] on i (k, 3), ``work`` [J] (normal loading work),
+    ``xi`` tangential history ξ [m] (k, 3), ``initial_overlap`` sibling δ0 [m].
+    """
+    for k in range(slot.shape[0]):
+        s, i = slot[k], row[k]
+        j = L.partner[s]
+        d = P.x[parity, i] - P.x[parity, j]
+        n = d / d.norm()
+        partner[k] = j
+        normal_force[k] = L.normal_force_prev[s]
+        work[k] = L.work[s]
+        initial_overlap[k] = L.initial_overlap[s]
+        for c in ti.static(range(3)):
+            normal[k, c] = n[c]
+            tangential_force[k, c] = L.tangential_force[s][c]
+            xi[k, c] = L.xi[s][c]
+
+
+@ti.kernel
+def plane_overlaps(P: ti.template(), S: ti.template(), parity: ti.i32, n: ti.i32, overlap: ti.types.ndarray()):
+    """``overlap[w, i]`` = r_i − d [m] where particle i's centre lies at distance d > 0 in front of
+    plane w (as in :func:`wall_contacts.wall_contact_forces`), else 0; 0 for walls that are no plane."""
+    for i in range(n):
+        xi = P.x[parity, i]
+        for w in range(S.n_walls[None]):
+            value = 0.0
+            if S.wall_kind[w] == PLANE:
+                distance = (xi - S.plane_point[w] - S.displacement[S.wall_body[w]]).dot(S.plane_normal[w])
+                if distance > 0.0:
+                    value = ti.max(P.radius[i] - distance, 0.0)
+            overlap[w, i] = value
+
+
+@ti.kernel
+def gather_wall_slots(H: ti.template(), wall: ti.types.ndarray(), particle: ti.types.ndarray(),
+                      normal_force: ti.types.ndarray(), tangential_force: ti.types.ndarray(),
+                      work: ti.types.ndarray(), xi: ti.types.ndarray()):
+    """Copy the history of the (wall ``wall[k]``, particle ``particle[k]``) contacts into the k-th
+    output entries (the wall counterparts of :func:`gather_pair_slots`)."""
+    for k in range(wall.shape[0]):
+        w, i = wall[k], particle[k]
+        normal_force[k] = H.normal_force_prev[w, i]
+        work[k] = H.work[w, i]
+        for c in ti.static(range(3)):
+            tangential_force[k, c] = H.tangential_force[w, i][c]
+            xi[k, c] = H.xi[w, i][c]
