@@ -54,10 +54,8 @@ def contact_arrays(sim):
     """
     from breakdem.kernels import contact_views as views
 
-    P, G, L, H, S = sim.P, sim.G, sim.L, sim.H, sim.S
+    P, G, L, S = sim.P, sim.G, sim.L, sim.S
     n = P.n_live[None]
-    x = P.x.to_numpy()[sim._parity, :n]
-    r = P.radius.to_numpy()[:n]
     mat = P.material.to_numpy()[:n]
     share = sim._host_tables["energy_share"]
     # pairs: found and copied out on the device (kernels/contact_views.py), only the active slots travel
@@ -80,26 +78,19 @@ def contact_arrays(sim):
              "tangential_history": history,
              "normal_work_loading_i": share[mat[i], mat[j]] * work,
              "normal_work_loading_j": share[mat[j], mat[i]] * work}
+    # planes, then mesh and sphere surfaces: geometry per kind, history through one gather
     nw = S.n_walls[None]
     if nw and n:
         overlap_w = np.zeros((nw, n))
         views.plane_overlaps(P, S, sim._parity, n, overlap_w)
-        w_idx, p_idx = (a.astype(np.int32) for a in np.nonzero(overlap_w > 0.0))
-        m = len(w_idx)
-        fn_w, ft_w, work_w, xi_w = np.zeros(m), np.zeros((m, 3)), np.zeros(m), np.zeros((m, 3))
-        if m:
-            views.gather_wall_slots(H, w_idx, p_idx, fn_w, ft_w, work_w, xi_w)
-        wmat = S.wall_material.to_numpy()[:nw]
-        wall_parts = {"i": p_idx, "j": -1 - w_idx, "overlap": overlap_w[w_idx, p_idx],
-                      "normal": S.plane_normal.to_numpy()[:nw][w_idx], "normal_force": fn_w,
-                      "tangential_force": ft_w, "work": work_w, "tangential_history": xi_w,
-                      "normal_work_loading_i": share[mat[p_idx], wmat[w_idx]] * work_w,
-                      "normal_work_loading_j": share[wmat[w_idx], mat[p_idx]] * work_w}
-        parts = {key: np.concatenate([parts[key], wall_parts[key]]) for key in parts}
-    from breakdem.mesh_bodies import mesh_contact_parts  # mesh and sphere surfaces
-    mesh_parts = mesh_contact_parts(sim, x, r, mat, share)
-    if mesh_parts is not None:
-        parts = {k: np.concatenate([parts[k], mesh_parts[k]]) for k in parts}
+        w_idx, p_idx = np.nonzero(overlap_w > 0.0)
+        normal_w = S.plane_normal.to_numpy()[:nw][w_idx]
+        plane_parts = _wall_contact_parts(sim, w_idx, p_idx, overlap_w[w_idx, p_idx], normal_w, mat, share)
+        parts = _append(parts, plane_parts)
+    from breakdem.mesh_bodies import mesh_contact_geometry
+    mesh = mesh_contact_geometry(sim, n)
+    if mesh is not None:
+        parts = _append(parts, _wall_contact_parts(sim, *mesh, mat, share))
     parts["initial_overlap"] = np.concatenate([initial, np.zeros(len(parts["i"]) - len(initial))])
     parts["i"] = parts["i"].astype(np.int64)
     parts["j"] = parts["j"].astype(np.int64)
@@ -111,6 +102,27 @@ def contact_arrays(sim):
         parts["i"] = index[parts["i"]]
         parts["j"] = np.where(parts["j"] < 0, parts["j"], index[np.maximum(parts["j"], 0)])
     return parts
+
+
+def _wall_contact_parts(sim, wall, particle, overlap, normal, mat, share):
+    """The (wall ``wall[k]``, particle ``particle[k]``) contacts of :func:`contact_arrays`, given their
+    overlap [m] and unit normal; their history is copied from the device."""
+    from breakdem.kernels.contact_views import gather_wall_slots
+
+    wall, particle = wall.astype(np.int32), particle.astype(np.int32)
+    m = len(wall)
+    normal_force, tangential_force, work, history = np.zeros(m), np.zeros((m, 3)), np.zeros(m), np.zeros((m, 3))
+    if m:
+        gather_wall_slots(sim.H, wall, particle, normal_force, tangential_force, work, history)
+    wmat = sim.S.wall_material.to_numpy()
+    return {"i": particle, "j": -1 - wall, "overlap": overlap, "normal": normal, "normal_force": normal_force,
+            "tangential_force": tangential_force, "work": work, "tangential_history": history,
+            "normal_work_loading_i": share[mat[particle], wmat[wall]] * work,
+            "normal_work_loading_j": share[wmat[wall], mat[particle]] * work}
+
+
+def _append(parts, more):
+    return {key: np.concatenate([parts[key], more[key]]) for key in parts}
 
 
 def energies(sim):

@@ -20,7 +20,7 @@ Hooks in the engine (each a line or two): ``Simulation.add_mesh`` /
 ``compute_forces_and_advance`` (``wall_contact_forces`` branches on the wall
 kinds ``MESH`` and ``SPHERE``); ``_raise_on_events`` calls
 :func:`check_mesh_overflow`; ``engine_views.contact_arrays`` appends
-:func:`mesh_contact_parts` and ``engine_views.energies`` takes R* of sphere
+the contacts of :func:`mesh_contact_geometry` and ``engine_views.energies`` takes R* of sphere
 walls from :func:`wall_effective_radius`.
 """
 
@@ -191,28 +191,21 @@ def check_mesh_overflow(sim):
             f"{', '.join(str(s) for s in M.slots)})")
 
 
-def mesh_contact_parts(sim, x, r, mat, share):
-    """The mesh and sphere-surface contacts for ``engine_views.contact_arrays`` (same keys), or None."""
+def mesh_contact_geometry(sim, n):
+    """``(wall, particle, overlap [m], normal)`` of the mesh and sphere-surface contacts of the first
+    ``n`` particles, for ``engine_views.contact_arrays``; None without such surfaces."""
     M = getattr(sim, "M", None)
     if M is None or not (M.num_meshes or M.num_spheres):
         return None
-    P, S, H = sim.P, sim.S, sim.H
-    n = x.shape[0]
+    P, S = sim.P, sim.S
     # exactly the elements the kernel writes (on Vulkan the others would come back undefined)
     nw = S.n_walls[None]
-    overlap = np.zeros((nw, n))
-    normal = np.zeros((nw, n, 3))
     if not nw or not n:
         return None
+    overlap = np.zeros((nw, n))
+    normal = np.zeros((nw, n, 3))
     from breakdem.kernels.mesh_contacts import mesh_slot_geometry
 
     mesh_slot_geometry(M, P, S, sim._parity, n, overlap, normal)
-    w_idx, p_idx = np.nonzero(overlap[:, :n] > 0.0)
-    wmat = S.wall_material.to_numpy()
-    work = H.work.to_numpy()[w_idx, p_idx]
-    return {"i": p_idx, "j": -1 - w_idx, "overlap": overlap[w_idx, p_idx], "normal": normal[w_idx, p_idx],
-            "normal_force": H.normal_force_prev.to_numpy()[w_idx, p_idx],
-            "tangential_force": H.tangential_force.to_numpy()[w_idx, p_idx], "work": work,
-            "tangential_history": H.xi.to_numpy()[w_idx, p_idx],
-            "normal_work_loading_i": share[mat[p_idx], wmat[w_idx]] * work,
-            "normal_work_loading_j": share[wmat[w_idx], mat[p_idx]] * work}
+    w_idx, p_idx = np.nonzero(overlap > 0.0)
+    return w_idx, p_idx, overlap[w_idx, p_idx], normal[w_idx, p_idx]

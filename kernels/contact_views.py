@@ -1,10 +1,11 @@
 """Read-out of the active contacts for the host (``breakdem.engine_views.contact_arrays``).
 
-The contact table of a run is a small subset of the list: at N = 64 000 in
-a settled bed about a third of the 460 000 list slots hold a pair once
-(i < j) and a fifth of those overlap.  Copying every list field to numpy to
-pick them out costs ~0.1 s a call; these kernels find the active contacts
-where the list lives and copy out only those slots.  The geometry is
+The contact table of a run is a subset of the list: at N = 64 000 in the
+settled bed of the benchmark, half of the 458 000 list slots hold a pair
+seen from its smaller index (i < j) and 145 000 of those overlap, in a list
+allocated for 1 024 000 slots.  Copying every list field to numpy to pick
+them out cost ~0.1 s a call; these kernels find the active contacts where
+the list lives and copy out only those slots (0.03–0.04 s).  The geometry is
 computed with the expressions of the step (:mod:`pair_contacts`,
 :mod:`wall_contacts`), on the positions of the parity slot given.
 
