@@ -42,7 +42,7 @@ def use_checkout(root):
     assert breakdem.__file__.startswith(root), breakdem.__file__
 
 
-def worker(nside, pre, steps, cache_dir):
+def worker(nside, pre, steps, cache_dir, state=None):
     use_checkout(os.getcwd())
     import numpy as np
 
@@ -52,7 +52,7 @@ def worker(nside, pre, steps, cache_dir):
     backend.init("cpu", "f64")
     sim = bs.build_simulation(nside)
     fingerprint = bs.engine_fingerprint()
-    cache = os.path.join(cache_dir, f"state_{fingerprint}_{nside}_{pre}.npz")
+    cache = state or os.path.join(cache_dir, f"state_{fingerprint}_{nside}_{pre}.npz")
     if os.path.exists(cache):
         with np.load(cache) as data:
             sim.load_state(dict(data))
@@ -80,12 +80,15 @@ def main(argv=None):
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--version", action="append", default=[], help="NAME=CHECKOUT (repeat; two or more)")
     parser.add_argument("--cache", default="runs/ab_step_cache")
+    parser.add_argument("--state", help="an engine state (.npz of Simulation.save_state) every version starts "
+                        "from, instead of its own cached one: for changes to the rebuild (e.g. the slot order), "
+                        "which the first rebuild applies")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     cache = os.path.abspath(args.cache)
     os.makedirs(cache, exist_ok=True)
     if args.worker:
-        worker(args.nside, args.pre, args.steps, cache)
+        worker(args.nside, args.pre, args.steps, cache, args.state)
         return
     if len(args.version) < 2:
         parser.error("give two or more --version NAME=CHECKOUT (the first is the base of the ratios)")
@@ -96,7 +99,7 @@ def main(argv=None):
         for name, checkout in versions:
             command = [sys.executable, os.path.join(HERE, "ab_step.py"), "--worker",
                        "--nside", str(args.nside), "--pre", str(args.pre), "--steps", str(args.steps),
-                       "--cache", cache]
+                       "--cache", cache] + (["--state", os.path.abspath(args.state)] if args.state else [])
             out = subprocess.run(command, cwd=os.path.abspath(checkout), env=env,
                                  capture_output=True, text=True)
             if out.returncode != 0:

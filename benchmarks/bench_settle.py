@@ -265,7 +265,7 @@ def warm_up(nside, steps=20, arch="cpu", precision="f64"):
 
 
 def engine_fingerprint():
-    """sha1 of the engine sources (kernels/*.py, simulation.py, engine_views.py) this run used.
+    """sha1 of the engine sources (kernels/*.py, simulation.py, engine_views.py, cell_order.py) this run used.
 
     The engine is developed in the same working tree while benchmarks run: the fingerprint
     tells which runs used the same code.
@@ -275,7 +275,7 @@ def engine_fingerprint():
 
     digest = hashlib.sha1()
     paths = sorted(glob.glob(os.path.join(REPO, "kernels", "*.py")))
-    paths += [os.path.join(REPO, "breakdem", name) for name in ("simulation.py", "engine_views.py")]
+    paths += [os.path.join(REPO, "breakdem", name) for name in ("simulation.py", "engine_views.py", "cell_order.py")]
     for path in paths:
         with open(path, "rb") as f:
             digest.update(os.path.basename(path).encode() + b"\0" + f.read())

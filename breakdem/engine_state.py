@@ -36,6 +36,10 @@ import json
 import numpy as np
 
 CONTAINERS = ("P", "G", "L", "S", "H", "T", "C")
+# lookup tables that are functions of the saved grid configuration: not saved, rebuilt at load
+DERIVED = ("G.cell_rank",)  # the brick-order bucket table (breakdem/cell_order.py)
+# fields added after format 3, with the value that reproduces what states saved before them did
+ADDED_LATER = {"G.brick_width": 2 ** 30}  # (≥ the grid: row-by-row cell order)
 HOST_SCALARS = ("time", "step_count", "rebuild_count", "_parity", "_dt", "rayleigh_time", "skin_in_use",
                 "_n_levels", "_dirty", "sibling_overlaps_applied", "sibling_overlaps_dropped")
 FORMAT = 3  # 2: pending_surface_loss moved from the breakage state (per id) to the particles (per slot)
@@ -59,7 +63,8 @@ def save_state(sim) -> dict[str, np.ndarray]:
     for container in CONTAINERS:
         owner = getattr(sim, container)
         for name in owner.group.names:
-            arrays[f"{container}.{name}"] = getattr(owner, name).to_numpy()
+            if f"{container}.{name}" not in DERIVED:
+                arrays[f"{container}.{name}"] = getattr(owner, name).to_numpy()
     for name, table in (getattr(sim, "_host_tables", None) or {}).items():
         arrays[f"host_tables.{name}"] = np.asarray(table, dtype=float).copy()
     records = sim.__dict__.get("_sibling_records") or {}
@@ -108,9 +113,14 @@ def load_state(sim, arrays, source="the state") -> None:
             raise ValueError(f"{source}: the simulation was built differently ({key}: saved {value!r}, "
                              f"this one {mine.get(key)!r}); build it like the saved one before load_state")
     _match_capacities(sim, host, source)
+    for key, value in ADDED_LATER.items():
+        if key not in arrays:
+            group, _, name = key.partition(".")
+            field = getattr(getattr(sim, group), name)
+            arrays[key] = np.full(field.shape, value, dtype=field.to_numpy().dtype)
     for key, value in arrays.items():
         group, _, name = key.partition(".")
-        if group not in CONTAINERS:
+        if group not in CONTAINERS or key in DERIVED:
             continue
         owner = getattr(sim, group)
         if name not in owner.group.names:
@@ -127,7 +137,8 @@ def load_state(sim, arrays, source="the state") -> None:
 
             value = np.where(np.asarray(arrays["L.initial_overlap"]) != 0.0, value | SIBLING_FLAG, value)
         field.from_numpy(np.array(value, order="C"))   # (ascontiguousarray makes 0-d arrays 1-d)
-    missing = [f"{c}.{n}" for c in CONTAINERS for n in getattr(sim, c).group.names if f"{c}.{n}" not in arrays]
+    missing = [f"{c}.{n}" for c in CONTAINERS for n in getattr(sim, c).group.names
+               if f"{c}.{n}" not in arrays and f"{c}.{n}" not in DERIVED]
     if missing:
         raise ValueError(f"{source}: field(s) {', '.join(missing[:5])} missing from the saved state")
     for name in HOST_SCALARS:
@@ -143,6 +154,7 @@ def load_state(sim, arrays, source="the state") -> None:
     values = np.asarray(arrays.get("siblings.initial_overlap", np.zeros(0)))
     sim.__dict__["_sibling_records"] = {(int(a), int(b)): float(v) for (a, b), v in zip(pairs.tolist(), values)}
     sim.__dict__["_shielded_ids"] = {int(k) for k in np.asarray(arrays.get("siblings.shielded", [])).tolist()}
+    sim._write_cell_order()  # (DERIVED: from the loaded grid levels)
     _restore_surface_tables(sim, host.get("mesh_reach"))
 
 

@@ -738,6 +738,8 @@ class Simulation:
         self.C.dt[None] = self._dt
 
     def _configure_grid(self, radius, position):
+        from breakdem.cell_order import brick_width
+
         r_max, r_min = float(radius.max()), float(radius.min())
         skin = self.skin if self.skin is not None else 0.2 * r_min
         if not (skin > 0.0):
@@ -749,6 +751,8 @@ class Simulation:
             lower, upper = np.minimum(lower, lo), np.maximum(upper, up)
         G = self.G
         budget, base = G.table_size, 0
+        # each particle's level (kernels/neighbors.py level_of_radius), for the brick widths
+        particle_level = np.clip(np.floor(np.log2(reference / radius)), 0, n_levels - 1).astype(np.int64)
         for level in range(n_levels):
             h = (2.0 * reference / 2.0 ** level + skin) * (1.0 + 1e-9)
             origin = lower - h
@@ -760,14 +764,30 @@ class Simulation:
             G.dims[level] = [int(min(d, 2 ** 30)) for d in dims]
             G.linear[level] = int(linear)
             G.base[level] = base
+            G.brick_width[level] = 1
             if linear:
                 base += cells
+                # slot order of the level (breakdem/cell_order.py): bricks about one pair block big
+                cell = np.clip(np.floor((position[particle_level == level] - origin) / h), 0, dims - 1)
+                occupied = len(np.unique(cell.astype(np.int64) @ np.array([1, dims[0], dims[0] * dims[1]])))
+                density = cell.shape[0] / max(occupied, 1)
+                G.brick_width[level] = brick_width(radius.size, self.pair_blocks, dims, density)
         G.n_levels[None] = n_levels
+        self._write_cell_order()
         G.reference_radius[None] = reference
         G.skin[None] = skin
         self.C.half_skin_squared[None] = (0.5 * skin) ** 2
         self._n_levels = n_levels
         self.skin_in_use = skin
+
+    def _write_cell_order(self):
+        """``G.cell_rank`` from the grid's dense levels and their brick widths (:mod:`breakdem.cell_order`)."""
+        from breakdem.cell_order import bucket_table
+
+        G = self.G
+        dims, base, linear, width = G.dims.to_numpy(), G.base.to_numpy(), G.linear.to_numpy(), G.brick_width.to_numpy()
+        levels = [(int(base[k]), dims[k], int(width[k])) for k in range(G.n_levels[None]) if linear[k] == 1]
+        G.cell_rank.from_numpy(bucket_table(G.table_size, levels))
 
     def _rebuild(self):
         from breakdem.kernels import neighbors as nb

@@ -25,20 +25,21 @@ visits at most 27 × (number of levels) cells, whatever the size ratio, so
 the search stays O(N).
 
 **Buckets.** Cells map to buckets of one table of size T (a power of two,
-≥ 2 × capacity): a level whose grid fits gets consecutive buckets (a dense
-grid, particles outside it are clamped to its boundary cells); finer levels
-are hashed.  Bucket collisions only add candidates (distance and level are
-checked), never lose one; hashed levels skip a bucket already visited.
-Particles are sorted by bucket at every rebuild (count, blocked prefix sum,
-scatter ranked by slot inside each bucket: deterministic, with no O(N)
-serial loop, see :mod:`scan`), which also moves removed particles to the
-end.  The cross-level pass below is still serial.
+≥ 2 × capacity): a level whose grid fits gets a range of buckets of its own
+(a dense grid, particles outside it are clamped to its boundary cells);
+finer levels are hashed.  Bucket collisions only add candidates (distance
+and level are checked), never lose one; hashed levels skip a bucket already
+visited.  Particles are sorted by bucket at every rebuild (count, blocked
+prefix sum, scatter ranked by slot inside each bucket: deterministic, with
+no O(N) serial loop, see :mod:`scan`), which also moves removed particles to
+the end.  The cross-level pass below is still serial.
 
-**History carry-over.** Before a rebuild the list is copied to ``old_*``;
-each new slot (i, j) then looks for the partner id of j in the old row of
-i's previous slot.  All integer counts, no float atomics.  The sibling
-initial overlap δ0 (``initial_overlap``, see :mod:`pair_contacts`) is part
-of the history: both slots of a pair carry the same value.
+**Slot order.** A dense level numbers its cells brick by brick
+(``G.cell_rank``, written by the host from the level's ``G.brick_width``,
+:mod:`breakdem.cell_order`): bricks of w × w rows of cells along x, about as
+big as one pair block of :mod:`pair_blocks`, so that a block is a compact
+piece of the packing (fewer pairs evaluated twice) while a particle's
+partners still lie in runs of consecutive slots (sequential reads).
 """
 
 import taichi as ti
@@ -76,6 +77,8 @@ class NeighborGrid:
         g.vector(self, "origin", real, self.max_levels)
         g.vector(self, "dims", ti.i32, self.max_levels)
         g.scalar(self, "linear", ti.i32, self.max_levels)
+        g.scalar(self, "brick_width", ti.i32, self.max_levels)  # of a dense level's cell order (below)
+        g.scalar(self, "cell_rank", ti.i32, self.table_size)  # bucket of a dense level's cell (below)
         g.scalar(self, "base", ti.i32, self.max_levels)
         g.scalar(self, "population", ti.i32, self.max_levels)
         g.scalar(self, "n_levels", ti.i32, ())
@@ -146,12 +149,12 @@ def cell_of(G: ti.template(), level, position):
 
 @ti.func
 def bucket_of_cell(G: ti.template(), level, cell):
-    """Bucket of a cell: consecutive numbering for a dense level, hash otherwise (−1: outside a dense grid)."""
+    """Bucket of a cell: its rank in brick order for a dense level, hash otherwise (−1: outside a dense grid)."""
     bucket = -1
     dims = G.dims[level]
     if G.linear[level] == 1:
         if 0 <= cell[0] < dims[0] and 0 <= cell[1] < dims[1] and 0 <= cell[2] < dims[2]:
-            bucket = G.base[level] + cell[0] + dims[0] * (cell[1] + dims[1] * cell[2])
+            bucket = G.cell_rank[G.base[level] + cell[0] + dims[0] * (cell[1] + dims[1] * cell[2])]
     else:
         h = (ti.cast(cell[0], ti.u32) * ti.u32(73856093)) ^ (ti.cast(cell[1], ti.u32) * ti.u32(19349663)) \
             ^ (ti.cast(cell[2], ti.u32) * ti.u32(83492791)) ^ (ti.cast(level, ti.u32) * ti.u32(2654435761))

@@ -4,7 +4,8 @@ The neighbour list is full (every pair in both rows, :mod:`neighbors`).
 Evaluating each pair from both sides needs no float atomics but does the
 contact arithmetic twice.  Here the slots ``0 .. n−1`` are cut into blocks
 of B consecutive slots (block b holds slots b B .. b B + B − 1; slots are
-sorted by grid cell, so a block is a compact piece of the packing).  The
+sorted by grid cell in brick order, :mod:`neighbors`, so a block is a
+compact piece of the packing).  The
 fused step (:mod:`kernels.step`) runs the blocks in parallel and the rows of
 one block one after the other, in slot order.  A pair (i, j) is evaluated
 
@@ -42,10 +43,11 @@ call) and before a rebuild, so that outside the step both slots of a pair
 carry the same history, as before.
 
 **Block size.**  B = ⌈n / K⌉ for ``Simulation(pair_blocks=K)``.  K = 16 on
-the CPU: at the settle benchmark's N = 64 000 this evaluates 0.62 contacts
-per list entry in the dense phase and 0.57 in the early one (1 for the full
-list, 0.5 the least possible); smaller K evaluates fewer twice but gives the
-threads fewer blocks to share.  K = 0 gives B = 1: every pair is evaluated
+the CPU: at the settle benchmark's N = 64 000 this evaluates 0.565 contacts
+per list entry in the dense phase and 0.543 in the early one with the brick
+cell order (0.619 and 0.576 with row-by-row order; 1 for the full list, 0.5
+the least possible); smaller K evaluates fewer twice but gives the threads
+fewer blocks to share.  K = 0 gives B = 1: every pair is evaluated
 twice, all particles in parallel: the scheme for GPUs.
 """
 

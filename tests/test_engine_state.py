@@ -126,3 +126,25 @@ def test_set_body_state_moves_a_body_and_sets_its_velocity(ti_arch):
     assert sim.body(weight)["position"][2] < 9 * R
     with pytest.raises(ValueError, match="fixed body"):
         sim.set_body_state(sim.add_body("fixed"), velocity=(1, 0, 0))
+
+
+def test_a_state_saved_before_the_brick_cell_order_loads_in_row_order(ti_arch):
+    from breakdem.cell_order import brick_ranks
+
+    sim, _, _ = _build(ti_arch, capacity=1024)  # (a bucket table big enough for a dense level)
+    sim.step(5)
+    assert sim.G.linear[0] == 1
+    saved = sim.save_state()
+    assert "G.cell_rank" not in saved and "G.brick_width" in saved  # the table is derived, not saved
+    older = dict(saved)
+    del older["G.brick_width"]  # (format 3 states saved before the brick order have none)
+    sim.load_state(older)
+    G = sim.G
+    assert G.brick_width[0] >= max(G.dims[0][1], G.dims[0][2])  # row order, as those states were sorted
+    cells = int(np.prod(G.dims[0].to_numpy()))
+    np.testing.assert_array_equal(G.cell_rank.to_numpy()[G.base[0]:G.base[0] + cells], G.base[0] + np.arange(cells))
+    sim.step(5)
+    sim.load_state(saved)  # and a current state brings its width and the table made from it
+    width = G.brick_width[0]
+    np.testing.assert_array_equal(G.cell_rank.to_numpy()[G.base[0]:G.base[0] + cells],
+                                  G.base[0] + brick_ranks(G.dims[0].to_numpy(), width))

@@ -1,0 +1,87 @@
+"""The order in which a dense grid level numbers its cells: bricks of whole x rows.
+
+The neighbour search files particles by bucket and sorts the particle slots
+by bucket at every rebuild (:mod:`breakdem.kernels.neighbors`), so the bucket
+numbering of a dense level *is* the slot order, and two things depend on it:
+
+- the pair blocks of :mod:`breakdem.kernels.pair_blocks`, runs of n/K
+  consecutive slots: a pair inside one block is evaluated once, a pair
+  across two blocks twice, so a block should be compact;
+- the memory traffic of the step: a particle's partners lie in the 3 × 3
+  rows of cells along x around it, and where those rows are runs of
+  consecutive slots they are read as a few sequential streams, which the
+  hardware prefetches.
+
+Row-by-row numbering (x fastest, then y, then z) keeps the streams, but a
+block is then a slab a few cells thick, most of whose pairs cross into the
+next block.  A Z-order (Morton) curve makes blocks compact but breaks the
+rows.  Here the y–z plane is cut into squares of w × w cells and each square,
+taken over the whole x range, is a *brick*: bricks are numbered y-square
+fastest, then z-square; inside a brick z, then y, then x (fastest).  A
+brick of w² rows is about as many cells as a block holds when w is chosen
+from the block size (:func:`brick_width`).
+
+Measured at the settle benchmark's dense state (N = 64 000, 42³ cells,
+K = 16 blocks, 2 threads, in one process; benchmarks/results_settle.md,
+session 8): evaluations per list entry 0.619 (rows) → 0.565 (w = 9, what
+:func:`brick_width` gives there), the step ×1.11 faster per CPU-second
+(×1.07 in wall time); a Z-order curve evaluates fewer (0.545) but runs no
+faster than rows (×0.99): the lost streams cost what the saved
+evaluations gain.
+"""
+
+import math
+
+import numpy as np
+
+
+def brick_ranks(dims, width) -> np.ndarray:
+    """Rank of every cell of a grid of ``dims`` = (n_x, n_y, n_z) cells in brick order (module docstring).
+
+    ``width`` w ≥ 1: the bricks' extent in y and z [cells] (w ≥ max(n_y, n_z)
+    is row-by-row order).  Returned as int32 indexed by the row-major cell
+    index x + n_x (y + n_y z), a permutation of 0 … n_x n_y n_z − 1.
+    """
+    dims = [int(d) for d in dims]
+    if min(dims) < 1 or int(width) < 1:
+        raise ValueError(f"grid dims and brick width must be >= 1, got dims {dims}, width {width}")
+    width = min(int(width), max(dims[1], dims[2]))
+    index = np.arange(dims[0] * dims[1] * dims[2], dtype=np.int64)
+    x, y, z = index % dims[0], (index // dims[0]) % dims[1], index // (dims[0] * dims[1])
+    squares_y = -(-dims[1] // width)
+    brick = (z // width) * squares_y + y // width
+    key = ((brick * width + z % width) * width + y % width) * dims[0] + x
+    rank = np.empty(index.size, dtype=np.int32)
+    rank[np.argsort(key, kind="stable")] = np.arange(index.size, dtype=np.int32)
+    return rank
+
+
+def brick_width(particles, blocks, dims, particles_per_cell) -> int:
+    """Brick width w [cells] for ``particles`` slots in ``blocks`` blocks (K of pair_blocks; 0: none).
+
+    A block holds n/K particles, n/(K ρ) cells for ρ particles per occupied
+    cell; a brick of n_x w² cells holds that many for
+    w = √(n / (K ρ n_x)), rounded, at least 1.  With no blocks (K = 0, the
+    GPU scheme) the order is row-by-row (w = max(n_y, n_z)).
+    """
+    dims = [int(d) for d in dims]
+    rows = max(dims[1], dims[2])
+    if blocks <= 0 or particles <= 0:
+        return rows
+    cells_per_block = particles / (blocks * max(float(particles_per_cell), 1e-12))
+    return int(min(rows, max(1, round(math.sqrt(cells_per_block / dims[0])))))
+
+
+def bucket_table(table_size, levels) -> np.ndarray:
+    """``G.cell_rank``: for every dense level (``base``, ``dims``, ``width``) its cells' buckets base + rank.
+
+    The levels' ranges base … base + cells − 1 of the table do not overlap;
+    entries outside them are never read and hold their own index.
+    """
+    table = np.arange(int(table_size), dtype=np.int32)
+    for base, dims, width in levels:
+        rank = brick_ranks(dims, width)
+        if base + rank.size > table.size:
+            raise ValueError(f"a dense level of {rank.size} cells at bucket {base} overflows the table of {table.size}")
+        table[base:base + rank.size] = base + rank
+    return table
