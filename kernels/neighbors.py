@@ -40,6 +40,12 @@ the end.  The cross-level pass below is still serial.
 big as one pair block of :mod:`pair_blocks`, so that a block is a compact
 piece of the packing (fewer pairs evaluated twice) while a particle's
 partners still lie in runs of consecutive slots (sequential reads).
+
+**History carry-over.** Before a rebuild the list is copied to ``old_*``;
+each new slot (i, j) then looks for the partner id of j in the old row of
+i's previous slot.  All integer counts, no float atomics.  The sibling
+initial overlap δ0 (``initial_overlap``, see :mod:`pair_contacts`) is part
+of the history: both slots of a pair carry the same value.
 """
 
 import taichi as ti
