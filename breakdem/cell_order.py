@@ -46,14 +46,18 @@ def brick_ranks(dims, width) -> np.ndarray:
     if min(dims) < 1 or int(width) < 1:
         raise ValueError(f"grid dims and brick width must be >= 1, got dims {dims}, width {width}")
     width = min(int(width), max(dims[1], dims[2]))
-    index = np.arange(dims[0] * dims[1] * dims[2], dtype=np.int64)
-    x, y, z = index % dims[0], (index // dims[0]) % dims[1], index // (dims[0] * dims[1])
-    squares_y = -(-dims[1] // width)
-    brick = (z // width) * squares_y + y // width
-    key = ((brick * width + z % width) * width + y % width) * dims[0] + x
-    rank = np.empty(index.size, dtype=np.int32)
-    rank[np.argsort(key, kind="stable")] = np.arange(index.size, dtype=np.int32)
-    return rank
+    n_x, n_y, n_z = dims
+    index = np.arange(n_x * n_y * n_z, dtype=np.int64)
+    x, y, z = index % n_x, (index // n_x) % n_y, index // (n_x * n_y)
+    # counted directly (no sort): the z-squares before this one hold w whole y–x planes each; the
+    # bricks before this one in its z-square are w wide in y and as deep in z as the square
+    # (e_z: w, less in the last square); inside the brick, rows of n_x cells in (z, y) order
+    # across its own width e_y (w, less in the last y-square)
+    depth = np.minimum(width, n_z - (z // width) * width)
+    span = np.minimum(width, n_y - (y // width) * width)
+    before = (z // width) * width * n_y + (y // width) * width * depth
+    rank = (before + (z % width) * span + y % width) * n_x + x
+    return rank.astype(np.int32)
 
 
 def brick_width(particles, blocks, dims, particles_per_cell) -> int:
