@@ -809,13 +809,14 @@ class Simulation:
         sort_wall_history(self.H, self.S, G, n_before)
         multilevel = int(self._n_levels > 1)
         nb.count_neighbors(P, G, self.L, parity)
+        counted_in = self.L  # (holds the count's finds, which the fill copies, unless the list is regrown)
         self._ensure_list_capacity(G.total_entries[None])
         if multilevel:
             # fill the own rows once to credit cross-level finds to the bigger particles
-            nb.fill_neighbors(P, G, self.L, parity, 0)
+            nb.fill_neighbors(P, G, self.L, parity, 0, int(self.L is counted_in))
             nb.count_reverse_neighbors(P, G, self.L)
             self._ensure_list_capacity(G.total_entries[None])
-        nb.fill_neighbors(P, G, self.L, parity, multilevel)
+        nb.fill_neighbors(P, G, self.L, parity, multilevel, int(self.L is counted_in))
         G.pair_blocks[None] = self.pair_blocks
         order_rows_by_role(P, G, self.L)
         nb.carry_over_history(P, G, self.L, parity)

@@ -279,8 +279,17 @@ def sort_particles_by_bucket(P: ti.template(), G: ti.template(), parity: ti.i32)
 
 
 @ti.func
+def record_room(L: ti.template(), n):
+    """Finds of one row the count pass records for the fill (rows of this many slots of
+    ``L.partner_id``, which is free from the snapshot to the fill: :func:`count_neighbors`)."""
+    return L.list_capacity // ti.max(n, 1)
+
+
+@ti.func
 def visit_candidates(P: ti.template(), G: ti.template(), L: ti.template(), parity, a, fill: ti.template()):
-    """Find a's partners in its own and coarser levels; count them (fill=False) or write them (fill=True)."""
+    """Find a's partners in its own and coarser levels; count and record them (fill=False) or write
+    them into a's row (fill=True)."""
+    room = record_room(L, P.n_live[None])
     xa = P.x[parity, a]
     ra = P.radius[a]
     la = P.level[a]
@@ -305,6 +314,8 @@ def visit_candidates(P: ti.template(), G: ti.template(), L: ti.template(), parit
                             if d.dot(d) < reach * reach:
                                 if ti.static(fill):
                                     L.partner[G.row_start[a] + found] = q
+                                elif found < room:
+                                    L.partner_id[a * room + found] = q
                                 found += 1
     return found
 
@@ -312,6 +323,12 @@ def visit_candidates(P: ti.template(), G: ti.template(), L: ti.template(), parit
 @ti.kernel
 def count_neighbors(P: ti.template(), G: ti.template(), L: ti.template(), parity: ti.i32):
     """Own row lengths (finds in own and coarser levels) and the row offsets; total in ``total_entries``.
+
+    The finds are also recorded, in find order, for :func:`fill_neighbors`
+    (up to :func:`record_room` per row, in ``L.partner_id``: the snapshot has
+    copied it to ``old_partner_id`` and the carry-over rewrites it), so that
+    the fill copies them instead of searching again (the search was half the
+    rebuild's time at N = 64 000, benchmarks/results_settle.md).
 
     No atomics here: on Vulkan (Taichi 1.7.4) an atomic inside the search
     loop made the stores of the same task vanish.  The finds of smaller
@@ -359,12 +376,23 @@ def count_reverse_neighbors(P: ti.template(), G: ti.template(), L: ti.template()
 
 
 @ti.kernel
-def fill_neighbors(P: ti.template(), G: ti.template(), L: ti.template(), parity: ti.i32, multilevel: ti.i32):
+def fill_neighbors(P: ti.template(), G: ti.template(), L: ti.template(), parity: ti.i32, multilevel: ti.i32,
+                   recorded: ti.i32):
     """Write the rows, then (serially, deterministic) copy cross-level pairs into the bigger particle's row
-    (serial for the reason given at :func:`count_reverse_neighbors`)."""
+    (serial for the reason given at :func:`count_reverse_neighbors`).
+
+    ``recorded`` = 1: ``L`` holds the finds of :func:`count_neighbors` (the
+    list was not regrown since); a row that fitted its record room is copied
+    from it, the others are searched again (the same finds in the same
+    order either way)."""
     n = P.n_live[None]
+    room = record_room(L, n)
     for i in range(n):
-        visit_candidates(P, G, L, parity, i, True)
+        if recorded == 1 and G.own_count[i] <= room:
+            for k in range(G.own_count[i]):
+                L.partner[G.row_start[i] + k] = L.partner_id[i * room + k]
+        else:
+            visit_candidates(P, G, L, parity, i, True)
     ti.loop_config(serialize=True)
     for i in range(n * multilevel):
         for s in range(G.row_start[i], G.row_start[i] + G.own_count[i]):

@@ -207,3 +207,57 @@ def test_many_small_spheres_around_one_big_one_are_all_in_its_row(ti_arch):
     in_big_row = {j for i, j in listed if i == big_id}
     assert len(in_big_row) == 200
     assert listed == expected
+
+
+@pytest.mark.taichi
+@pytest.mark.parametrize("per_particle", [16, 8])
+def test_the_fill_copies_the_count_pass_finds_exactly(ti_arch, per_particle):
+    """The fill copies each row the count pass recorded (kernels/neighbors.py: count_neighbors) and
+    searches the rows that did not fit the record room: both give the same partners in the same order
+    as a fill that searches every row, for a lattice (one grid level) and for radii over 10x (several
+    levels, cross-level entries); with 8 slots of room per particle some rows do not fit."""
+    from breakdem.kernels import neighbors as nb
+    from breakdem.simulation import Simulation
+
+    # an FCC block (12 partners per sphere: more than 8 slots of room) beside spheres far apart (none)
+    radius = 1.0e-3
+    a = 2.01 * math.sqrt(2.0) * radius  # (nearest distance 2.01 r)
+    cells = np.stack(np.meshgrid(*[np.arange(5)] * 3, indexing="ij"), axis=-1).reshape(-1, 1, 3)
+    basis = np.array([[0, 0, 0], [0, 0.5, 0.5], [0.5, 0, 0.5], [0.5, 0.5, 0]])
+    fcc = ((cells + basis).reshape(-1, 3) + 0.5) * a
+    grid = (np.arange(5) + 0.5) * 4.5 * radius
+    apart = np.stack(np.meshgrid(grid, grid, grid, indexing="ij"), axis=-1).reshape(-1, 3) + [6 * a, 0, 0]
+    lattice = np.concatenate([fcc, apart])
+    box_edge = 6 * a + 5 * 4.5 * radius
+    polydisperse = _random_polydisperse_packing(400, 0.02, 4.0e-4, 4.0e-3, seed=21)
+    for x, r, box in ((lattice, np.full(len(lattice), radius), box_edge), (*polydisperse, 0.02)):
+        sim = Simulation(arch=ti_arch, capacity=len(x), gravity=(0.0, 0.0, 0.0),
+                         list_capacity_per_particle=per_particle)
+        m = sim.add_material("glass", 2500.0, 5.0e7, 0.25)
+        sim.set_contact(m, m, restitution=0.5, friction=0.5)
+        sim.add_particles(x, r, m)
+        sim.add_box((0, 0, 0), (box, box, box), m)
+        sim.step(1)
+        P, G, L, parity = sim.P, sim.G, sim.L, sim._parity
+        n = P.n_live[None]
+        multilevel = int(sim._n_levels > 1)
+        room = L.list_capacity // n
+        lists = []
+        for recorded in (1, 0):
+            nb.count_neighbors(P, G, L, parity)
+            if multilevel:
+                nb.fill_neighbors(P, G, L, parity, 0, recorded)
+                nb.count_reverse_neighbors(P, G, L)
+            assert G.total_entries[None] <= L.list_capacity  # (no regrowth: the record stays valid)
+            nb.fill_neighbors(P, G, L, parity, multilevel, recorded)
+            total = G.total_entries[None]
+            lists.append(L.partner.to_numpy()[:total].copy())
+        own = G.own_count.to_numpy()[:n]
+        assert multilevel == (r.max() / r.min() > 2)
+        if multilevel:
+            assert total > own.sum() > 0  # (cross-level entries copied into the bigger particles' rows)
+        else:
+            assert total > 4 * n  # (the FCC block: 12 partners inside)
+            if per_particle == 8:
+                assert 0 < np.sum(own > room) < n  # (both paths of the fill used)
+        np.testing.assert_array_equal(lists[0], lists[1])
