@@ -174,8 +174,12 @@ def _proc_stat():
 
 
 def _own_cpu_s():
+    """This process's CPU time [s], with the spinning helpers of the active CPU wait policy (breakdem/cpu_wait.py),
+    which are the run's own CPU use like LIGGGHTS' MPI busy-polling."""
+    from breakdem import cpu_wait
+
     usage = resource.getrusage(resource.RUSAGE_SELF)
-    return usage.ru_utime + usage.ru_stime
+    return usage.ru_utime + usage.ru_stime + cpu_wait.helper_cpu_seconds()
 
 
 class CpuWindow:
@@ -284,9 +288,9 @@ def engine_fingerprint():
 
 def breakdem_run(nside, phase, settle_steps=SETTLE_STEPS, steps=TIMED_STEPS, warm=True):
     """One breakdem run in this process (Taichi must not be initialised yet with other threads)."""
-    from breakdem import backend
+    from breakdem import backend, cpu_wait
 
-    threads = int(os.environ.get("BREAKDEM_CPU_THREADS", os.cpu_count() or 1))
+    threads = backend.cpu_threads()
     t0 = time.perf_counter()
     backend.init("cpu", "f64")
     t_init = time.perf_counter() - t0
@@ -300,7 +304,7 @@ def breakdem_run(nside, phase, settle_steps=SETTLE_STEPS, steps=TIMED_STEPS, war
     thermo = [end_state_figures(sim)]   # step 0
     t_setup = time.perf_counter() - t0
     out = {"code": "breakdem", "phase": phase, "n": len(lattice_positions(nside)), "nside": nside,
-           "threads": threads, "arch": "cpu", "precision": "f64", "settle_steps": 0 if phase == "early" else settle_steps,
+           "threads": threads, "cpu_wait": cpu_wait.policy(), "arch": "cpu", "precision": "f64", "settle_steps": 0 if phase == "early" else settle_steps,
            "init_s": t_init, "compile_warmup_s": t_warm, "setup_s": t_setup, "engine_sha1": engine_fingerprint()}
     early, rows = timed_window(sim, steps)
     thermo += rows
@@ -613,7 +617,11 @@ def write_report(doc, md_path):
          "Mps = 1e6 particle-steps/s at the median; foreign CPU = CPU used by other processes during the timed "
          "window / (cores × window), median (max). 'M per own CPU-s' = 1e6 particle-steps per CPU second of the run's "
          "own processes in the window (median): the work rate less the time lost to other jobs (LIGGGHTS 2 ranks: "
-         "MPI busy-polling counts as own CPU).", ""]
+         "MPI busy-polling counts as own CPU; breakdem: its spinning helpers under the active CPU wait policy, "
+         "breakdem/cpu_wait.py).", "",
+         "breakdem CPU wait policy (`BREAKDEM_CPU_WAIT`): "
+         + ", ".join(sorted({r.get("cpu_wait", "passive") for r in doc["runs"] if r.get("code") == "breakdem"}) or ["-"])
+         + ".", ""]
     L += ["| phase | N | code | thr/ranks | samples | loop time [s] median (min..max) | Mps | Mps best | "
           "M per own CPU-s | foreign CPU | contacts/p | wall c. | com_z [m] | ke [J] | ke_rot [J] | bands |",
           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]

@@ -51,7 +51,7 @@ def init(arch: str = "cpu", precision: str = "f64", *, debug: bool = False):
         # One thread per core the process may use; determinism does not
         # depend on it because kernels avoid order-dependent float atomics
         # where results must be reproducible.
-        kwargs["cpu_max_num_threads"] = int(os.environ.get("BREAKDEM_CPU_THREADS", os.cpu_count() or 1))
+        kwargs["cpu_max_num_threads"] = cpu_threads()
     if arch in ("gpu", "auto", "vulkan", "cuda"):
         kwargs["device_memory_fraction"] = 0.5
     ti.init(**kwargs)
@@ -62,6 +62,11 @@ def init(arch: str = "cpu", precision: str = "f64", *, debug: bool = False):
             "to the CPU; use arch='cpu' or 'auto', or install the GPU driver")
     _current = key
     return ti
+
+
+def cpu_threads() -> int:
+    """Worker threads of the CPU backend: ``BREAKDEM_CPU_THREADS``, else one per core."""
+    return int(os.environ.get("BREAKDEM_CPU_THREADS", os.cpu_count() or 1))
 
 
 def current() -> tuple[str, str] | None:

@@ -126,6 +126,9 @@ class Simulation:
                  domain=None, normal_force_clip=False, check_interval=1000, list_capacity_per_particle=16,
                  max_walls=8, pair_blocks=None):
         self._ti = backend.init(arch, precision)
+        from breakdem import cpu_wait
+
+        cpu_wait.policy()  # (a bad BREAKDEM_CPU_WAIT is refused here, before any step)
         from breakdem.kernels.bodies import WallSet
         from breakdem.kernels.contact_table import ContactTable
         from breakdem.kernels.run_control import RunControl
@@ -840,15 +843,19 @@ class Simulation:
         every particle's stressing event; when a particle is to be replaced or
         a surface loss is due, the loop stops after that step, the hook's
         ``on_action()`` handles it (replacement: a set-up follows), and the
-        remaining steps go on.
+        remaining steps go on.  Under the ``active`` CPU wait policy idle-priority helpers keep the
+        cores awake while it runs (:mod:`breakdem.cpu_wait`).
         """
+        from breakdem import cpu_wait
+
         n = int(n)
-        while n > 0:
-            done = self._advance(n)
-            n -= done
-            hook = self._breakage_hook()
-            if hook is not None and hook.B.action[None]:
-                hook.on_action()
+        with cpu_wait.stepping(self.arch):  # (the cores' wait policy between the step kernels)
+            while n > 0:
+                done = self._advance(n)
+                n -= done
+                hook = self._breakage_hook()
+                if hook is not None and hook.B.action[None]:
+                    hook.on_action()
 
     def attach_breakage(self, hook):
         """Check breakage inside every step: ``hook`` (a :class:`breakdem.breakage_in_dem.DemBreakage`,
