@@ -8,8 +8,9 @@ goes through the hypervisor, so every step starts late and ends late.
 Measured on the benchmarks' 2-vCPU KVM guest (settle scene, N = 64 000, 2
 threads, benchmarks/results_settle.md, session 10): the two worker threads
 were busy 70 % of the wall time of bare step launches, 87 % with the cores
-kept awake, and the benchmark's early and dense windows ran ×1.11 and ×1.10
-faster.  HPC runtimes avoid this the same way: OpenMP threads spin before
+kept awake, and with this module's ``active`` policy the benchmark's early
+and dense windows ran ×1.15 and ×1.09 faster (two simulations alternating
+in one process, ``benchmarks/ab_cpu_wait.py``).  HPC runtimes avoid this the same way: OpenMP threads spin before
 they sleep (``OMP_WAIT_POLICY=active``, ``KMP_BLOCKTIME``), MPI ranks
 busy-poll.
 
@@ -104,9 +105,16 @@ def helper_cpu_seconds(pids=None) -> float:
 def _start_helpers(count: int):
     for _ in range(count):
         read_end, write_end = os.pipe()
-        process = subprocess.Popen([sys.executable, "-c", _HELPER, str(read_end)], pass_fds=(read_end,),
-                                   stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, close_fds=True)
-        os.close(read_end)
+        try:
+            process = subprocess.Popen([sys.executable, "-c", _HELPER, str(read_end)], pass_fds=(read_end,),
+                                       stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, close_fds=True)
+        except OSError as error:
+            os.close(write_end)
+            shutdown()
+            raise RuntimeError(f"{ENVIRONMENT_VARIABLE}=active: could not start a helper process with "
+                               f"{sys.executable!r} ({error}); set {ENVIRONMENT_VARIABLE}=passive") from error
+        finally:
+            os.close(read_end)
         _helpers.append((process, write_end))
 
 

@@ -93,8 +93,8 @@ def falling_spheres(arch):
     return sim
 
 
-@pytest.mark.taichi
 def test_the_policy_does_not_change_a_result(ti_arch, policy_reset):
+    # (not in the vulkan pass: the policy acts on the cpu backend only, and 3000 steps take minutes on lavapipe)
     runs = {}
     for policy in ("passive", "active"):
         cpu_wait.set_policy(policy)
@@ -104,3 +104,13 @@ def test_the_policy_does_not_change_a_result(ti_arch, policy_reset):
     for name in ("position", "velocity", "angular_velocity"):
         np.testing.assert_array_equal(runs["passive"][name], runs["active"][name])
     assert runs["active"]["position"][:, 2].min() < 1.0e-3  # the lowest sphere reached the plane
+
+
+@linux_only
+def test_helpers_that_cannot_start_give_a_clear_error(monkeypatch, policy_reset):
+    cpu_wait.set_policy("active")
+    monkeypatch.setattr(sys, "executable", "/nonexistent/python")
+    with pytest.raises(RuntimeError, match="BREAKDEM_CPU_WAIT=active.*nonexistent.*passive"):
+        with cpu_wait.stepping("cpu"):
+            pass
+    assert cpu_wait.helper_pids() == [] and cpu_wait._helpers == []  # nothing half-started left behind
