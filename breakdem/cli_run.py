@@ -64,6 +64,10 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                         help="run the scene's small (CI-sized) form: its [small] set overrides")
     parser.add_argument("--resume", metavar="DIR",
                         help="continue the interrupted run in DIR from its last checkpoint")
+    parser.add_argument("--cpu-wait", choices=("passive", "active"),
+                        help="how idle cores wait between the step kernels on the cpu backend, overriding "
+                             "BREAKDEM_CPU_WAIT (default passive; active: faster on virtual machines, "
+                             "keeps the cores busy while stepping; see README, CPU threads)")
     parser.add_argument("--quiet", action="store_true", help="no progress output")
     parser.set_defaults(func=run_command)
 
@@ -78,6 +82,13 @@ def run_command(args) -> int:
         return 1
     if not args.scene and not args.resume:
         print("breakdem run: give a scene file, or --resume DIR", file=sys.stderr)
+        return EXIT_SCENE_ERROR
+    from breakdem import cpu_wait
+    try:
+        cpu_wait.set_policy(args.cpu_wait)   # (None: BREAKDEM_CPU_WAIT's, checked here before anything runs)
+        cpu_wait.policy()
+    except ValueError as exc:
+        print(f"breakdem run: {exc}", file=sys.stderr)
         return EXIT_SCENE_ERROR
     try:
         if args.resume:

@@ -114,3 +114,41 @@ def test_helpers_that_cannot_start_give_a_clear_error(monkeypatch, policy_reset)
         with cpu_wait.stepping("cpu"):
             pass
     assert cpu_wait.helper_pids() == [] and cpu_wait._helpers == []  # nothing half-started left behind
+
+
+def test_the_run_command_sets_the_policy(monkeypatch, tmp_path, policy_reset):
+    """``breakdem run --cpu-wait active`` is the policy the run steps under (over the environment's)."""
+    import types
+    from pathlib import Path
+
+    from breakdem import runner
+    from breakdem.cli import main
+
+    seen = {}
+
+    def run_scene(scene, **options):
+        seen["policy"] = cpu_wait.policy()
+        return types.SimpleNamespace(interrupted=False, steps=0, time=0.0, stop_reason="test", directory=tmp_path)
+
+    monkeypatch.setattr(runner, "run_scene", run_scene)
+    monkeypatch.setenv(cpu_wait.ENVIRONMENT_VARIABLE, "passive")
+    scene = str(Path(__file__).parents[1] / "scenes" / "drop_weight_single.toml")
+    assert main(["run", scene, "--quiet", "--cpu-wait", "active"]) == 0
+    assert seen["policy"] == "active"
+    assert main(["run", scene, "--quiet"]) == 0  # no option: the environment's
+    assert seen["policy"] == "passive"
+
+
+def test_the_run_command_refuses_a_bad_policy_before_anything_runs(tmp_path):
+    import subprocess
+    from pathlib import Path
+
+    scene = Path(__file__).parents[1] / "scenes" / "drop_weight_single.toml"
+    code = ("import sys; from breakdem.cli import main; rc = main(['run'] + sys.argv[1:]); "
+            "assert 'taichi' not in sys.modules, 'taichi was imported'; sys.exit(rc)")
+    env = dict(os.environ, **{cpu_wait.ENVIRONMENT_VARIABLE: "spin"})
+    result = subprocess.run([sys.executable, "-c", code, str(scene), "--out", str(tmp_path / "out")],
+                            capture_output=True, text=True, timeout=120, env=env)
+    assert result.returncode == 2, result.stderr
+    assert "BREAKDEM_CPU_WAIT must be one of ('passive', 'active'), got 'spin'" in result.stderr
+    assert not (tmp_path / "out").exists()
