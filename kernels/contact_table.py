@@ -15,8 +15,6 @@ rules of :mod:`breakdem.contact_laws`)
 The tables are symmetric except ``energy_share`` (share[a,b] + share[b,a] = 1).
 """
 
-import taichi as ti
-
 from .field_group import FieldGroup, real_type
 
 PAIR_FIELDS = ("youngs_modulus_eff", "shear_modulus_eff", "damping_beta", "friction",

@@ -82,7 +82,7 @@ def batch_run():
     sieves = d * 2.0 ** (0.25 - 0.5 * np.arange(9))
     d_min, cap = sieves[5], 60
     sim, breakage, ids = impact_scene(material, [1.5 * e50] * COUNT,
-                                      settings(interval=2, min_resolved_diameter=d_min, sieves=sieves,
+                                      settings(min_resolved_diameter=d_min, sieves=sieves,
                                                max_progeny_per_parent=cap, replace_at="end_of_loading"))
     breakage.step(400)
     broken = broken_parents(breakage, ids)

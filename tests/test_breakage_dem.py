@@ -100,8 +100,7 @@ def stir(sim, seed=5):
 def settings(**values):
     from breakdem.breakage_in_dem import BreakageSettings
 
-    base = dict(min_resolved_diameter=0.8 * RADIUS, max_progeny_per_parent=8, replace_at="end_of_loading",
-                interval=5)
+    base = dict(min_resolved_diameter=0.8 * RADIUS, max_progeny_per_parent=8, replace_at="end_of_loading")
     base.update(values)
     return BreakageSettings(**base)
 
@@ -119,7 +118,7 @@ def test_one_impact_below_fracture_energy_damages_by_eq12_and_loses_surface_mass
     e50 = median_energy(material)
     ek = 0.2 * e50
     # a fracture energy far above ek for every particle: σ small makes E ≈ E50
-    sim, breakage, ids = impact_scene(material.with_values(sigma=0.05), [ek] * 4, settings(interval=5))
+    sim, breakage, ids = impact_scene(material.with_values(sigma=0.05), [ek] * 4, settings())
     breakage.evaluate()
     before = sim.particles()
     order = np.argsort(before["id"])
@@ -154,7 +153,7 @@ def test_minimum_event_energy_skips_only_negligible_damage(ti_arch):
     ek = 0.004 * e50
     results = {}
     for e_min in (0.0, 0.01 * e50):
-        sim, breakage, ids = impact_scene(material, [ek] * 3, settings(interval=1, min_event_energy=e_min))
+        sim, breakage, ids = impact_scene(material, [ek] * 3, settings(min_event_energy=e_min))
         breakage.evaluate()
         E0 = np.sort(sim.particles()["fracture_energy"])
         breakage.step(600)
@@ -179,7 +178,7 @@ def test_proportion_broken_follows_eq7_through_dem_impacts(ti_arch, mode):
     # fracture mode: fragments keep moving into the plane; a larger cut keeps them few
     extra = {} if mode == "end_of_loading" else dict(min_resolved_diameter=1.2 * RADIUS, max_progeny_per_parent=4)
     sim, breakage, ids = impact_scene(material, np.repeat(ek, per_energy),
-                                      settings(replace_at=mode, interval=2, **extra))
+                                      settings(replace_at=mode, **extra))
     breakage.step(400)
     broken = broken_parents(breakage, ids).reshape(probabilities.size, per_energy).mean(axis=1)
     # the parents' loading work is e v²/2 to 1.5 % (see above): P moves by < 0.007 from that
@@ -192,7 +191,7 @@ def test_proportion_broken_follows_eq7_through_dem_impacts(ti_arch, mode):
     assert np.all(table["energy"] >= table["fracture_energy"])
     assert np.all(table["energy"][first] <= 1.01 * np.repeat(ek, per_energy).max())
     if mode == "fracture":
-        # replaced as soon as eEk ≥ E: within what two steps of loading add (interval = 2)
+        # replaced as soon as eEk ≥ E (every step is a check): within what a step or two of loading add
         assert np.median(table["energy"][first] / table["fracture_energy"][first]) < 1.2
     # mass: resolved + fines constant to round-off through every event
     assert first.sum() > 0.3 * probabilities.size * per_energy
@@ -206,7 +205,7 @@ def test_replacement_conserves_mass_and_momentum_and_bounds_kinetic_energy(ti_ar
     ek = 4.0 * e50                          # P(4 E50) = 1 - 3e-12 at σ = 0.2: all break
     sim, breakage, ids = impact_scene(material, [ek] * 6, settings(min_resolved_diameter=0.3 * RADIUS,
                                                                    max_progeny_per_parent=30,
-                                                                   replace_at="fracture", interval=1),
+                                                                   replace_at="fracture"),
                                       spacing=6.0)
     stir(sim)          # a sideways velocity and a spin each, so v + ω × r matters
     breakage.evaluate()
@@ -249,7 +248,7 @@ def test_replacement_conserves_mass_and_momentum_and_bounds_kinetic_energy(ti_ar
 
 def _break_all_at_once(material, energy, count, rounding=None, **extra):
     """count identical spheres hit the plane together; step until all parents broke."""
-    chosen = settings(interval=1, families="on_the_fly", **({} if rounding is None else {"rounding": rounding}),
+    chosen = settings(families="on_the_fly", **({} if rounding is None else {"rounding": rounding}),
                       **extra)
     sim, breakage, ids = impact_scene(material, [energy] * count, chosen)
     for _ in range(400):
@@ -305,7 +304,7 @@ def test_deterministic_for_a_fixed_seed(ti_arch):
     for seed in (3, 3, 4):
         sim, breakage, ids = impact_scene(material, np.linspace(0.5, 3.0, 40) * e50,
                                           settings(replace_at="fracture", min_resolved_diameter=1.2 * RADIUS,
-                                                   max_progeny_per_parent=4, interval=2), seed=seed)
+                                                   max_progeny_per_parent=4), seed=seed)
         breakage.step(200)
         p = sim.particles()
         order = np.argsort(p["id"])
@@ -326,7 +325,7 @@ def test_repeated_impacts_follow_eqs13_14(ti_arch):
     ek = float(model.fracture_energy_inverse_cdf(0.2, e50, material.sigma))   # sub-median
     count, impacts = 300, 4
     # elastic bounces (restitution 1) between two steel planes: the same energy at every impact
-    sim, breakage, ids = impact_scene(material, [ek] * count, settings(interval=2), ceiling=True,
+    sim, breakage, ids = impact_scene(material, [ek] * count, settings(), ceiling=True,
                                       restitution=1.0)
     observed = []
     for k in range(1, impacts + 1):
@@ -368,7 +367,7 @@ def test_surface_mass_loss_in_a_loaded_contact_releases_no_energy(ti_arch):
         sim.set_contact(a, b, restitution=0.3)
     sim.add_plane((0, 0, 0), (0, 0, 1), steel)
     sim.add_particles([[0, 0, RADIUS]], RADIUS, m)
-    breakage = DemBreakage(sim, {m: material}, settings(interval=1))
+    breakage = DemBreakage(sim, {m: material}, settings())
     breakage.step(3000)                                  # settle onto the plane
     rest = sim.particles()
     assert abs(rest["velocity"][0, 2]) < 1e-3
@@ -431,7 +430,7 @@ def test_elastic_energy_released_at_replacement_is_logged(ti_arch):
     material = granulite(sigma=0.2)
     ek = 4.0 * median_energy(material)     # all break, on their first impact
     sim, breakage, _ = impact_scene(material, [ek] * 3, settings(min_resolved_diameter=0.3 * RADIUS,
-                                                                 replace_at="fracture", interval=1))
+                                                                 replace_at="fracture"))
     elastic = lambda: (lambda e: e["elastic_normal"] + e["elastic_tangential"])(sim.energy())
     drops = []
     original = breakage._replace

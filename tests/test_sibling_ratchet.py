@@ -286,7 +286,7 @@ def test_breakage_run_neutralises_every_sibling_overlap_with_true_radii(ti_arch)
     ek = 4.0 * median_energy(material)       # all six break
     sim, breakage, ids = impact_scene(material, [ek] * 6, settings(min_resolved_diameter=0.3 * 0.005,
                                                                    max_progeny_per_parent=30,
-                                                                   replace_at="fracture", interval=1),
+                                                                   replace_at="fracture"),
                                       spacing=6.0)
     stir(sim)
     breakage.evaluate()
