@@ -10,9 +10,13 @@ For every configuration (code x threads/ranks x N x phase) and repeat, runs are
 interleaved (repeat -> N -> phase -> code) so that machine noise hits all
 configurations alike.  Each run is its own process:
 
-- breakdem: ``bench_settle.py worker`` (cpu backend, f64, ``BREAKDEM_CPU_THREADS``
-  threads).  Compilation is done first on a throwaway simulation of the same
-  size, which is then dropped; its containers go back to the engine's pool
+- breakdem: ``bench_settle.py worker`` (f64; the cpu backend with
+  ``BREAKDEM_CPU_THREADS`` threads under the ``active`` CPU wait policy unless
+  ``--cpu-wait passive``, breakdem/cpu_wait.py: idle cores kept awake between
+  the step kernels, the resource use of LIGGGHTS' MPI ranks, which busy-poll;
+  or with ``--arch gpu`` / ``cuda`` / ``vulkan`` one GPU, the same kernels,
+  breakdem alone: ``--codes breakdem``).  Compilation is done first on a
+  throwaway simulation of the same size, which is then dropped; its containers go back to the engine's pool
   (``kernels/field_group.py``) and the measured simulation reuses them with
   their compiled kernels, starting from the exact SPEC §3 state.  The timed
   window is one continuous stretch of 4000 steps, called as 4 x
@@ -31,6 +35,8 @@ acceptance bands of SPEC §5 (early) and §7.4 (dense).
     python benchmarks/bench_settle.py --quick                     # N = 8000, early, 1 repeat (~1 min)
     python benchmarks/bench_settle.py --sizes 20 40 --phases early dense --repeats 3 --dense-repeats 1
     python benchmarks/bench_settle.py --report-only --out runs/settle   # rewrite json/md from the run records
+    python benchmarks/bench_settle.py --arch cuda --codes breakdem --sizes 40 80 --phases early dense \
+        --repeats 1 --early-only-sizes 120 160 --results benchmarks/results_settle_gpu   # on a GPU
 
 Output: ``benchmarks/results_settle.json`` and ``benchmarks/results_settle.md``
 (``--results`` to change the stem); run records and logs under ``--out``.
@@ -97,6 +103,8 @@ DENSE_REFERENCE = {
     64000: dict(contacts_per_particle=4.53528, wall_contacts=4986, com_z=0.0334164972, ke=2.743e-7, ke_rot=4.675e-7,
                 peak_ke=2.27e-2, ke_20000=1.0e-5),
 }
+# Taichi's names of the CPU archs (and "cpu", which records written before session 11 carry)
+CPU_ARCHS = ("x64", "arm64", "cpu")
 FIGURES = ("contacts_per_particle", "wall_contacts", "com_z", "ke", "ke_rot")
 
 
@@ -268,6 +276,25 @@ def warm_up(nside, steps=20, arch="cpu", precision="f64"):
     gc.collect()
 
 
+def engine_field_mib(sim):
+    """Memory of the engine's fields [MiB] (every container of breakdem/engine_state.py, padding included).
+
+    On a GPU this is the device memory the simulation needs; Taichi itself reserves a fixed
+    fraction of the device (breakdem/backend.py), so the driver's figure says nothing about N.
+    """
+    from taichi.lang.util import to_numpy_type
+
+    from breakdem.engine_state import CONTAINERS
+
+    total = 0
+    for name in CONTAINERS:
+        owner = getattr(sim, name, None)
+        for field in getattr(getattr(owner, "group", None), "fields", ()):
+            components = int(np.prod(getattr(field, "n", 1))) * int(getattr(field, "m", 1) or 1)
+            total += int(np.prod(field.shape or (1,))) * components * np.dtype(to_numpy_type(field.dtype)).itemsize
+    return total / 2 ** 20
+
+
 def engine_fingerprint():
     """sha1 of the engine sources (kernels/*.py, simulation.py, engine_views.py, cell_order.py) this run used.
 
@@ -286,25 +313,30 @@ def engine_fingerprint():
     return digest.hexdigest()[:12]
 
 
-def breakdem_run(nside, phase, settle_steps=SETTLE_STEPS, steps=TIMED_STEPS, warm=True):
-    """One breakdem run in this process (Taichi must not be initialised yet with other threads)."""
+def breakdem_run(nside, phase, settle_steps=SETTLE_STEPS, steps=TIMED_STEPS, warm=True, arch="cpu"):
+    """One breakdem run in this process (Taichi must not be initialised yet with other threads).
+
+    ``arch``: breakdem's backend name (cpu, gpu, cuda, vulkan); the record's ``arch``
+    is the one Taichi runs on (x64, cuda, vulkan, ...).
+    """
     from breakdem import backend, cpu_wait
 
-    threads = backend.cpu_threads()
     t0 = time.perf_counter()
-    backend.init("cpu", "f64")
+    backend.init(arch, "f64")
     t_init = time.perf_counter() - t0
+    device = backend.taichi_arch_name()
+    threads = backend.cpu_threads() if device in CPU_ARCHS else None
     t0 = time.perf_counter()
     if warm:
-        warm_up(nside)
+        warm_up(nside, arch=arch)
     t_warm = time.perf_counter() - t0
     t0 = time.perf_counter()
-    sim = build_simulation(nside)
+    sim = build_simulation(nside, arch)
     sim.dt                              # runs the set-up (contact table, grid, first forces), not timed
     thermo = [end_state_figures(sim)]   # step 0
     t_setup = time.perf_counter() - t0
     out = {"code": "breakdem", "phase": phase, "n": len(lattice_positions(nside)), "nside": nside,
-           "threads": threads, "cpu_wait": cpu_wait.policy(), "arch": "cpu", "precision": "f64", "settle_steps": 0 if phase == "early" else settle_steps,
+           "threads": threads, "cpu_wait": cpu_wait.policy(), "arch": device, "precision": "f64", "settle_steps": 0 if phase == "early" else settle_steps,
            "init_s": t_init, "compile_warmup_s": t_warm, "setup_s": t_setup, "engine_sha1": engine_fingerprint()}
     early, rows = timed_window(sim, steps)
     thermo += rows
@@ -322,6 +354,7 @@ def breakdem_run(nside, phase, settle_steps=SETTLE_STEPS, steps=TIMED_STEPS, war
     out.update({k: thermo[-1][k] for k in FIGURES})
     out["thermo"] = thermo
     out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    out["engine_field_mib"] = engine_field_mib(sim)
     return out
 
 
@@ -332,8 +365,9 @@ def worker_main(argv):
     ap.add_argument("--settle", type=int, default=SETTLE_STEPS)
     ap.add_argument("--steps", type=int, default=TIMED_STEPS)
     ap.add_argument("--json", required=True)
+    ap.add_argument("--arch", default="cpu", choices=("cpu", "gpu", "cuda", "vulkan"))
     a = ap.parse_args(argv)
-    result = breakdem_run(a.nside, a.phase, a.settle, a.steps)
+    result = breakdem_run(a.nside, a.phase, a.settle, a.steps, arch=a.arch)
     with open(a.json, "w") as f:
         json.dump(result, f, indent=1)
 
@@ -341,13 +375,15 @@ def worker_main(argv):
 # ---------------------------------------------------------------------------
 # the driver: interleaved runs of both codes
 # ---------------------------------------------------------------------------
-def run_breakdem(nside, phase, threads, rep, out, settle, steps):
-    tag = f"breakdem_{phase}_n{nside}_t{threads}_r{rep}"
+def run_breakdem(nside, phase, threads, rep, out, settle, steps, arch="cpu", cpu_wait="active"):
+    """One breakdem run in its own process: ``threads`` cpu threads, or (``arch`` not cpu) one GPU;
+    ``cpu_wait``: the CPU wait policy (``BREAKDEM_CPU_WAIT``, breakdem/cpu_wait.py)."""
+    tag = f"breakdem_{phase}_n{nside}_{f't{threads}' if arch == 'cpu' else arch}_r{rep}"
     path = os.path.join(out, "breakdem", tag + ".json")
     os.makedirs(os.path.dirname(path), exist_ok=True)
-    env = dict(os.environ, BREAKDEM_CPU_THREADS=str(threads))
+    env = dict(os.environ, BREAKDEM_CPU_THREADS=str(threads or 1), BREAKDEM_CPU_WAIT=cpu_wait)
     cmd = [sys.executable, os.path.abspath(__file__), "worker", "--nside", str(nside), "--phase", phase,
-           "--settle", str(settle), "--steps", str(steps), "--json", path]
+           "--settle", str(settle), "--steps", str(steps), "--json", path, "--arch", arch]
     with open(os.path.join(out, "breakdem", tag + ".log"), "w") as log:
         t = time.perf_counter()
         rc = subprocess.call(cmd, env=env, stdout=log, stderr=subprocess.STDOUT, cwd=REPO)
@@ -497,7 +533,9 @@ def reference_series(liggghts_dir, phase, n):
 # summary and report
 # ---------------------------------------------------------------------------
 def configuration(r):
-    return (r["phase"], r["n"], r["code"], r.get("threads", r.get("ranks")))
+    """(phase, N, code, arch, threads or ranks): one row of the summary (threads 0 on a GPU)."""
+    width = r.get("threads", r.get("ranks"))
+    return (r["phase"], r["n"], r["code"], r.get("arch", "x64" if r["code"] == "breakdem" else "mpi"), width or 0)
 
 
 def samples(runs):
@@ -506,7 +544,7 @@ def samples(runs):
     for r in runs:
         if r["code"] == "breakdem" and r["phase"] == "dense" and "early_window" in r:
             e = dict(r["early_window"], phase="early", n=r["n"], code="breakdem", threads=r["threads"],
-                     rep=r["rep"], from_dense_run=True)
+                     arch=r.get("arch", "x64"), rep=r["rep"], from_dense_run=True)
             out.append(e)
     return out
 
@@ -520,16 +558,17 @@ def summarise(runs):
     for s in samples(runs):
         groups.setdefault(configuration(s), []).append(s)
     summary = []
-    for key in sorted(groups, key=lambda k: (("early", "dense").index(k[0]), k[1], k[2], k[3])):
+    for key in sorted(groups, key=lambda k: (("early", "dense").index(k[0]), k[1], k[2], k[3], k[4])):
         rs = groups[key]
         lt = [s["loop_time_s"] for s in rs]
         med = statistics.median(lt)
-        phase, n, code, width = key
+        phase, n, code, arch, width = key
         fc = [(s.get("timed_window") or {}).get("foreign_cpu_frac") for s in rs]
         fc = [x for x in fc if x is not None]
         full = [r for r in runs if configuration(r) == key]
         first = min(full, key=lambda r: r["rep"]) if full else None
-        s = {"phase": phase, "n": n, "code": code, ("threads" if code == "breakdem" else "ranks"): width,
+        s = {"phase": phase, "n": n, "code": code, "arch": arch,
+             ("threads" if code == "breakdem" else "ranks"): width or None,
              "samples": len(rs), "loop_time_s": med, "loop_time_min_s": min(lt), "loop_time_max_s": max(lt),
              "particle_steps_per_s": n * TIMED_STEPS / med,
              "particle_steps_per_s_best": n * TIMED_STEPS / min(lt),
@@ -553,6 +592,8 @@ def summarise(runs):
             st = [r["settle_wall_s"] for r in full if "settle_wall_s" in r]
             s["settle_wall_s"] = st or None
             s["peak_rss_mib_max"] = max((r["peak_rss_mib"] for r in full), default=None)
+            s["engine_field_mib_max"] = max((r["engine_field_mib"] for r in full if "engine_field_mib" in r),
+                                            default=None)
             s["diagnostics_s_median"] = statistics.median(x["diagnostics_s"] for x in rs)
         else:
             st = [r["settle_loop_time_s"] for r in full if "settle_loop_time_s" in r]
@@ -570,6 +611,7 @@ def ratios(summary):
         for o in summary:
             if o["code"] == "LIGGGHTS" and (o["phase"], o["n"]) == (s["phase"], s["n"]):
                 out.append({"phase": s["phase"], "n": s["n"], "breakdem_threads": s["threads"],
+                            "breakdem_arch": s["arch"],
                             "liggghts_ranks": o["ranks"],
                             "throughput_ratio": s["particle_steps_per_s"] / o["particle_steps_per_s"]})
     return out
@@ -591,22 +633,36 @@ def machine():
                                capture_output=True, text=True).stdout.strip()
     except OSError:
         commit, dirty = "?", ""
+    try:  # the GPU, where there is one (nvidia-smi; the driver does not initialise taichi)
+        gpu = subprocess.run(["nvidia-smi", "--query-gpu=name,memory.total,driver_version", "--format=csv,noheader"],
+                             capture_output=True, text=True, timeout=30).stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        gpu = None
     from importlib.metadata import version   # not importing taichi here: the driver never initialises it
-    return {"cpu_model": model, "cpus": os.cpu_count(), "kernel": platform.release(),
+    return {"cpu_model": model, "gpu": gpu, "cpus": os.cpu_count(), "kernel": platform.release(),
             "python": platform.python_version(), "numpy": np.__version__, "taichi": version("taichi"),
             "breakdem_commit": commit, "engine_files_modified_in_working_tree": dirty.splitlines(),
             "note": "shared 2-core VM; other helpers' jobs run concurrently: see foreign_cpu_frac"}
 
 
+def width_label(s):
+    """The thr/ranks column: a thread or rank count, or the GPU backend breakdem ran on."""
+    if s["code"] == "breakdem" and s.get("arch", "x64") not in CPU_ARCHS:
+        return s["arch"]
+    return s.get("threads", s.get("ranks"))
+
+
 def write_report(doc, md_path):
     m = doc["machine"]
+    backends = sorted({r.get("arch", "x64") for r in doc["runs"] if r.get("code") == "breakdem"}) or ["-"]
     L = [f"# Settle benchmark: breakdem vs LIGGGHTS ({doc['date']})", "",
          f"Scene: /work/shared/bench/SPEC.md (settle), dt = 5e-6 s, 4000 timed steps. Machine: {m['cpu_model']}, "
          f"{m['cpus']} cores (shared KVM guest, other jobs running: see the foreign-CPU column). "
          f"breakdem commit {m['breakdem_commit']}"
          + (f" (engine files modified in the working tree: {', '.join(m['engine_files_modified_in_working_tree'])})"
             if m["engine_files_modified_in_working_tree"] else "")
-         + f", taichi {m['taichi']}, cpu backend, f64. LIGGGHTS 3.8.0 (Debian) via the shared run.sh.", "",
+         + f", taichi {m['taichi']}, backend {', '.join(backends)}"
+         + (f" ({m['gpu']})" if m.get("gpu") else "") + ", f64. LIGGGHTS 3.8.0 (Debian) via the shared run.sh.", "",
          f"Command: `{doc['command']}`", "",
          "**Timing includes**: the 4000-step loop with the figures read every 1000 steps (LIGGGHTS: its "
          "'Loop time', with thermo output every 1000 steps). breakdem: 4 × `sim.step(1000)` + `particles()`/"
@@ -619,14 +675,15 @@ def write_report(doc, md_path):
          "own processes in the window (median): the work rate less the time lost to other jobs (LIGGGHTS 2 ranks: "
          "MPI busy-polling counts as own CPU; breakdem: its spinning helpers under the active CPU wait policy, "
          "breakdem/cpu_wait.py).", "",
-         "breakdem CPU wait policy (`BREAKDEM_CPU_WAIT`): "
+         "breakdem CPU wait policy (`BREAKDEM_CPU_WAIT`, `--cpu-wait`): "
          + ", ".join(sorted({r.get("cpu_wait", "passive") for r in doc["runs"] if r.get("code") == "breakdem"}) or ["-"])
-         + ".", ""]
+         + ". Under active the idle cores are kept awake between the step kernels while breakdem steps on the "
+         "cpu backend, as LIGGGHTS' MPI ranks keep theirs busy by polling; the engine's own default is passive.", ""]
     L += ["| phase | N | code | thr/ranks | samples | loop time [s] median (min..max) | Mps | Mps best | "
           "M per own CPU-s | foreign CPU | contacts/p | wall c. | com_z [m] | ke [J] | ke_rot [J] | bands |",
           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in doc["summary"]:
-        width = s.get("threads", s.get("ranks"))
+        width = width_label(s)
         acc = s.get("acceptance") or []
         bands = f"{sum(c['passed'] for c in acc)}/{len(acc)}" if acc else "-"
         fc = ("-" if s["foreign_cpu_frac_median"] is None
@@ -641,7 +698,7 @@ def write_report(doc, md_path):
     L += ["", "Throughput ratio breakdem / LIGGGHTS (median Mps):", "",
           "| phase | N | breakdem threads | LIGGGHTS ranks | ratio |", "|---|---|---|---|---|"]
     for r in doc["ratios"]:
-        L.append(f"| {r['phase']} | {r['n']} | {r['breakdem_threads']} | {r['liggghts_ranks']} | "
+        L.append(f"| {r['phase']} | {r['n']} | {r['breakdem_threads'] or r['breakdem_arch']} | {r['liggghts_ranks']} | "
                  f"{r['throughput_ratio']:.2f} |")
     L += ["", "Issue target: at least LIGGGHTS' 2-rank throughput at N = 64000 in both phases "
           "(24 M early, 8 M dense particle-steps/s on the reference machine), twice that as the aim.", ""]
@@ -650,18 +707,19 @@ def write_report(doc, md_path):
     for s in doc["summary"]:
         for c in s.get("acceptance") or []:
             v = c["value"]
-            L.append(f"| {s['phase']} | {s['n']} | {s['code']} | {s.get('threads', s.get('ranks'))} | {c['name']} | "
+            L.append(f"| {s['phase']} | {s['n']} | {s['code']} | {width_label(s)} | {c['name']} | "
                      f"{v:.6g} | {c['band']} | {'pass' if c['passed'] else 'FAIL'} |")
     L += ["", "Other breakdem figures:", "",
           "| phase | N | threads | compile + warm-up [s] (median) | diagnostics in loop [s] (median) | "
-          "settling steps 1-30000 wall [s] | peak RSS [MiB] |", "|---|---|---|---|---|---|---|"]
+          "settling steps 1-30000 wall [s] | peak RSS [MiB] | engine fields [MiB] |", "|---|---|---|---|---|---|---|---|"]
     for s in doc["summary"]:
         if s["code"] == "breakdem":
             st = ", ".join(f"{x:.1f}" for x in s["settle_wall_s"]) if s["settle_wall_s"] else "-"
             cw = "-" if s["compile_warmup_s_median"] is None else f"{s['compile_warmup_s_median']:.1f}"
             rss = "-" if s["peak_rss_mib_max"] is None else f"{s['peak_rss_mib_max']:.0f}"
-            L.append(f"| {s['phase']} | {s['n']} | {s['threads']} | {cw} | {s['diagnostics_s_median']:.3f} | "
-                     f"{st} | {rss} |")
+            fields = "-" if s.get("engine_field_mib_max") is None else f"{s['engine_field_mib_max']:.1f}"
+            L.append(f"| {s['phase']} | {s['n']} | {width_label(s)} | {cw} | {s['diagnostics_s_median']:.3f} | "
+                     f"{st} | {rss} | {fields} |")
     lig = [s for s in doc["summary"] if s["code"] == "LIGGGHTS" and s["settle_wall_s"]]
     if lig:
         L += ["", "LIGGGHTS settling run (steps 1-30000) loop time [s]: " + "; ".join(
@@ -722,6 +780,11 @@ def main(argv=None):
                     help="extra sizes run in phase early only (e.g. 60)")
     ap.add_argument("--threads", type=int, nargs="+", default=[2, 1], help="breakdem cpu threads")
     ap.add_argument("--ranks", type=int, nargs="+", default=[1, 2], help="LIGGGHTS MPI ranks")
+    ap.add_argument("--arch", default="cpu", choices=("cpu", "gpu", "cuda", "vulkan"),
+                    help="breakdem's backend (not cpu: one GPU, --threads ignored)")
+    ap.add_argument("--cpu-wait", default="active", choices=("passive", "active"),
+                    help="breakdem's CPU wait policy (breakdem/cpu_wait.py; default active: the cores stay "
+                         "busy while stepping, the resource use of LIGGGHTS' busy-polling MPI ranks)")
     ap.add_argument("--codes", nargs="+", default=["liggghts", "breakdem"], choices=("liggghts", "breakdem"))
     ap.add_argument("--skip", nargs="*", default=[],
                     help="configurations to leave out, as phase:nside:code:width (e.g. dense:40:breakdem:1)")
@@ -746,14 +809,16 @@ def main(argv=None):
                     if phase == "dense" and (nside not in dense_repeats or rep > dense_repeats[nside]):
                         continue
                     for code in a.codes:
-                        for width in (a.ranks if code == "liggghts" else a.threads):
+                        widths = a.ranks if code == "liggghts" else (a.threads if a.arch == "cpu" else [None])
+                        for width in widths:
                             if f"{phase}:{nside}:{code}:{width}" in a.skip:
                                 continue
                             if code == "liggghts":
                                 r = run_liggghts(nside, phase, width, rep, a.out, a.settle, TIMED_STEPS,
                                                  a.liggghts_dir)
                             else:
-                                r = run_breakdem(nside, phase, width, rep, a.out, a.settle, TIMED_STEPS)
+                                r = run_breakdem(nside, phase, width, rep, a.out, a.settle, TIMED_STEPS, a.arch,
+                                                 a.cpu_wait)
                             if r is None:
                                 failures.append(f"{phase}:{nside}:{code}:{width}:r{rep}")
                             # write the results after every run: a cut-off full run still reports

@@ -124,3 +124,41 @@ def test_small_settle_run_is_physical_and_warm_up_keeps_the_state(ti_arch):
     again.step(free_steps)
     again.step(steps - free_steps)
     assert bench.end_state_figures(again) == end
+
+    # the memory figure of the report: every field of the engine's containers, counted from the
+    # fields' shapes and types, equals the bytes of their contents read back
+    read_back = sum(getattr(getattr(again, name), field_name).to_numpy().nbytes
+                    for name in bench_engine_containers() for field_name in getattr(again, name).group.names)
+    assert bench.engine_field_mib(again) * 2 ** 20 == read_back
+    assert read_back > n * 3 * 8  # (at least the positions)
+
+
+def bench_engine_containers():
+    from breakdem.engine_state import CONTAINERS
+
+    return CONTAINERS
+
+
+def test_report_of_cpu_and_gpu_runs_side_by_side(tmp_path):
+    """Records of a cpu run (2 threads), a GPU run and a LIGGGHTS run: one summary row each, the GPU
+    one labelled by its backend, and a ratio for both breakdem rows."""
+    figures = dict(contacts_per_particle=0.9, wall_contacts=1800, com_z=0.04, ke=8e-3, ke_rot=1e-4)
+    common = dict(phase="early", n=64000, steps=bench.TIMED_STEPS, thermo=[], **figures)
+    runs = [dict(common, code="breakdem", arch="x64", threads=2, rep=1, loop_time_s=20.0, compile_warmup_s=30.0,
+                 diagnostics_s=0.1, peak_rss_mib=900.0, engine_field_mib=300.0),
+            dict(common, code="breakdem", arch="cuda", threads=None, rep=1, loop_time_s=1.0, compile_warmup_s=9.0,
+                 diagnostics_s=0.1, peak_rss_mib=1500.0, engine_field_mib=300.0),
+            dict(common, code="LIGGGHTS", ranks=2, rep=1, loop_time_s=16.0)]
+    summary = bench.summarise(runs)
+    assert [(s["code"], s["arch"], s.get("threads", s.get("ranks"))) for s in summary] == [
+        ("LIGGGHTS", "mpi", 2), ("breakdem", "cuda", None), ("breakdem", "x64", 2)]
+    ratios = {r["breakdem_arch"]: r["throughput_ratio"] for r in bench.ratios(summary)}
+    assert ratios == pytest.approx({"x64": 16.0 / 20.0, "cuda": 16.0})
+    doc = {"date": "-", "command": "-", "summary": summary, "ratios": bench.ratios(summary), "runs": runs,
+           "machine": dict(cpu_model="-", cpus=2, taichi="-", breakdem_commit="-", gpu="NVIDIA H100, 81559 MiB",
+                           engine_files_modified_in_working_tree=[])}
+    bench.write_report(doc, tmp_path / "report.md")
+    report = (tmp_path / "report.md").read_text()
+    assert "backend cuda, x64 (NVIDIA H100, 81559 MiB)" in report
+    assert "| early | 64000 | breakdem | cuda | 1 | 1.000 (1.000..1.000) | 256.00 |" in report
+    assert "| early | 64000 | cuda | 2 | 16.00 |" in report and "| early | 64000 | 2 | 2 | 0.80 |" in report

@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# The GPU run of issue 3 as one command, for a machine with an NVIDIA GPU (CUDA):
+# the contact-mechanics tests on cuda, then the settle benchmark (SPEC: /work/shared/bench/SPEC.md)
+# on cuda at N = 64 000 and 512 000 (early and dense) and early only at 1.73 M and 4.10 M.
+#
+#   bash benchmarks/gpu_settle.sh                 # results in runs/gpu/
+#   WHEELS=.whl RESULTS=$OUT bash benchmarks/gpu_settle.sh
+#
+# WHEELS: a folder of wheels to install first (a machine without network: taichi and dill
+# at least, meshio for the mesh tests), into /tmp/breakdem-site, with the repository on PYTHONPATH.
+# RESULTS: where the few summary files go (results_settle_gpu.json/.md, the logs); the per-run
+# records stay under runs/gpu/settle.  SIZES, EARLY_ONLY: lattice edges (N = nside³) to override.
+# Each part has a time limit (TEST_TIMEOUT, BENCH_TIMEOUT [s]); the benchmark writes its results
+# after every run, so a cut-off run still reports what finished.
+set -uo pipefail
+cd "$(dirname "$0")/.."
+work=runs/gpu
+results=${RESULTS:-$work}
+mkdir -p "$work" "$results"
+if [ -n "${WHEELS:-}" ]; then
+  python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
+    --target /tmp/breakdem-site "$WHEELS"/*.whl || exit 1
+  export PYTHONPATH=/tmp/breakdem-site:$PWD${PYTHONPATH:+:$PYTHONPATH}
+fi
+export PYTHONUNBUFFERED=1
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv 2>&1 | tee "$results/gpu.txt"
+
+# 1. the physics on the GPU: Hertz impacts (Chung & Ooi), restitution, energy, neighbour search,
+#    pair blocks, capacity and stability (the same tests CI runs on cpu and vulkan)
+BREAKDEM_TEST_ARCH=cuda timeout "${TEST_TIMEOUT:-240}" python3 -m pytest -q -p no:cacheprovider -m taichi \
+  tests/test_chung_ooi.py tests/test_dem_normal_impact.py tests/test_dem_energy.py \
+  tests/test_engine_neighbors.py tests/test_pair_blocks.py tests/test_engine_capacity.py \
+  tests/test_engine_stability.py tests/test_bench_settle.py 2>&1 | tee "$results/tests_cuda.log"
+
+# 2. the benchmark (compile time out of the timing, reported separately)
+timeout "${BENCH_TIMEOUT:-420}" python3 benchmarks/bench_settle.py --arch cuda --codes breakdem \
+  --sizes ${SIZES:-40 80} --phases early dense --repeats 1 --early-only-sizes ${EARLY_ONLY:-120 160} \
+  --out "$work/settle" --results "$results/results_settle_gpu" 2>&1 | tee "$results/bench_cuda.log"
