@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The GPU run of issue 3 as one command, for a machine with an NVIDIA GPU (CUDA):
 # the contact-mechanics tests on cuda, then the settle benchmark (SPEC: /work/shared/bench/SPEC.md)
-# on cuda at N = 64 000 and 512 000 (early and dense) and early only at 1.73 M and 4.10 M.
+# on cuda at N = 64 000 (early and dense) and early only at 512 000 and 4.10 M; about 9 minutes
+# with the default time limits (one device call).
 #
 #   bash benchmarks/gpu_settle.sh                 # results in runs/gpu/
 #   WHEELS=.whl RESULTS=$OUT bash benchmarks/gpu_settle.sh
@@ -9,7 +10,8 @@
 # WHEELS: a folder of wheels to install first (a machine without network: taichi and dill
 # at least, meshio for the mesh tests), into /tmp/breakdem-site, with the repository on PYTHONPATH.
 # RESULTS: where the few summary files go (results_settle_gpu.json/.md, the logs); the per-run
-# records stay under runs/gpu/settle.  SIZES, EARLY_ONLY: lattice edges (N = nside³) to override.
+# records stay under runs/gpu/settle.  SIZES, EARLY_ONLY: lattice edges (N = nside³) to override;
+# ARCH: breakdem's backend (default cuda; cpu or vulkan to try the script without a GPU).
 # Each part has a time limit (TEST_TIMEOUT, BENCH_TIMEOUT [s]); the benchmark writes its results
 # after every run, so a cut-off run still reports what finished.
 set -uo pipefail
@@ -25,14 +27,15 @@ fi
 export PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv 2>&1 | tee "$results/gpu.txt"
 
-# 1. the physics on the GPU: Hertz impacts (Chung & Ooi), restitution, energy, neighbour search,
+# 1. the physics on the backend: Hertz impacts (Chung & Ooi), restitution, energy, neighbour search,
 #    pair blocks, capacity and stability (the same tests CI runs on cpu and vulkan)
-BREAKDEM_TEST_ARCH=cuda timeout "${TEST_TIMEOUT:-240}" python3 -m pytest -q -p no:cacheprovider -m taichi \
-  tests/test_chung_ooi.py tests/test_dem_normal_impact.py tests/test_dem_energy.py \
-  tests/test_engine_neighbors.py tests/test_pair_blocks.py tests/test_engine_capacity.py \
-  tests/test_engine_stability.py tests/test_bench_settle.py 2>&1 | tee "$results/tests_cuda.log"
+#    (-v: a run cut off by its time limit still says which tests passed)
+BREAKDEM_TEST_ARCH=${ARCH:-cuda} timeout "${TEST_TIMEOUT:-180}" python3 -m pytest -v -p no:cacheprovider -m taichi \
+  tests/test_chung_ooi.py tests/test_pair_blocks.py tests/test_bench_settle.py tests/test_dem_energy.py \
+  tests/test_dem_normal_impact.py tests/test_engine_neighbors.py tests/test_engine_capacity.py \
+  tests/test_engine_stability.py 2>&1 | tee "$results/tests_${ARCH:-cuda}.log"
 
 # 2. the benchmark (compile time out of the timing, reported separately)
-timeout "${BENCH_TIMEOUT:-420}" python3 benchmarks/bench_settle.py --arch cuda --codes breakdem \
-  --sizes ${SIZES:-40 80} --phases early dense --repeats 1 --early-only-sizes ${EARLY_ONLY:-120 160} \
-  --out "$work/settle" --results "$results/results_settle_gpu" 2>&1 | tee "$results/bench_cuda.log"
+timeout "${BENCH_TIMEOUT:-360}" python3 benchmarks/bench_settle.py --arch "${ARCH:-cuda}" --codes breakdem \
+  --sizes ${SIZES:-40} --phases early dense --repeats 1 --early-only-sizes ${EARLY_ONLY:-80 160} \
+  --out "$work/settle" --results "$results/results_settle_gpu" 2>&1 | tee "$results/bench_${ARCH:-cuda}.log"
