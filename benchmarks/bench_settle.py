@@ -15,8 +15,9 @@ configurations alike.  Each run is its own process:
   ``--cpu-wait passive``, breakdem/cpu_wait.py: idle cores kept awake between
   the step kernels, the resource use of LIGGGHTS' MPI ranks, which busy-poll;
   or with ``--arch gpu`` / ``cuda`` / ``vulkan`` one GPU, the same kernels,
-  breakdem alone: ``--codes breakdem``).  Compilation is done first on a
-  throwaway simulation of the same size, which is then dropped; its containers go back to the engine's pool
+  breakdem alone: ``--codes breakdem``, as ``benchmarks/gpu_settle.sh`` runs it).
+  Compilation is done first on a throwaway simulation of the same size, which
+  is then dropped; its containers go back to the engine's pool
   (``kernels/field_group.py``) and the measured simulation reuses them with
   their compiled kernels, starting from the exact SPEC §3 state.  The timed
   window is one continuous stretch of 4000 steps, called as 4 x
@@ -35,8 +36,8 @@ acceptance bands of SPEC §5 (early) and §7.4 (dense).
     python benchmarks/bench_settle.py --quick                     # N = 8000, early, 1 repeat (~1 min)
     python benchmarks/bench_settle.py --sizes 20 40 --phases early dense --repeats 3 --dense-repeats 1
     python benchmarks/bench_settle.py --report-only --out runs/settle   # rewrite json/md from the run records
-    python benchmarks/bench_settle.py --arch cuda --codes breakdem --sizes 40 80 --phases early dense \
-        --repeats 1 --early-only-sizes 120 160 --results benchmarks/results_settle_gpu   # on a GPU
+    python benchmarks/bench_settle.py --arch cuda --codes breakdem --sizes 40 --repeats 1 \
+        --early-only-sizes 80 160 --results benchmarks/results_settle_gpu   # on a GPU
 
 Output: ``benchmarks/results_settle.json`` and ``benchmarks/results_settle.md``
 (``--results`` to change the stem); run records and logs under ``--out``.
@@ -533,9 +534,14 @@ def reference_series(liggghts_dir, phase, n):
 # summary and report
 # ---------------------------------------------------------------------------
 def configuration(r):
-    """(phase, N, code, arch, threads or ranks): one row of the summary (threads 0 on a GPU)."""
+    """(phase, N, code, arch, threads or ranks): one row of the summary.
+
+    arch: ``cpu`` for every CPU run (the records say x64 / arm64, or cpu before session 11), the
+    GPU backend otherwise (threads 0 there), ``mpi`` for LIGGGHTS.
+    """
     width = r.get("threads", r.get("ranks"))
-    return (r["phase"], r["n"], r["code"], r.get("arch", "x64" if r["code"] == "breakdem" else "mpi"), width or 0)
+    arch = r.get("arch", "cpu") if r["code"] == "breakdem" else "mpi"
+    return (r["phase"], r["n"], r["code"], "cpu" if arch in CPU_ARCHS else arch, width or 0)
 
 
 def samples(runs):
@@ -654,7 +660,7 @@ def width_label(s):
 
 def write_report(doc, md_path):
     m = doc["machine"]
-    backends = sorted({r.get("arch", "x64") for r in doc["runs"] if r.get("code") == "breakdem"}) or ["-"]
+    backends = sorted({configuration(r)[3] for r in doc["runs"] if r.get("code") == "breakdem"}) or ["-"]
     L = [f"# Settle benchmark: breakdem vs LIGGGHTS ({doc['date']})", "",
          f"Scene: /work/shared/bench/SPEC.md (settle), dt = 5e-6 s, 4000 timed steps. Machine: {m['cpu_model']}, "
          f"{m['cpus']} cores (shared KVM guest, other jobs running: see the foreign-CPU column). "

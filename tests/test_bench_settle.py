@@ -140,25 +140,28 @@ def bench_engine_containers():
 
 
 def test_report_of_cpu_and_gpu_runs_side_by_side(tmp_path):
-    """Records of a cpu run (2 threads), a GPU run and a LIGGGHTS run: one summary row each, the GPU
-    one labelled by its backend, and a ratio for both breakdem rows."""
+    """Records of two cpu runs (2 threads; one as written before session 11, arch "cpu"), a GPU run
+    and a LIGGGHTS run: one summary row per configuration, the GPU one labelled by its backend, and
+    a ratio for both breakdem rows."""
     figures = dict(contacts_per_particle=0.9, wall_contacts=1800, com_z=0.04, ke=8e-3, ke_rot=1e-4)
     common = dict(phase="early", n=64000, steps=bench.TIMED_STEPS, thermo=[], **figures)
     runs = [dict(common, code="breakdem", arch="x64", threads=2, rep=1, loop_time_s=20.0, compile_warmup_s=30.0,
                  diagnostics_s=0.1, peak_rss_mib=900.0, engine_field_mib=300.0),
+            dict(common, code="breakdem", arch="cpu", threads=2, rep=2, loop_time_s=22.0, compile_warmup_s=10.0,
+                 diagnostics_s=0.1, peak_rss_mib=900.0),
             dict(common, code="breakdem", arch="cuda", threads=None, rep=1, loop_time_s=1.0, compile_warmup_s=9.0,
                  diagnostics_s=0.1, peak_rss_mib=1500.0, engine_field_mib=300.0),
             dict(common, code="LIGGGHTS", ranks=2, rep=1, loop_time_s=16.0)]
     summary = bench.summarise(runs)
-    assert [(s["code"], s["arch"], s.get("threads", s.get("ranks"))) for s in summary] == [
-        ("LIGGGHTS", "mpi", 2), ("breakdem", "cuda", None), ("breakdem", "x64", 2)]
+    assert [(s["code"], s["arch"], s.get("threads", s.get("ranks")), s["samples"]) for s in summary] == [
+        ("LIGGGHTS", "mpi", 2, 1), ("breakdem", "cpu", 2, 2), ("breakdem", "cuda", None, 1)]
     ratios = {r["breakdem_arch"]: r["throughput_ratio"] for r in bench.ratios(summary)}
-    assert ratios == pytest.approx({"x64": 16.0 / 20.0, "cuda": 16.0})
+    assert ratios == pytest.approx({"cpu": 16.0 / 21.0, "cuda": 16.0})  # (median of 20 and 22 s)
     doc = {"date": "-", "command": "-", "summary": summary, "ratios": bench.ratios(summary), "runs": runs,
            "machine": dict(cpu_model="-", cpus=2, taichi="-", breakdem_commit="-", gpu="NVIDIA H100, 81559 MiB",
                            engine_files_modified_in_working_tree=[])}
     bench.write_report(doc, tmp_path / "report.md")
     report = (tmp_path / "report.md").read_text()
-    assert "backend cuda, x64 (NVIDIA H100, 81559 MiB)" in report
+    assert "backend cpu, cuda (NVIDIA H100, 81559 MiB)" in report
     assert "| early | 64000 | breakdem | cuda | 1 | 1.000 (1.000..1.000) | 256.00 |" in report
-    assert "| early | 64000 | cuda | 2 | 16.00 |" in report and "| early | 64000 | 2 | 2 | 0.80 |" in report
+    assert "| early | 64000 | cuda | 2 | 16.00 |" in report and "| early | 64000 | 2 | 2 | 0.76 |" in report
