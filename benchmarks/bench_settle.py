@@ -104,6 +104,7 @@ DENSE_REFERENCE = {
     64000: dict(contacts_per_particle=4.53528, wall_contacts=4986, com_z=0.0334164972, ke=2.743e-7, ke_rot=4.675e-7,
                 peak_ke=2.27e-2, ke_20000=1.0e-5),
 }
+ARCHS = ("cpu", "gpu", "cuda", "vulkan")  # breakdem's backend names a breakdem run takes (--arch)
 # Taichi's names of the CPU archs (and "cpu", which records written before session 11 carry)
 CPU_ARCHS = ("x64", "arm64", "cpu")
 FIGURES = ("contacts_per_particle", "wall_contacts", "com_z", "ke", "ke_rot")
@@ -289,9 +290,8 @@ def engine_field_mib(sim):
 
     total = 0
     for name in CONTAINERS:
-        owner = getattr(sim, name, None)
-        for field in getattr(getattr(owner, "group", None), "fields", ()):
-            components = int(np.prod(getattr(field, "n", 1))) * int(getattr(field, "m", 1) or 1)
+        for field in getattr(sim, name).group.fields:
+            components = getattr(field, "n", 1) * getattr(field, "m", 1)  # (1 for a scalar, 3 × 1 for a 3-vector)
             total += int(np.prod(field.shape or (1,))) * components * np.dtype(to_numpy_type(field.dtype)).itemsize
     return total / 2 ** 20
 
@@ -366,7 +366,7 @@ def worker_main(argv):
     ap.add_argument("--settle", type=int, default=SETTLE_STEPS)
     ap.add_argument("--steps", type=int, default=TIMED_STEPS)
     ap.add_argument("--json", required=True)
-    ap.add_argument("--arch", default="cpu", choices=("cpu", "gpu", "cuda", "vulkan"))
+    ap.add_argument("--arch", default="cpu", choices=ARCHS)
     a = ap.parse_args(argv)
     result = breakdem_run(a.nside, a.phase, a.settle, a.steps, arch=a.arch)
     with open(a.json, "w") as f:
@@ -786,7 +786,7 @@ def main(argv=None):
                     help="extra sizes run in phase early only (e.g. 60)")
     ap.add_argument("--threads", type=int, nargs="+", default=[2, 1], help="breakdem cpu threads")
     ap.add_argument("--ranks", type=int, nargs="+", default=[1, 2], help="LIGGGHTS MPI ranks")
-    ap.add_argument("--arch", default="cpu", choices=("cpu", "gpu", "cuda", "vulkan"),
+    ap.add_argument("--arch", default="cpu", choices=ARCHS,
                     help="breakdem's backend (not cpu: one GPU, --threads ignored)")
     ap.add_argument("--cpu-wait", default="active", choices=("passive", "active"),
                     help="breakdem's CPU wait policy (breakdem/cpu_wait.py; default active: the cores stay "

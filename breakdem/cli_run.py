@@ -64,7 +64,9 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                         help="run the scene's small (CI-sized) form: its [small] set overrides")
     parser.add_argument("--resume", metavar="DIR",
                         help="continue the interrupted run in DIR from its last checkpoint")
-    parser.add_argument("--cpu-wait", choices=("passive", "active"),
+    from breakdem.cpu_wait import POLICIES  # (standard library only: no taichi import here)
+
+    parser.add_argument("--cpu-wait", choices=POLICIES,
                         help="how idle cores wait between the step kernels on the cpu backend, overriding "
                              "BREAKDEM_CPU_WAIT (default passive; active: faster on virtual machines, "
                              "keeps the cores busy while stepping; see README, CPU threads)")

@@ -25,8 +25,8 @@ The cost: the idle cores are busy (power, and a shared host's CPU time) for
 as long as the simulation steps.
 
 Choose with the environment variable ``BREAKDEM_CPU_WAIT`` (``passive`` or
-``active``), ``breakdem run --cpu-wait`` or :func:`set_policy`.  Only the ``cpu`` backend on Linux has
-helpers; elsewhere ``active`` does nothing.
+``active``), ``breakdem run --cpu-wait`` or :func:`set_policy`.  Only the
+``cpu`` backend on Linux has helpers; elsewhere ``active`` does nothing.
 """
 
 from __future__ import annotations
