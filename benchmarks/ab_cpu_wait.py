@@ -1,4 +1,4 @@
-"""In-process A/B of the CPU wait policy (breakdem/cpu_wait.py): ``active`` against ``passive``.
+"""In-process A/B of the CPU wait policy (breakdem/engine/cpu_wait.py): ``active`` against ``passive``.
 
 Two simulations of the settle scene (``bench_settle.build_simulation``), from
 the SPEC §3 lattice (the early window) or from a saved engine state (e.g. the
@@ -35,7 +35,8 @@ def main(argv=None):
     import numpy as np
 
     import bench_settle as bs
-    from breakdem import backend, cpu_wait
+    from breakdem.engine import backend
+    from breakdem.engine import cpu_wait
 
     backend.init("cpu", "f64")
 

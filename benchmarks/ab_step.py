@@ -47,7 +47,7 @@ def worker(nside, pre, steps, cache_dir, state=None):
     import numpy as np
 
     import bench_settle as bs
-    from breakdem import backend
+    from breakdem.engine import backend
 
     backend.init("cpu", "f64")
     sim = bs.build_simulation(nside)

@@ -1,4 +1,4 @@
-"""Extra cost of breakage on the settle scene when nothing breaks (issue 4: at most 20 %).
+"""Extra cost of breakage on the settle scene when nothing breaks (the aim: at most 20 %).
 
 The SPEC §3 settle lattice of ``probe_settle.py`` (glass beads, r = 1 mm,
 dt = 5e-6 s) is run side by side in one process: ``sim.step(n)`` without
@@ -32,8 +32,8 @@ def build(nside, with_breakage):
     from probe_settle import DENSITY, RADIUS, SPACING, lattice
 
     from breakdem import materials
-    from breakdem.breakage_in_dem import BreakageSettings, DemBreakage
-    from breakdem.simulation import Simulation
+    from breakdem.breakage.coupling import BreakageSettings, DemBreakage
+    from breakdem.engine.simulation import Simulation
 
     position = lattice(nside)
     edge = nside * SPACING

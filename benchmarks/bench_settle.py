@@ -1,4 +1,4 @@
-"""The "settle" benchmark (/work/shared/bench/SPEC.md): breakdem against LIGGGHTS, side by side.
+"""The "settle" benchmark (benchmarks/settle/SPEC.md): breakdem against LIGGGHTS, side by side.
 
 A box of N = nside³ frictional spheres falls from a jittered lattice (SPEC §1-4).
 Two timed windows of 4000 steps (dt = 5e-6 s):
@@ -12,7 +12,7 @@ configurations alike.  Each run is its own process:
 
 - breakdem: ``bench_settle.py worker`` (f64; the cpu backend with
   ``BREAKDEM_CPU_THREADS`` threads under the ``active`` CPU wait policy unless
-  ``--cpu-wait passive``, breakdem/cpu_wait.py: idle cores kept awake between
+  ``--cpu-wait passive``, breakdem/engine/cpu_wait.py: idle cores kept awake between
   the step kernels, the resource use of LIGGGHTS' MPI ranks, which busy-poll;
   or with ``--arch gpu`` / ``cuda`` / ``vulkan`` one GPU, the same kernels,
   breakdem alone: ``--codes breakdem``, as ``benchmarks/gpu_settle.sh`` runs it).
@@ -24,9 +24,11 @@ configurations alike.  Each run is its own process:
   ``sim.step(1000)`` with the end-state figures read after each (as LIGGGHTS'
   thermo output, which its loop time also includes).  A dense run also times
   its steps 1-4000 (an extra early sample, same definition).
-- LIGGGHTS: the shared ``liggghts/run.sh`` (with ``in.settle``, ``gen_init.py``,
-  ``parse.py``), one run per call, from its own folder; its figures are read
-  from the ``results.json`` that ``run.sh`` writes into our output folder.
+- LIGGGHTS: ``benchmarks/settle/liggghts/run.sh`` (with ``in.settle``,
+  ``gen_init.py``, ``parse.py``), one run per call; its figures are read from
+  the ``results.json`` that ``run.sh`` writes into our output folder.  The
+  per-1000-step series is checked against the LIGGGHTS reference runs in
+  ``benchmarks/results_liggghts_settle.json``.
 
 Per run: loop time, particle-steps/s, CPU used by other processes during the
 timed window (/proc/stat busy jiffies minus the run's own CPU time), steal,
@@ -61,7 +63,8 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
-LIGGGHTS_DIR = "/work/shared/bench/liggghts"
+LIGGGHTS_DIR = os.path.join(HERE, "settle", "liggghts")
+LIGGGHTS_REFERENCE = os.path.join(HERE, "results_liggghts_settle.json")   # the SPEC's reference runs
 
 # ---------------------------------------------------------------------------
 # the scene (SPEC §1-4), SI units
@@ -105,7 +108,7 @@ DENSE_REFERENCE = {
                 peak_ke=2.27e-2, ke_20000=1.0e-5),
 }
 ARCHS = ("cpu", "gpu", "cuda", "vulkan")  # breakdem's backend names a breakdem run takes (--arch)
-# Taichi's names of the CPU archs (and "cpu", which records written before session 11 carry)
+# Taichi's names of the CPU archs, and "cpu", which older run records carry
 CPU_ARCHS = ("x64", "arm64", "cpu")
 FIGURES = ("contacts_per_particle", "wall_contacts", "com_z", "ke", "ke_rot")
 
@@ -137,8 +140,8 @@ def lattice_positions(nside):
 
 
 def build_simulation(nside, arch="cpu", precision="f64", **options):
-    """The settle scene in a :class:`breakdem.simulation.Simulation` (no step taken yet)."""
-    from breakdem.simulation import Simulation
+    """The settle scene in a :class:`breakdem.engine.simulation.Simulation` (no step taken yet)."""
+    from breakdem.engine.simulation import Simulation
 
     position = lattice_positions(nside)
     edge = box_edge(nside)
@@ -184,9 +187,9 @@ def _proc_stat():
 
 
 def _own_cpu_s():
-    """This process's CPU time [s], with the spinning helpers of the active CPU wait policy (breakdem/cpu_wait.py),
+    """This process's CPU time [s], with the spinning helpers of the active CPU wait policy (breakdem/engine/cpu_wait.py),
     which are the run's own CPU use like LIGGGHTS' MPI busy-polling."""
-    from breakdem import cpu_wait
+    from breakdem.engine import cpu_wait
 
     usage = resource.getrusage(resource.RUSAGE_SELF)
     return usage.ru_utime + usage.ru_stime + cpu_wait.helper_cpu_seconds()
@@ -279,14 +282,14 @@ def warm_up(nside, steps=20, arch="cpu", precision="f64"):
 
 
 def engine_field_mib(sim):
-    """Memory of the engine's fields [MiB] (every container of breakdem/engine_state.py, padding included).
+    """Memory of the engine's fields [MiB] (every container of breakdem/engine/state.py, padding included).
 
     On a GPU this is the device memory the simulation needs; Taichi itself reserves a fixed
-    fraction of the device (breakdem/backend.py), so the driver's figure says nothing about N.
+    fraction of the device (breakdem/engine/backend.py), so the driver's figure says nothing about N.
     """
     from taichi.lang.util import to_numpy_type
 
-    from breakdem.engine_state import CONTAINERS
+    from breakdem.engine.state import CONTAINERS
 
     total = 0
     for name in CONTAINERS:
@@ -297,7 +300,7 @@ def engine_field_mib(sim):
 
 
 def engine_fingerprint():
-    """sha1 of the engine sources (kernels/*.py, simulation.py, engine_views.py, cell_order.py) this run used.
+    """sha1 of the engine sources (kernels/*.py, breakdem/engine/*.py) this run used.
 
     The engine is developed in the same working tree while benchmarks run: the fingerprint
     tells which runs used the same code.
@@ -307,7 +310,7 @@ def engine_fingerprint():
 
     digest = hashlib.sha1()
     paths = sorted(glob.glob(os.path.join(REPO, "kernels", "*.py")))
-    paths += [os.path.join(REPO, "breakdem", name) for name in ("simulation.py", "engine_views.py", "cell_order.py")]
+    paths += sorted(glob.glob(os.path.join(REPO, "breakdem", "engine", "*.py")))
     for path in paths:
         with open(path, "rb") as f:
             digest.update(os.path.basename(path).encode() + b"\0" + f.read())
@@ -320,7 +323,8 @@ def breakdem_run(nside, phase, settle_steps=SETTLE_STEPS, steps=TIMED_STEPS, war
     ``arch``: breakdem's backend name (cpu, gpu, cuda, vulkan); the record's ``arch``
     is the one Taichi runs on (x64, cuda, vulkan, ...).
     """
-    from breakdem import backend, cpu_wait
+    from breakdem.engine import backend
+    from breakdem.engine import cpu_wait
 
     t0 = time.perf_counter()
     backend.init(arch, "f64")
@@ -378,7 +382,7 @@ def worker_main(argv):
 # ---------------------------------------------------------------------------
 def run_breakdem(nside, phase, threads, rep, out, settle, steps, arch="cpu", cpu_wait="active"):
     """One breakdem run in its own process: ``threads`` cpu threads, or (``arch`` not cpu) one GPU;
-    ``cpu_wait``: the CPU wait policy (``BREAKDEM_CPU_WAIT``, breakdem/cpu_wait.py)."""
+    ``cpu_wait``: the CPU wait policy (``BREAKDEM_CPU_WAIT``, breakdem/engine/cpu_wait.py)."""
     tag = f"breakdem_{phase}_n{nside}_{f't{threads}' if arch == 'cpu' else arch}_r{rep}"
     path = os.path.join(out, "breakdem", tag + ".json")
     os.makedirs(os.path.dirname(path), exist_ok=True)
@@ -404,7 +408,7 @@ def run_breakdem(nside, phase, threads, rep, out, settle, steps, arch="cpu", cpu
 
 
 def run_liggghts(nside, phase, ranks, rep, out, settle, steps, liggghts_dir):
-    """One LIGGGHTS run through the shared run.sh (its logs and results.json go to out/liggghts)."""
+    """One LIGGGHTS run through settle/liggghts/run.sh (its logs and results.json go to out/liggghts)."""
     folder = os.path.join(out, "liggghts")
     os.makedirs(folder, exist_ok=True)
     env = dict(os.environ, PHASES=phase, REP_START=str(rep), SETTLE=str(settle), STEPS=str(steps))
@@ -516,9 +520,8 @@ def acceptance(run, reference_series=None):
     return checks
 
 
-def reference_series(liggghts_dir, phase, n):
-    """The 1-rank LIGGGHTS series of the shared reference results.json (repeat 1)."""
-    path = os.path.join(liggghts_dir, "results.json")
+def reference_series(path, phase, n):
+    """The 1-rank LIGGGHTS series (repeat 1) of the reference runs in ``path`` (parse.py's results.json)."""
     try:
         with open(path) as f:
             doc = json.load(f)
@@ -536,7 +539,7 @@ def reference_series(liggghts_dir, phase, n):
 def configuration(r):
     """(phase, N, code, arch, threads or ranks): one row of the summary.
 
-    arch: ``cpu`` for every CPU run (the records say x64 / arm64, or cpu before session 11), the
+    arch: ``cpu`` for every CPU run (the records say x64 / arm64, or cpu in older records), the
     GPU backend otherwise (threads 0 there), ``mpi`` for LIGGGHTS.
     """
     width = r.get("threads", r.get("ranks"))
@@ -591,7 +594,7 @@ def summarise(runs):
             s["figures_identical_across_repeats"] = all(
                 all(r[k] == first[k] for k in FIGURES) for r in full)
             s["acceptance"] = [dict(name=c[0], value=c[1], band=c[2], passed=bool(c[3]))
-                               for c in acceptance(first, reference_series(LIGGGHTS_DIR, phase, n))]
+                               for c in acceptance(first, reference_series(LIGGGHTS_REFERENCE, phase, n))]
         if code == "breakdem":
             w = [s2["compile_warmup_s"] for s2 in full if "compile_warmup_s" in s2]
             s["compile_warmup_s_median"] = statistics.median(w) if w else None
@@ -662,13 +665,13 @@ def write_report(doc, md_path):
     m = doc["machine"]
     backends = sorted({configuration(r)[3] for r in doc["runs"] if r.get("code") == "breakdem"}) or ["-"]
     L = [f"# Settle benchmark: breakdem vs LIGGGHTS ({doc['date']})", "",
-         f"Scene: /work/shared/bench/SPEC.md (settle), dt = 5e-6 s, 4000 timed steps. Machine: {m['cpu_model']}, "
+         f"Scene: benchmarks/settle/SPEC.md (settle), dt = 5e-6 s, 4000 timed steps. Machine: {m['cpu_model']}, "
          f"{m['cpus']} cores (shared KVM guest, other jobs running: see the foreign-CPU column). "
          f"breakdem commit {m['breakdem_commit']}"
          + (f" (engine files modified in the working tree: {', '.join(m['engine_files_modified_in_working_tree'])})"
             if m["engine_files_modified_in_working_tree"] else "")
          + f", taichi {m['taichi']}, backend {', '.join(backends)}"
-         + (f" ({m['gpu']})" if m.get("gpu") else "") + ", f64. LIGGGHTS 3.8.0 (Debian) via the shared run.sh.", "",
+         + (f" ({m['gpu']})" if m.get("gpu") else "") + ", f64. LIGGGHTS 3.8.0 (Debian) via benchmarks/settle/liggghts/run.sh.", "",
          f"Command: `{doc['command']}`", "",
          "**Timing includes**: the 4000-step loop with the figures read every 1000 steps (LIGGGHTS: its "
          "'Loop time', with thermo output every 1000 steps). breakdem: 4 × `sim.step(1000)` + `particles()`/"
@@ -680,7 +683,7 @@ def write_report(doc, md_path):
          "window / (cores × window), median (max). 'M per own CPU-s' = 1e6 particle-steps per CPU second of the run's "
          "own processes in the window (median): the work rate less the time lost to other jobs (LIGGGHTS 2 ranks: "
          "MPI busy-polling counts as own CPU; breakdem: its spinning helpers under the active CPU wait policy, "
-         "breakdem/cpu_wait.py).", "",
+         "breakdem/engine/cpu_wait.py).", "",
          "breakdem CPU wait policy (`BREAKDEM_CPU_WAIT`, `--cpu-wait`): "
          + ", ".join(sorted({r.get("cpu_wait", "passive") for r in doc["runs"] if r.get("code") == "breakdem"}) or ["-"])
          + ". Under active the idle cores are kept awake between the step kernels while breakdem steps on the "
@@ -760,7 +763,7 @@ def collect(out):
 def finish(out, results_stem, command, notes=(), failures=()):
     runs = collect(out)
     summary = summarise(runs)
-    doc = {"scene": "settle (/work/shared/bench/SPEC.md)", "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+    doc = {"scene": "settle (benchmarks/settle/SPEC.md)", "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
            "command": command, "units": "SI; loop_time_s, *_s in s; com_z in m; ke, ke_rot in J",
            "machine": machine(), "summary": summary, "ratios": ratios(summary), "notes": list(notes),
            "failures": list(failures), "runs": runs}
@@ -789,7 +792,7 @@ def main(argv=None):
     ap.add_argument("--arch", default="cpu", choices=ARCHS,
                     help="breakdem's backend (not cpu: one GPU, --threads ignored)")
     ap.add_argument("--cpu-wait", default="active", choices=("passive", "active"),
-                    help="breakdem's CPU wait policy (breakdem/cpu_wait.py; default active: the cores stay "
+                    help="breakdem's CPU wait policy (breakdem/engine/cpu_wait.py; default active: the cores stay "
                          "busy while stepping, the resource use of LIGGGHTS' busy-polling MPI ranks)")
     ap.add_argument("--codes", nargs="+", default=["liggghts", "breakdem"], choices=("liggghts", "breakdem"))
     ap.add_argument("--skip", nargs="*", default=[],

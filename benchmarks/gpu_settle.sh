@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The GPU run of issue 3 as one command, for a machine with an NVIDIA GPU (CUDA):
-# the contact-mechanics tests on cuda, then the settle benchmark (SPEC: /work/shared/bench/SPEC.md)
+# The GPU run of the settle benchmark as one command, for a machine with an NVIDIA GPU (CUDA):
+# the contact-mechanics tests on cuda, then the settle benchmark (SPEC: benchmarks/settle/SPEC.md)
 # on cuda at N = 64 000 (early and dense) and early only at 512 000 and 4.10 M; about 9 minutes
 # with the default time limits (one device call).
 #

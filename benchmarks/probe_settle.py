@@ -1,7 +1,7 @@
-"""Quick throughput probe of the "settle" benchmark scene (/work/shared/bench/SPEC.md, phase early).
+"""Quick throughput probe of the "settle" benchmark scene (benchmarks/settle/SPEC.md, phase early).
 
 Sets up the SPEC §3 initial lattice (splitmix64 jitter, bit-exact with
-``liggghts/gen_init.py``), runs ``--steps`` steps of dt = 5e-6 s after a
+``benchmarks/settle/liggghts/gen_init.py``), runs ``--steps`` steps of dt = 5e-6 s after a
 warm-up, and prints particle-steps/s of the timed loop (compile and warm-up
 excluded, reported separately) and the end-state figures of SPEC §5 next to
 the LIGGGHTS reference (the reference is at step 4000; compare only when
@@ -67,7 +67,7 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args()
     os.environ.setdefault("BREAKDEM_CPU_THREADS", str(args.threads))
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     position = lattice(args.nside)
     edge = args.nside * SPACING

@@ -33,7 +33,7 @@ def main(argv=None):
     import numpy as np
     import taichi as ti
 
-    from breakdem import backend
+    from breakdem.engine import backend
 
     backend.init("cpu", "f64")
     import bench_settle as bs

@@ -17,7 +17,7 @@ import os, sys, time
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 os.environ.setdefault("BREAKDEM_CPU_THREADS", "1")
 import taichi as ti
-from breakdem import backend
+from breakdem.engine import backend
 backend.init("cpu", "f64")
 import bench_settle as bs
 from breakdem.kernels.pair_contacts import pair_contact_forces

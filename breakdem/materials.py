@@ -136,6 +136,12 @@ TN_KEYS = {"tn_n": "tn_n", "tn_alpha": "tn_alpha", "tn_beta": "tn_beta"}
 VALUE_FIELDS = tuple(FIELDS) + TN_FIELDS
 KEY_TO_FIELD = {info.key: name for name, info in FIELDS.items()} | {k: k for k in TN_FIELDS}
 
+# What the breakage coupling inside the DEM needs of a breakable material: the fracture-energy
+# distribution (Eqs. 7-10), damage (Eq. 12) and t10 (Eqs. 20-21); and, where kappa > 0, the
+# surface-breakage products (Eq. 15).
+DEM_BREAKAGE_FIELDS = ("E_inf", "d0", "phi", "sigma", "gamma", "A", "b_prime", "k")
+SURFACE_BREAKAGE_FIELDS = ("dA", "lambda_")
+
 DEFAULT_SOURCE_EMAX = "default (lognormal: Tavares 2022 Eq. 7 with Emax/E50 = ∞)"
 DEFAULT_SOURCE_K = "default (Tavares 2022, Sec. 4.1: k ≈ 0.95)"
 DEFAULT_SOURCE_TN = "default (Tavares 2022, Table 2)"
@@ -159,7 +165,7 @@ class Material:
 
     All values in SI units (see the module docstring for the table of fields);
     ``A`` is a fraction (Table 4 prints it in %), ``kappa`` is in the paper's
-    kg/(mm·J) so that ξ[%] = κ·d[mm]·eEk (Eq. 15 read as in shared MODEL.md).
+    kg/(mm·J) so that ξ[%] = κ·d[mm]·eEk (Eq. 15 read as in docs/model.md).
     ``sources`` maps each field that has a value to where the value came
     from; fields given in code without a source are recorded as ``"user"``.
     """

@@ -2,6 +2,6 @@
 
 Each ``@ti.func`` implements one physical law and has a numpy twin of the
 same name elsewhere in :mod:`breakdem`, against which it is tested.  Taichi
-must be initialised through :func:`breakdem.backend.init` before any field in
+must be initialised through :func:`breakdem.engine.backend.init` before any field in
 this package is created.
 """

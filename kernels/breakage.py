@@ -13,7 +13,7 @@ The laws here are line-for-line copies of the numpy model
 - :func:`counter_uniform`: a counter-based uniform number keyed by
   (seed, particle id, counter), so a sampled fracture energy depends on the
   particle, never on thread order (numpy twin:
-  :func:`breakdem.breakage_in_dem.counter_uniform`).
+  :func:`breakdem.breakage.coupling.counter_uniform`).
 
 The per-particle event bookkeeping of one check (event start, peak ΣF_n,
 loading test, will-break, event end with Eqs. 11-12 and the Eq. 15 pending
@@ -34,7 +34,7 @@ surface loss) is :func:`advance_event`.  It runs
 Fracture energies of new particles are sampled by :func:`prepare_breakage`
 (host-launched after particles were added) or :func:`evaluate_breakage`.
 What a stressing event is, and what happens at its end, is documented in
-:mod:`breakdem.breakage_in_dem`.
+:mod:`breakdem.breakage.coupling`.
 """
 
 import taichi as ti
@@ -291,7 +291,7 @@ def t10_particle(absorbed_specific_energy, fracture_energy, A, b_prime, k):
 
 @ti.func
 def surface_mass_loss(size, absorbed_specific_energy, kappa):
-    """ξ = κ d[mm] eEk / 100, capped at 1 (Tavares 2022, Eq. 15 as read in shared MODEL.md); d in m."""
+    """ξ = κ d[mm] eEk / 100, capped at 1 (Tavares 2022, Eq. 15 as read in docs/model.md); d in m."""
     return ti.min(kappa * size * 1000.0 * absorbed_specific_energy / 100.0, 1.0)
 
 
@@ -419,7 +419,7 @@ def check_in_step(P: ti.template(), M: ti.template(), B: ti.template(), i, work,
     particle doing no loading work reads only per-slot fields, in slot order (this runs for every
     particle in every step; the per-id tables, in id order, would be read far apart).  An open
     event always has W > 0: W grows during it and is reset only where the event closes (see
-    :meth:`breakdem.simulation.Simulation.reset_normal_work_loading`).  So with W = 0 no event is
+    :meth:`breakdem.engine.simulation.Simulation.reset_normal_work_loading`).  So with W = 0 no event is
     open or starts, and only a pending Eq. 15 loss can be due (ΣF_n = 0).
     """
     m = P.material[i]

@@ -1,10 +1,10 @@
 """Hertz–Mindlin contact laws as Taichi functions (one ``@ti.func`` per law).
 
 The law is LIGGGHTS-PUBLIC 3.8.0 ``pair_style gran model hertz tangential
-history`` with its defaults, transcribed in ``/work/shared/bench/SPEC.md`` §2.
+history`` with its defaults (``benchmarks/settle/SPEC.md`` §2; ``docs/contact.md``).
 Each function has a numpy twin of the same name and argument order in
-:mod:`breakdem.contact_laws`, the oracle it is tested against
-(``tests/test_engine_contact_laws.py``).  SI units: Pa, m, kg, N, s.
+:mod:`breakdem.contact.laws`, the oracle it is tested against
+(``tests/test_contact_laws.py``).  SI units: Pa, m, kg, N, s.
 
 Particle–particle and particle–wall contacts call the same functions; a wall
 enters with infinite radius and mass (R* = r, m* = m of the particle) and its

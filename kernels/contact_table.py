@@ -1,8 +1,8 @@
 """Per material-pair contact constants, precomputed on the host.
 
 Kernels never mix materials themselves: for every ordered pair (a, b) of
-material ids the host writes (``breakdem.simulation``, with the mixing
-rules of :mod:`breakdem.contact_laws`)
+material ids the host writes (``breakdem.engine.simulation``, with the mixing
+rules of :mod:`breakdem.contact.laws`)
 
 - ``youngs_modulus_eff`` Y* [Pa]: 1/Y* = (1−ν_a²)/E_a + (1−ν_b²)/E_b,
 - ``shear_modulus_eff`` G* [Pa]: 1/G* = 2(2−ν_a)(1+ν_a)/E_a + 2(2−ν_b)(1+ν_b)/E_b,

@@ -1,4 +1,4 @@
-"""Read-out of the active contacts for the host (``breakdem.engine_views.contact_arrays``).
+"""Read-out of the active contacts for the host (``breakdem.engine.views.contact_arrays``).
 
 The contact table of a run is a subset of the list: at N = 64 000 in the
 settled bed of the benchmark, half of the 458 000 list slots hold a pair

@@ -20,9 +20,13 @@ def real_type():
 def _even_32bit(shape, dtype, components):
     """``shape`` with its last axis padded so a 32-bit field has an even number of elements.
 
-    Taichi 1.7.4 on Vulkan (lavapipe) corrupted trees that mix f64 fields with
-    32-bit fields of odd total length (found by the mesh work, see
-    ``kernels/triangle_contacts.even``); the padding entries are never used.
+    Taichi 1.7.4 on Vulkan (lavapipe) corrupts trees that mix f64 fields with
+    32-bit fields of odd total length (see ``kernels/triangle_contacts.even``);
+    the padding entries are never used.
+    So at an odd capacity a 32-bit field's ``to_numpy()`` is one entry longer
+    along the capacity axis than a 64-bit field's of the same container (in
+    f32 precision the real fields too): host code combining fields slices them
+    to the entries in use first (``[:n_live]``), never the whole copies.
     """
     shape = (shape,) if isinstance(shape, int) else tuple(shape)
     if dtype in (ti.i32, ti.u32, ti.f32) and (int(np.prod(shape)) * components) % 2 == 1:
@@ -114,6 +118,7 @@ def copy_into(old, new, names, count=None):
 # compiled kernels.
 _POOL = {}
 _POOL_KEEP = 2  # free containers kept per (class, sizes)
+_generation = 0  # counts Taichi resets: a container of an older generation has no fields left
 
 
 def acquire(cls, *args):
@@ -127,11 +132,36 @@ def acquire(cls, *args):
         return obj
     obj = cls(*args)
     obj.pool_key = (cls, args)
+    obj.pool_generation = _generation
     return obj
+
+
+_SHARED = {}  # name -> one object per Taichi program (see shared())
+
+
+def shared(name, make):
+    """The one object ``make()`` of this Taichi program under ``name`` (made at the first call).
+
+    For containers every simulation may use as they are (an empty placeholder
+    table): sharing keeps the kernels compiled for them.
+    """
+    if name not in _SHARED:
+        _SHARED[name] = make()
+    return _SHARED[name]
+
+
+def clear_pool():
+    """Forget every pooled and shared container: called before ``ti.reset()``, which frees their fields."""
+    global _generation
+    _POOL.clear()
+    _SHARED.clear()
+    _generation += 1
 
 
 def release(obj):
     """Give a container back to the pool (or free it if the pool is full)."""
+    if obj.pool_generation != _generation:
+        return  # its fields went with a Taichi reset
     free = _POOL.setdefault(obj.pool_key, [])
     if len(free) < _POOL_KEEP and obj not in free:
         free.append(obj)

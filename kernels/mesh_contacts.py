@@ -4,7 +4,7 @@ A mesh attached to a body is registered in the engine's wall table as K
 consecutive walls of kind ``MESH`` ("contact slots", K =
 ``contacts_per_particle``, default 3).  Slot k of a mesh gives, for particle
 i, the k-th contact of i with that mesh accepted by the local-minimum rule
-(one contact per shared edge or vertex, :mod:`breakdem.mesh`), in ascending
+(one contact per shared edge or vertex, :mod:`breakdem.geometry.mesh`), in ascending
 order of the owning triangle.  Everything downstream of the geometry is the
 engine's plane code unchanged: the same contact law
 (:func:`contact_response`), the per-(wall, particle) tangential history and
@@ -46,7 +46,7 @@ class MeshWalls:
     """The non-plane surfaces of a simulation: meshes (triangles, topology, broad-phase
     grids, wall slots) and spheres.
 
-    ``meshes`` list of :class:`breakdem.mesh.TriangleMesh`; ``first_walls``
+    ``meshes`` list of :class:`breakdem.geometry.mesh.TriangleMesh`; ``first_walls``
     the engine wall index of each mesh's slot 0; ``slots`` K per mesh;
     ``reach`` [m] the largest particle radius the broad phase must serve.
     ``spheres`` list of (wall index, centre (3,) in the body frame [m],

@@ -36,7 +36,7 @@ the end.  The cross-level pass below is still serial.
 
 **Slot order.** A dense level numbers its cells brick by brick
 (``G.cell_rank``, written by the host from the level's ``G.brick_width``,
-:mod:`breakdem.cell_order`): bricks of w × w rows of cells along x, about as
+:mod:`breakdem.engine.cell_order`): bricks of w × w rows of cells along x, about as
 big as one pair block of :mod:`pair_blocks`, so that a block is a compact
 piece of the packing (fewer pairs evaluated twice) while a particle's
 partners still lie in runs of consecutive slots (sequential reads).
@@ -359,8 +359,8 @@ def count_reverse_neighbors(P: ti.template(), G: ti.template(), L: ti.template()
     deterministic), then recompute the row offsets with room for them.
 
     Serial on purpose: the parallel form with ``ti.atomic_add`` lost counts on
-    Vulkan over lavapipe (session 3: 36 of 45 reverse entries in a fragment
-    scene, right on cpu).  Its one loop runs n × (own row) iterations, so on
+    Vulkan over lavapipe (in a fragment scene it kept 36 of 45 reverse
+    entries, while cpu kept all).  Its one loop runs n × (own row) iterations, so on
     lavapipe (65 535 iterations per invocation, :mod:`scan`) a multi-level list
     of more than a few thousand particles would stop short: not yet met in a
     test, and a real GPU has no such limit (there this pass is slow, not wrong).

@@ -1,11 +1,11 @@
 """Point–triangle and sphere–triangle geometry in Taichi, and the mesh contact rule.
 
-Twins of :mod:`breakdem.triangle_geometry` (same names, arguments and
+Twins of :mod:`breakdem.geometry.triangles` (same names, arguments and
 arithmetic; feature codes in that module's table) and of
-:func:`breakdem.mesh.accepts_contact` (the local-minimum rule that gives one
-contact per shared edge or vertex; :mod:`breakdem.mesh` explains it).
+:func:`breakdem.geometry.mesh.accepts_contact` (the local-minimum rule that gives one
+contact per shared edge or vertex; :mod:`breakdem.geometry.mesh` explains it).
 
-:class:`TriangleMeshFields` holds one or more :class:`breakdem.mesh.TriangleMesh`
+:class:`TriangleMeshFields` holds one or more :class:`breakdem.geometry.mesh.TriangleMesh`
 in Taichi fields, concatenated (triangle, edge and vertex ids are global),
 with a body index per triangle so that an engine can move each mesh and sum
 the contact forces onto its body.

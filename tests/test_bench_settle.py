@@ -1,6 +1,6 @@
 """The set-up of the settle benchmark (benchmarks/bench_settle.py) is the SPEC's, and a small form runs sanely.
 
-SPEC = /work/shared/bench/SPEC.md, the "settle" scene.  The lattice checks
+SPEC = benchmarks/settle/SPEC.md, the "settle" scene.  The lattice checks
 need no Taichi; the small run (nside = 6, 216 spheres) goes through the
 benchmark's own ``build_simulation``/``end_state_figures``/``warm_up``.
 """
@@ -14,7 +14,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-GEN_INIT = "/work/shared/bench/liggghts/gen_init.py"
+GEN_INIT = os.path.join(HERE, "..", "benchmarks", "settle", "liggghts", "gen_init.py")
 
 
 sys.path.insert(0, HERE)
@@ -45,13 +45,12 @@ def test_nside_40_sums_match_spec():
 
 
 def test_box_edge_is_the_exact_double_liggghts_gets():
-    # liggghts/README.md: L must be repr(n*2.1e-3), the walls of in.settle sit there
+    # benchmarks/settle/liggghts/README.md: L must be repr(n*2.1e-3), the walls of in.settle sit there
     assert repr(bench.box_edge(20)) == "0.041999999999999996"
     assert repr(bench.box_edge(40)) == "0.08399999999999999"
     assert repr(bench.box_edge(60)) == "0.126"
 
 
-@pytest.mark.skipif(not os.path.exists(GEN_INIT), reason="the shared LIGGGHTS reference folder is not here")
 def test_lattice_is_bit_identical_to_the_reference_generator():
     gen = load_module(GEN_INIT, "settle_gen_init")
     reference = np.array([xyz for _, *xyz in gen.positions(7)])
@@ -72,9 +71,9 @@ def test_lattice_rejects_bad_nside():
         bench.lattice_positions(0)
 
 
-@pytest.mark.taichi
+# the CPU pass only: the benchmark compares CPU throughput (a GPU run is benchmarks/gpu_settle.sh's)
 def test_small_settle_run_is_physical_and_warm_up_keeps_the_state(ti_arch):
-    from breakdem import backend
+    from breakdem.engine import backend
 
     arch, precision = backend.current()
     nside, steps = 6, 1500
@@ -134,13 +133,13 @@ def test_small_settle_run_is_physical_and_warm_up_keeps_the_state(ti_arch):
 
 
 def bench_engine_containers():
-    from breakdem.engine_state import CONTAINERS
+    from breakdem.engine.state import CONTAINERS
 
     return CONTAINERS
 
 
 def test_report_of_cpu_and_gpu_runs_side_by_side(tmp_path):
-    """Records of two cpu runs (2 threads; one as written before session 11, arch "cpu"), a GPU run
+    """Records of two cpu runs (2 threads; one in the older record form with arch "cpu"), a GPU run
     and a LIGGGHTS run: one summary row per configuration, the GPU one labelled by its backend, and
     a ratio for both breakdem rows."""
     figures = dict(contacts_per_particle=0.9, wall_contacts=1800, com_z=0.04, ke=8e-3, ke_rot=1e-4)

@@ -1,4 +1,4 @@
-"""Batch consistency (issue 4): a batch struck once each reproduces Eq. 23 within statistical error.
+"""Batch consistency: a batch struck once each reproduces Eq. 23 within statistical error.
 
 The DEM batch: 300 spheres of one size class (d = 10 mm, the class
 [d·2^¼, d·2^-¼] of a √2 series, representative size d exactly), each

@@ -37,8 +37,8 @@ def median_energy(material, diameter=2 * RADIUS):
 def impact_scene(material, absorbed_energies, settings, seed=11, ceiling=False, restitution=0.5,
                  spacing=3.0):
     """Spheres spaced apart just above a steel plane, moving down at v = √(2 eEk / e) (Eqs. 1, 9)."""
-    from breakdem.breakage_in_dem import DemBreakage
-    from breakdem.simulation import Simulation
+    from breakdem.breakage.coupling import DemBreakage
+    from breakdem.engine.simulation import Simulation
 
     import gc
 
@@ -98,7 +98,7 @@ def stir(sim, seed=5):
 
 
 def settings(**values):
-    from breakdem.breakage_in_dem import BreakageSettings
+    from breakdem.breakage.settings import BreakageSettings
 
     base = dict(min_resolved_diameter=0.8 * RADIUS, max_progeny_per_parent=8, replace_at="end_of_loading")
     base.update(values)
@@ -146,7 +146,7 @@ def test_one_impact_below_fracture_energy_damages_by_eq12_and_loses_surface_mass
 
 @cpu_only
 def test_minimum_event_energy_skips_only_negligible_damage(ti_arch):
-    from breakdem.breakage_in_dem import skipped_damage_bound
+    from breakdem.breakage.coupling import skipped_damage_bound
 
     material = granulite(sigma=0.05)
     e50 = median_energy(material)
@@ -353,8 +353,8 @@ def test_surface_mass_loss_in_a_loaded_contact_releases_no_energy(ti_arch):
     """A sphere resting on a plane is struck from above; its event ends while it still
     rebounds from the plane.  Eq. 15 waits until it touches nothing, so no contact energy is
     deleted and no stale contact force acts."""
-    from breakdem.breakage_in_dem import DemBreakage
-    from breakdem.simulation import Simulation
+    from breakdem.breakage.coupling import DemBreakage
+    from breakdem.engine.simulation import Simulation
 
     import gc
 

@@ -1,4 +1,4 @@
-"""Replacement mid-compression (``replace_at = "fracture"``, the default) stays stable (issue 4).
+"""Replacement mid-compression (``replace_at = "fracture"``, the default) stays stable.
 
 In fracture mode a particle is replaced at the step where its loading work
 reaches its fracture energy, inside a ``Simulation.step(n)`` run of fused

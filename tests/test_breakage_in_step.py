@@ -1,4 +1,4 @@
-"""The breakage check inside the fused step (issue 4): it leaves the dynamics alone, and its
+"""The breakage check inside the fused step: it leaves the dynamics alone, and its
 stop-and-resume at a step where the host must act is seamless.
 
 Both compare whole trajectories bit for bit with a run without breakage, so any
@@ -21,8 +21,8 @@ CAPACITY = 8192   # the size of tests/test_breakage_dem.py: compiled kernels are
 
 def scene(arch, with_breakage, kappa=0.0):
     """Spheres dropped onto a steel plane and onto each other (gravity), nothing able to break."""
-    from breakdem.breakage_in_dem import BreakageSettings, DemBreakage
-    from breakdem.simulation import Simulation
+    from breakdem.breakage.coupling import BreakageSettings, DemBreakage
+    from breakdem.engine.simulation import Simulation
 
     gc.collect()
     material = materials.fig17_case()["material"].with_values(gamma=3.5, young_modulus=YOUNG, poisson_ratio=POISSON,

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from breakdem import model
-from breakdem.breakage_in_dem import counter_uniform as counter_uniform_twin
+from breakdem.breakage.counter_rng import counter_uniform as counter_uniform_twin
 
 pytestmark = pytest.mark.taichi
 

@@ -1,4 +1,4 @@
-"""Brick order of a dense grid level's cells (breakdem/cell_order.py) and the slot order it gives.
+"""Brick order of a dense grid level's cells (breakdem/engine/cell_order.py) and the slot order it gives.
 
 The numbering must be a permutation (the level keeps its own range of
 buckets: no two cells share one, none is lost), be the brick order the
@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from breakdem.cell_order import brick_ranks, brick_width, bucket_table
+from breakdem.engine.cell_order import brick_ranks, brick_width, bucket_table
 
 
 def _row_major(dims):
@@ -87,7 +87,7 @@ def _evaluations(slot_of_pair, size):
 def test_slots_follow_the_brick_order_and_blocks_evaluate_fewer_pairs_twice(ti_arch):
     from scipy.spatial import cKDTree
 
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     radius, blocks = 1.0e-3, 16
     x, edge = _lattice(16, radius, seed=3)

@@ -2,7 +2,7 @@
 
 C.Y. Chung, J.Y. Ooi, "Benchmark tests for verifying discrete element
 modelling codes at particle impact level", Granular Matter 13 (2011)
-643–656 (parameters in /work/shared/VERIFICATION.md).  A sphere hits a
+643–656 (parameters in docs/contact.md).  A sphere hits a
 rigid plane; the rebound is compared with
 
 - the input restitution (test 3),
@@ -11,7 +11,7 @@ rigid plane; the rebound is compared with
 - weaker properties or the no-slip limit where they do not (the sticking
   regime, where tangential compliance matters),
 - and the same contact law integrated step by step in numpy
-  (``breakdem.contact_theory.simulate_sphere_plane_impact``, SPEC §2) at
+  (``breakdem.contact.theory.simulate_sphere_plane_impact``, SPEC §2) at
   the same time step, which pins the engine to the law it claims to
   implement wherever no closed form exists.
 
@@ -29,13 +29,13 @@ import os
 import numpy as np
 import pytest
 
-from breakdem import contact_laws as cl
-from breakdem import contact_theory as ct
+from breakdem.contact import laws as cl
+from breakdem.contact import theory as ct
 
-if importlib.util.find_spec("breakdem.simulation") is None:
-    pytest.skip("the DEM engine (breakdem/simulation.py) is not in the tree yet", allow_module_level=True)
+if importlib.util.find_spec("breakdem.engine.simulation") is None:
+    pytest.skip("the DEM engine (breakdem/engine/simulation.py) is not in the tree yet", allow_module_level=True)
 
-from breakdem.simulation import Simulation  # noqa: E402
+from breakdem.engine.simulation import Simulation  # noqa: E402
 
 pytestmark = pytest.mark.taichi
 

@@ -2,10 +2,10 @@
 
 Three layers, each checked against something independent of it:
 
-1. ``breakdem.contact_laws`` (numpy) against the closed-form numbers of
-   SPEC §2 / VERIFICATION.md and against Hertz theory
-   (``breakdem.contact_theory``) through a direct integration of one impact;
-2. ``breakdem.restitution`` (β ↔ e) against the rebound of that
+1. ``breakdem.contact.laws`` (numpy) against the closed-form numbers of
+   benchmarks/settle/SPEC.md §2 and docs/contact.md and against Hertz theory
+   (``breakdem.contact.theory``) through a direct integration of one impact;
+2. ``breakdem.contact.restitution`` (β ↔ e) against the rebound of that
    integration, against the scaling argument (e independent of v0) and
    against the published fit of Thornton, Cummins & Cleary (2013);
 3. the ``@ti.func`` laws of ``kernels/contact_laws.py`` against the numpy
@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from breakdem import contact_laws as cl
-from breakdem import contact_theory as ct
-from breakdem import restitution
+from breakdem.contact import laws as cl
+from breakdem.contact import theory as ct
+from breakdem.contact import restitution
 
 # --------------------------------------------------------------------------
 # 1. twins against closed-form numbers
@@ -36,7 +36,7 @@ def test_effective_constants_match_spec_benchmark_values():
 
 
 def test_rigid_wall_contributes_no_compliance():
-    # sphere on a rigid plane: Y* = E/(1−ν²), G* = G/(2−ν) (VERIFICATION.md); exact in floating point
+    # sphere on a rigid plane: Y* = E/(1−ν²), G* = G/(2−ν) (docs/contact.md); exact in floating point
     E, nu = 7.0e10, 0.33
     assert cl.effective_youngs_modulus(E, nu, math.inf, 0.3) == pytest.approx(E / (1 - nu ** 2), rel=1e-15)
     G = E / (2 * (1 + nu))
@@ -85,7 +85,7 @@ def test_damping_coefficient_and_beta():
 
 
 def test_energy_share_is_tavares_eq9():
-    # Tavares 2022, Eq. 9: e = 1/(1 + k_p/k_s) with k = Y/(1−ν²); MODEL.md: steel k_s = 230 GPa
+    # Tavares 2022, Eq. 9: e = 1/(1 + k_p/k_s) with k = Y/(1−ν²); docs/model.md: steel k_s = 230 GPa
     steel_E, steel_nu = 2.09e11, 0.3
     assert steel_E / (1 - steel_nu ** 2) == pytest.approx(2.30e11, rel=2e-3)
     ore_E, ore_nu = 6.0e10, 0.25
@@ -152,7 +152,7 @@ def test_elastic_impact_matches_hertz_theory(E, nu, rho, R, v0):
     assert overlap_max == pytest.approx(ct.hertz_max_overlap(Y, R, m, v0), rel=1e-7)
     assert force_max == pytest.approx(ct.hertz_max_force(Y, R, m, v0), rel=1e-7)
     assert contact_time == pytest.approx(ct.hertz_contact_time(Y, R, m, v0), rel=1e-8)
-    # VERIFICATION.md's second form: t_c = 2.8683 (m*²/(R* Y*² v0))^(1/5) (4 printed digits)
+    # docs/contact.md's second form: t_c = 2.8683 (m*²/(R* Y*² v0))^(1/5) (4 printed digits)
     assert contact_time == pytest.approx(2.8683 * (m ** 2 / (R * Y ** 2 * v0)) ** 0.2, rel=2e-4)
 
 
@@ -176,7 +176,7 @@ RESTITUTIONS = [0.2, 0.3, 0.5, 0.7, 0.9, 0.98, 1.0]
 @pytest.mark.parametrize("v0", [0.01, 1.0, 30.0])
 @pytest.mark.parametrize("clipped", [False, True])
 def test_restitution_is_independent_of_impact_speed(v0, clipped):
-    # scaling argument (breakdem/restitution.py docstring): e depends on β only.
+    # scaling argument (breakdem/contact/restitution.py docstring): e depends on β only.
     # Dimensional integration with real constants at three speeds over 3.5 decades;
     # both integrations are accurate to ~1e-9
     Y, R, m = 2.0e11, 5e-3, 4e-3
@@ -196,7 +196,7 @@ def test_liggghts_beta_is_exact_without_clipping():
 
 def test_liggghts_beta_rebounds_too_high_when_clipped():
     # with F_n ≥ 0 the attractive tail is gone and the rebound is higher than the target;
-    # the error grows at low e (numbers in breakdem/restitution.py: 0.2 → 0.325)
+    # the error grows at low e (numbers in breakdem/contact/restitution.py: 0.2 → 0.325)
     errors = []
     for e in RESTITUTIONS[:-1]:
         rebound = restitution.restitution_for_damping(cl.damping_beta_from_restitution(e), clipped=True)
@@ -296,7 +296,7 @@ def test_rigid_body_oblique_lines_are_continuous_at_the_sliding_threshold():
 def test_no_slip_limit_matches_the_step_by_step_law():
     # e = 1 and μ = 10: the contact never slips (k_t ξ < μ F_n throughout except at the very
     # ends), so the step-by-step law at θ = 1° must give the no-slip oscillator of
-    # contact_theory.  1 %: dt (t_c/200) and the lever arm c = R − δ/2 vs R in the law
+    # breakdem.contact.theory.  1 %: dt (t_c/200) and the lever arm c = R − δ/2 vs R in the law
     # (δ_max/R = 6e-3 for the Al alloy, which comes out 0.53 % low; Al oxide 0.16 %)
     for E, nu, rho in ((3.8e11, 0.23, 4000.0), (7.0e10, 0.33, 2700.0)):
         R, v, theta = 2.5e-3, 3.9, math.radians(1.0)

@@ -1,4 +1,4 @@
-"""The CPU wait policy (breakdem/cpu_wait.py): helpers spin at idle priority inside stepping calls only.
+"""The CPU wait policy (breakdem/engine/cpu_wait.py): helpers spin at idle priority inside stepping calls only.
 
 Checks that the helpers exist under ``active`` only, run at the SCHED_IDLE
 class, use CPU while a stepping call runs and (almost) none outside one,
@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-from breakdem import cpu_wait
+from breakdem.engine import cpu_wait
 
 linux_only = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the helpers are Linux processes")
 
@@ -42,7 +42,7 @@ def test_the_policy_comes_from_the_environment_and_bad_values_are_refused(monkey
 
 @pytest.mark.taichi
 def test_a_simulation_refuses_a_bad_policy_before_it_steps(ti_arch, monkeypatch, policy_reset):
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     cpu_wait.set_policy(None)
     monkeypatch.setenv(cpu_wait.ENVIRONMENT_VARIABLE, "sometimes")
@@ -51,6 +51,12 @@ def test_a_simulation_refuses_a_bad_policy_before_it_steps(ti_arch, monkeypatch,
 
 
 @linux_only
+def _idle_cpu_seconds():
+    """Idle time of all cores since boot [s] (/proc/stat: idle + iowait)."""
+    fields = open("/proc/stat").readline().split()[1:]
+    return (int(fields[3]) + int(fields[4])) / os.sysconf("SC_CLK_TCK")
+
+
 def test_active_helpers_spin_at_idle_priority_inside_stepping_only(policy_reset):
     cpu_wait.set_policy("passive")
     with cpu_wait.stepping("cpu"):
@@ -60,18 +66,29 @@ def test_active_helpers_spin_at_idle_priority_inside_stepping_only(policy_reset)
         assert cpu_wait.helper_pids() == []  # only the cpu backend's threads wait on cores
     with cpu_wait.stepping("cpu"):
         pids = cpu_wait.helper_pids()
-        from breakdem import backend
+        from breakdem.engine import backend
         assert len(pids) == backend.cpu_threads()
         time.sleep(0.3)  # (helpers starting up)
         assert all(os.sched_getscheduler(pid) == os.SCHED_IDLE for pid in pids)
-        before = cpu_wait.helper_cpu_seconds(pids)
-        time.sleep(0.6)  # this process idles: the helpers get the cores
-        spinning = cpu_wait.helper_cpu_seconds(pids) - before
+        # this process idles: the helpers take the cores nobody else wants.  Other processes
+        # (CI runs one pytest process per core) may keep every core busy: a window in which the
+        # cores were neither idle nor spun on says nothing, and up to 10 are tried
+        for _ in range(10):
+            before, idle_before = cpu_wait.helper_cpu_seconds(pids), _idle_cpu_seconds()
+            time.sleep(0.6)
+            spinning = cpu_wait.helper_cpu_seconds(pids) - before
+            idle = _idle_cpu_seconds() - idle_before
+            assert not (idle >= 0.3 and spinning < 0.1), (idle, spinning)   # idle cores left idle
+            if spinning >= 0.2:
+                break
+        else:
+            pytest.skip(f"every core was busy with other processes in 10 windows of 0.6 s "
+                        f"(helpers spun {spinning:.3f} s in the last)")
     time.sleep(0.3)  # (a helper finishes its current spin, ≈ 1 ms)
     before = cpu_wait.helper_cpu_seconds(pids)
     time.sleep(0.6)
     waiting = cpu_wait.helper_cpu_seconds(pids) - before
-    # 0.6 s of idle cores: a spinning helper gets most of one (≥ 0.2 s allows for a busy CI host);
+    # 0.6 s of idle cores: a spinning helper gets most of one (≥ 0.2 s allows for a busy host);
     # a waiting one blocks in select (a wake-up a second: ≤ 1 clock tick of 10 ms each)
     assert spinning >= 0.2, spinning
     assert waiting <= 0.03, waiting
@@ -82,7 +99,7 @@ def test_active_helpers_spin_at_idle_priority_inside_stepping_only(policy_reset)
 
 
 def falling_spheres(arch):
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     sim = Simulation(arch=arch, capacity=8)
     rock = sim.add_material("rock", density=2650.0, young_modulus=1.0e8, poisson_ratio=0.25)
@@ -121,16 +138,17 @@ def test_the_run_command_sets_the_policy(monkeypatch, tmp_path, policy_reset):
     import types
     from pathlib import Path
 
-    from breakdem import runner
+    from breakdem.run import runner
     from breakdem.cli import main
 
     seen = {}
 
-    def run_scene(scene, **options):
+    def run_loaded_scene(scene, scene_dir, **options):
         seen["policy"] = cpu_wait.policy()
-        return types.SimpleNamespace(interrupted=False, steps=0, time=0.0, stop_reason="test", directory=tmp_path)
+        return types.SimpleNamespace(interrupted=False, already_complete=False, steps=0, time=0.0,
+                                     stop_reason="test", directory=tmp_path)
 
-    monkeypatch.setattr(runner, "run_scene", run_scene)
+    monkeypatch.setattr(runner, "run_loaded_scene", run_loaded_scene)
     monkeypatch.setenv(cpu_wait.ENVIRONMENT_VARIABLE, "passive")
     scene = str(Path(__file__).parents[1] / "scenes" / "drop_weight_single.toml")
     assert main(["run", scene, "--quiet", "--cpu-wait", "active"]) == 0

@@ -7,7 +7,7 @@ EDGE, HEIGHT = 0.022, 0.06
 
 
 def _pour(ti_arch, n_side=10, layers=20):
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     rng = np.random.default_rng(7)
     spacing = EDGE / n_side

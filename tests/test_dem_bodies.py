@@ -7,7 +7,7 @@ import pytest
 
 
 def _sim(ti_arch, gravity=(0.0, 0.0, 0.0)):
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     sim = Simulation(arch=ti_arch, capacity=4, gravity=gravity, dt_safety=0.1)
     steel = sim.add_material("steel", 7850.0, 2.0e11, 0.3)
@@ -62,7 +62,7 @@ def test_a_rebuild_clears_the_history_of_a_plane_left_out_of_reach(ti_arch):
     rebuild (kernels/wall_contacts.py, mark_far_walls), so the rebuild must leave the pair's history
     at zero: here a sphere pressed on a frictional floor (history: F_n, F_t, ξ, W all nonzero) is
     moved 10 radii up between two steps, as a particle that jumped by more than a skin would be."""
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     sim = Simulation(arch=ti_arch, capacity=4, gravity=(0.0, 0.0, -9.81))
     rock = sim.add_material("limestone", 2500.0, 2.0e10, 0.25)

@@ -7,7 +7,7 @@ import pytest
 
 
 def _bouncing_sphere(ti_arch, dt_safety):
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     sim = Simulation(arch=ti_arch, capacity=4, gravity=(0.0, 0.0, -9.81), dt_safety=dt_safety)
     ball = sim.add_material("ball", 2500.0, 1.0e7, 0.3)
@@ -57,8 +57,8 @@ def test_head_on_impact_loading_work_split_and_stored_energy(ti_arch):
     The work sums ½(F + F_prev) dδ step by step (trapezoid, error O(dt²));
     with ~400 steps per contact the tolerance 0.2 % is loose by a factor of ~10.
     """
-    from breakdem.simulation import Simulation
-    from breakdem.timestep import hertz_contact_duration
+    from breakdem.engine.simulation import Simulation
+    from breakdem.contact.timestep import hertz_contact_duration
 
     E, nu, rho, R, v = 2.0e10, 0.25, 2500.0, 0.01, 1.0
     m = 4.0 / 3.0 * math.pi * R ** 3 * rho
@@ -90,7 +90,7 @@ def test_per_particle_loading_work_sums_to_the_contacts_work(ti_arch):
     """A column of three spheres settling onto a rigid plane (contacts never open, e = 0.1):
     Σ particles normal_work_loading = Σ contacts work (particle–particle split ½/½, a rigid wall
     gives the particle all), to rounding."""
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     sim = Simulation(arch=ti_arch, capacity=4, gravity=(0, 0, -9.81), dt_safety=0.1)
     soft = sim.add_material("rubber-like", 1200.0, 1.0e6, 0.4)

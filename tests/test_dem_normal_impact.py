@@ -1,7 +1,7 @@
 """Chung & Ooi (2011) tests 1 and 2: elastic normal impacts against Hertz theory.
 
 C.Y. Chung, J.Y. Ooi, Granular Matter 13 (2011) 643–656 (parameters in
-/work/shared/VERIFICATION.md).  e = 1, μ = 0, no gravity.  Theory (Hertz,
+docs/contact.md).  e = 1, μ = 0, no gravity.  Theory (Hertz,
 Johnson 1985 §11.4): δ_max = (15 m* v0² / (16 Y* √R*))^(2/5),
 F_max = 4/3 Y* √R* δ_max^(3/2), t_c = 2.9432 δ_max / v0 (v0 the approach
 speed).  The time step is t_c/400 on the CPU (t_c/200 on Vulkan): the peak
@@ -16,14 +16,14 @@ import math
 import numpy as np
 import pytest
 
-from breakdem.timestep import hertz_contact_duration, hertz_peak_overlap
+from breakdem.contact.timestep import hertz_contact_duration, hertz_peak_overlap
 
 STEPS_PER_CONTACT = 400
 
 
 def _impact(ti_arch, material, R, speeds, wall):
     """Run one impact; returns (peak force, peak overlap, duration, Y*, R*, m*, v0)."""
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     # off the CPU (lavapipe, ~60 ms a step) t_c/200: duration counted within 0.5 %, still inside 1 %
     STEPS_PER_CONTACT = 400 if ti_arch == "cpu" else 200

@@ -13,7 +13,7 @@ def test_rolling_sphere_decelerates_at_five_sevenths_mu_r_g(ti_arch):
     add a small oscillation; over 0.1 s the mean deceleration is within 2 %."""
     if ti_arch != "cpu":
         pytest.skip("6000 steps: CPU only (lavapipe ~60 ms per step); the law runs on Vulkan in test_contact_laws")
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     g, R, mu_r, v0 = 9.81, 0.01, 0.05, 0.5
     sim = Simulation(arch=ti_arch, capacity=4, gravity=(0.0, 0.0, -g), dt_safety=0.2)

@@ -29,7 +29,7 @@ import pathlib
 import numpy as np
 import pytest
 
-from breakdem import contact_laws as laws
+from breakdem.contact import laws
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 MESHES = REPO / "scenes" / "meshes"
@@ -41,7 +41,7 @@ G = 9.81
 
 @pytest.fixture(scope="module")
 def drop(ti_arch):
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     # dt = 0.3 T_R (the largest allowed): ~230 steps per impact keeps the per-step read-outs short
     sim = Simulation(arch=ti_arch, precision="f64", gravity=(0.0, 0.0, -G), capacity=8, dt_safety=0.3)
@@ -159,7 +159,7 @@ def test_energy_balance_with_damping(drop):
     # the peak that is ~1e-4 of the drop energy (measured: 4.3e-5).  5e-4 is the bound.
     assert np.abs(balance).max() < 5e-4 * drop_energy, np.abs(balance).max() / drop_energy
     # the engine's energy() (which takes R* of the sphere surface from
-    # breakdem.mesh_bodies) reports the same stored energy as the sum here
+    # breakdem.engine.surfaces) reports the same stored energy as the sum here
     engine, here = drop["engine_energy"].T
     assert here.max() > 0.5 * drop_energy
     np.testing.assert_allclose(engine, here, rtol=1e-12, atol=1e-12 * drop_energy)

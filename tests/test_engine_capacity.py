@@ -1,12 +1,12 @@
 """Large buffers must not change what the engine holds.
 
-Defect found by session 2's CI trial: on Vulkan over Mesa lavapipe, a
-Simulation with capacity ≥ 16 385 lost every particle in its set-up
-(``P.n_live`` → 0, silently).  Cause: llvmpipe ends a shader invocation
-after 65 535 loop iterations in total (``LP_MAX_TGSI_LOOP_ITERATIONS``), and
-the bucket table's prefix sum (2 × capacity entries) was one serial loop.
-The rebuild now uses blocked scans (:mod:`kernels.scan`) and parallel,
-ranked scatters, and the host checks that every slot was filed.
+Why: on Vulkan over Mesa lavapipe, llvmpipe ends a shader invocation after
+65 535 loop iterations in total (``LP_MAX_TGSI_LOOP_ITERATIONS``), so a
+serial prefix sum over the bucket table (2 × capacity entries) would lose
+every particle of a Simulation with capacity ≥ 16 385 in its set-up
+(``P.n_live`` → 0, silently).  The rebuild uses blocked scans
+(:mod:`kernels.scan`) and parallel, ranked scatters, and the host checks
+that every slot was filed; these tests hold it to that.
 """
 
 import numpy as np
@@ -16,7 +16,7 @@ pytestmark = pytest.mark.taichi
 
 
 def test_set_up_keeps_every_particle_at_a_large_capacity(ti_arch):
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     sim = Simulation(arch=ti_arch, capacity=20000, gravity=(0.0, 0.0, -9.81))
     m = sim.add_material("g", 2700.0, 7.0e10, 0.25)

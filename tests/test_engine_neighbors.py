@@ -44,7 +44,7 @@ def _brute_force_pairs(sim, skin):
 
 @pytest.mark.taichi
 def test_verlet_list_matches_brute_force_for_radii_spanning_50x_across_rebuilds(ti_arch):
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     box = 0.1
     x, r = _random_polydisperse_packing(400, box, 2.0e-4, 1.0e-2, seed=3)
@@ -79,7 +79,7 @@ def test_verlet_list_matches_brute_force_for_radii_spanning_50x_across_rebuilds(
 
 @pytest.mark.taichi
 def test_capacity_grows_and_removal_keeps_every_other_particle(ti_arch):
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     sim = Simulation(arch=ti_arch, capacity=4, gravity=(0, 0, 0))
     mat = sim.add_material("steel", 7850.0, 2.0e11, 0.3)
@@ -117,7 +117,7 @@ def test_kernel_inserted_particles_join_and_overflow_is_loud(ti_arch):
     import taichi as ti
 
     from breakdem.kernels.particles import allocate_particle_id, allocate_particle_slot
-    from breakdem.simulation import CapacityError, Simulation
+    from breakdem.engine.simulation import CapacityError, Simulation
 
     @ti.kernel
     def insert_copies(P: ti.template(), count: ti.i32, shift: ti.f64):
@@ -156,7 +156,7 @@ def test_kernel_inserted_particles_join_and_overflow_is_loud(ti_arch):
 def test_contact_history_survives_rebuilds(ti_arch):
     """A sphere sheared on top of another (tangential spring loaded, wall contact below): forcing a
     list rebuild (sort + carry-over by partner id) before every step changes nothing, bit for bit."""
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     def run(rebuild_every_step):
         sim = Simulation(arch=ti_arch, capacity=4, gravity=(0, 0, -9.81), dt_safety=0.1)
@@ -184,10 +184,10 @@ def test_many_small_spheres_around_one_big_one_are_all_in_its_row(ti_arch):
     """Cross-level pairs: 200 fragment-sized spheres within reach of one big sphere must all appear
     in the big sphere's row (200 reverse entries in one row, three grid levels).
 
-    (Session 3's parallel, atomic reverse count lost entries on lavapipe in the breakage tests'
-    fragment scenes; this scene did not reproduce that loss, so the breakage tests on vulkan
-    remain the ones that caught it.)"""
-    from breakdem.simulation import Simulation
+    (A parallel, atomic reverse count loses entries on lavapipe in the breakage tests' fragment
+    scenes; this scene does not reproduce that loss, so the breakage tests on vulkan are the
+    ones that would catch it.)"""
+    from breakdem.engine.simulation import Simulation
 
     big, small, skin = 1.0e-2, 5.0e-4, 4.0e-4
     rng = np.random.default_rng(11)
@@ -217,7 +217,7 @@ def test_the_fill_copies_the_count_pass_finds_exactly(ti_arch, per_particle):
     as a fill that searches every row, for a lattice (one grid level) and for radii over 10x (several
     levels, cross-level entries); with 8 slots of room per particle some rows do not fit."""
     from breakdem.kernels import neighbors as nb
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     # an FCC block (12 partners per sphere: more than 8 slots of room) beside spheres far apart (none)
     radius = 1.0e-3

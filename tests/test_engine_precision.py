@@ -18,8 +18,8 @@ import pytest
 
 SCRIPT = r'''
 import json, math
-from breakdem.simulation import Simulation
-from breakdem.timestep import hertz_contact_duration, hertz_peak_overlap
+from breakdem.engine.simulation import Simulation
+from breakdem.contact.timestep import hertz_contact_duration, hertz_peak_overlap
 E, nu, rho, R, v = 5.0e10, 0.25, 2700.0, 0.001, 0.5
 m = 4 / 3 * math.pi * R ** 3 * rho
 Y, Re, me = E / (2 * (1 - nu ** 2)), R / 2, m / 2

@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from breakdem.timestep import rayleigh_time
+from breakdem.contact.timestep import rayleigh_time
 
 
 def _two_spheres(ti_arch, **kwargs):
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     sim = Simulation(arch=ti_arch, capacity=4, gravity=(0, 0, 0), **kwargs)
     rock = sim.add_material("granite", 2700.0, 5.0e10, 0.25)
@@ -39,7 +39,7 @@ def test_too_large_user_time_step_is_refused_with_the_limit(ti_arch):
 
 @pytest.mark.taichi
 def test_overlap_instability_stops_with_particle_step_and_advice(ti_arch):
-    from breakdem.simulation import SimulationUnstable
+    from breakdem.engine.simulation import SimulationUnstable
 
     sim, rock = _two_spheres(ti_arch, check_interval=10)
     r = 0.001
@@ -51,7 +51,7 @@ def test_overlap_instability_stops_with_particle_step_and_advice(ti_arch):
 
 @pytest.mark.taichi
 def test_leaving_the_domain_stops_the_run(ti_arch):
-    from breakdem.simulation import SimulationUnstable
+    from breakdem.engine.simulation import SimulationUnstable
 
     sim, rock = _two_spheres(ti_arch, domain=((-0.01, -0.01, -0.01), (0.01, 0.01, 0.01)), check_interval=50)
     sim.add_particles([[0, 0, 0]], 0.001, rock, velocity=[[1000.0, 0, 0]])
@@ -61,7 +61,7 @@ def test_leaving_the_domain_stops_the_run(ti_arch):
 
 @pytest.mark.taichi
 def test_nan_velocity_stops_the_run(ti_arch):
-    from breakdem.simulation import SimulationUnstable
+    from breakdem.engine.simulation import SimulationUnstable
 
     sim, rock = _two_spheres(ti_arch)
     sim.add_particles([[0, 0, 0]], 0.001, rock, velocity=[[math.nan, 0, 0]])

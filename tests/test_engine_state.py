@@ -20,7 +20,7 @@ R = 1.0e-3
 
 
 def _build(ti_arch, particles=True, capacity=16, max_walls=8):
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     gc.collect()
     sim = Simulation(arch=ti_arch, capacity=capacity, max_walls=max_walls, check_interval=50)
@@ -129,7 +129,7 @@ def test_set_body_state_moves_a_body_and_sets_its_velocity(ti_arch):
 
 
 def test_a_state_saved_before_the_brick_cell_order_loads_in_row_order(ti_arch):
-    from breakdem.cell_order import brick_ranks
+    from breakdem.engine.cell_order import brick_ranks
 
     sim, _, _ = _build(ti_arch, capacity=1024)  # (a bucket table big enough for a dense level)
     sim.step(5)

@@ -9,7 +9,7 @@ BOX = np.array([0.014, 0.014, 0.03])
 
 def _jostled_lattice(ti_arch):
     """294 spheres, r 0.85–1 mm, on a 2 mm lattice in a box, jostled and falling: many contacts."""
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     rng = np.random.default_rng(11)
     grid = np.stack(np.meshgrid(np.arange(7), np.arange(7), np.arange(6), indexing="ij"), -1).reshape(-1, 3)

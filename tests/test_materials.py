@@ -133,6 +133,6 @@ def test_library_data_is_consistent_with_the_model():
 
 
 def test_model_and_materials_import_no_taichi():
-    code = ("import sys, breakdem.model, breakdem.materials, breakdem.cli_model; "
+    code = ("import sys, breakdem.model, breakdem.materials, breakdem.cli.model; "
             "sys.exit(1 if 'taichi' in sys.modules else 0)")
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0

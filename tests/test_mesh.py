@@ -8,7 +8,7 @@ import meshio
 import numpy as np
 import pytest
 
-from breakdem.mesh import MeshError, TriangleMesh, as_mesh, load_mesh
+from breakdem.geometry.mesh import MeshError, TriangleMesh, as_mesh, load_mesh
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 SQUARE = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=float)

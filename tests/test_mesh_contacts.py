@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from breakdem.mesh import load_mesh, mesh_sphere_contacts
+from breakdem.geometry.mesh import load_mesh, mesh_sphere_contacts
 
 from test_triangle_contacts import _tolerance_for_precision, at_kernel_precision, cube, flat_fan, inside_corner
 

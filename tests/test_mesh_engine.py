@@ -16,8 +16,8 @@ import pathlib
 import numpy as np
 import pytest
 
-from breakdem import contact_laws as laws
-from breakdem import contact_theory as theory
+from breakdem.contact import laws
+from breakdem.contact import theory
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 ANVIL = REPO / "scenes" / "meshes" / "anvil_plate_80mm.stl"
@@ -39,7 +39,7 @@ def _sample(sim, ids):
 
 @pytest.fixture(scope="module")
 def impacts(ti_arch):
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
 
     sim = Simulation(arch=ti_arch, precision="f64", gravity=(0.0, 0.0, 0.0), capacity=16)

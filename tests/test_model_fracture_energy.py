@@ -34,7 +34,7 @@ def test_probability_is_one_at_and_above_emax():
 
 
 def test_truncated_median_is_as_stated_in_model_md():
-    # With finite Emax, E50 is a parameter: the median of E is E50·Emax/(Emax + E50) (shared MODEL.md).
+    # With finite Emax, E50 is a parameter: the median of E is E50·Emax/(Emax + E50) (docs/model.md, Eq. 8).
     ratio = 4.0
     median = E50 * ratio * E50 / (ratio * E50 + E50)
     assert fracture_energy_cdf(median, E50, SIGMA, ratio) == pytest.approx(0.5, abs=1e-14)

@@ -8,6 +8,7 @@ import pathlib
 import meshio
 import numpy as np
 import pytest
+import pyvista
 
 from breakdem.output import (CsvTable, PvdCollection, RunOutput, particle_mesh, passing_fractions,
                              plane_in_box, read_pvd, square, write_vtu)
@@ -32,7 +33,6 @@ def _particles(n, seed=0, t=0.0):
 
 
 def test_particle_vtu_round_trip_meshio_and_pyvista(tmp_path):
-    pyvista = pytest.importorskip("pyvista")
     p = _particles(7)
     path = tmp_path / "p.vtu"
     write_vtu(path, particle_mesh(p))
@@ -54,7 +54,6 @@ def test_particle_vtu_round_trip_meshio_and_pyvista(tmp_path):
 def test_empty_particle_snapshot_is_valid(tmp_path):
     # (meshio 5.3's reader cannot decode zero-length compressed arrays; VTK, hence pyvista and
     # ParaView, reads the file: it is valid)
-    pyvista = pytest.importorskip("pyvista")
     path = tmp_path / "p.vtu"
     write_vtu(path, particle_mesh(_particles(0)))
     grid = pyvista.read(path)
@@ -77,7 +76,6 @@ def test_plane_clipped_to_box_is_the_exact_section():
 
 
 def test_square_and_box_surfaces(tmp_path):
-    pyvista = pytest.importorskip("pyvista")
     sq = square((0, 0, 0.1), (0, 0, -1), 0.2, body=3)
     np.testing.assert_allclose(sq.points[:, 2], 0.1)
     np.testing.assert_allclose(np.ptp(sq.points[:, :2], axis=0), [0.2, 0.2])
@@ -116,7 +114,6 @@ def test_pvd_times_and_reopen(tmp_path):
 
 
 def test_pvd_opens_as_time_series_in_pyvista(tmp_path):
-    pyvista = pytest.importorskip("pyvista")
     out = RunOutput(tmp_path)
     for k, t in enumerate([0.0, 0.5, 1.0]):
         out.snapshot(t, _particles(4 + k, t=t))
@@ -188,7 +185,7 @@ def test_scene_walls_are_drawn_where_the_bodies_are(tmp_path):
     to the domain, a box's faces and a mesh moved by its body's displacement."""
     from types import SimpleNamespace
 
-    from breakdem.build import BuiltScene
+    from breakdem.run.build import BuiltScene
     from breakdem.scene import scene_from_dict
     from breakdem.scene.placement import place_particles
 
@@ -205,7 +202,7 @@ def test_scene_walls_are_drawn_where_the_bodies_are(tmp_path):
                         {"kind": "mesh", "material": "steel", "file": "tri.stl"}],
            "domain": {"lower_m": [-0.2, -0.2, -0.1], "upper_m": [0.2, 0.2, 0.3]}}
     scene = scene_from_dict(raw, "walls.toml", tmp_path)
-    from breakdem.mesh import load_mesh
+    from breakdem.geometry.mesh import load_mesh
 
     handles = ["anvil", "plane", "box", SimpleNamespace(body="mesh body", mesh=load_mesh(tmp_path / "tri.stl"))]
     states = {"plane": {"position": np.array([0, 0, 0.12])},   # the plane body moved up by 2 cm

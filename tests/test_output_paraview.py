@@ -58,11 +58,10 @@ def test_paraview_reads_every_time_step(tmp_path):
         assert step["glyph_bounds"][4:] == pytest.approx([z_low, z_high], rel=1e-6, abs=1e-7)
 
 
-@pytest.mark.taichi
+# the CPU pass only: what ParaView reads does not depend on the backend that computed it
 @pytest.mark.skipif(PVPYTHON is None, reason="pvpython not installed (apt-get install paraview)")
 def test_paraview_opens_a_real_drop_weight_run(tmp_path, ti_arch):
-    pytest.importorskip("breakdem.simulation", reason="the DEM engine is missing")
-    from breakdem.runner import run_scene
+    from breakdem.run.runner import run_scene
 
     precision = os.environ.get("BREAKDEM_TEST_PRECISION", "f64")   # the session's, see conftest
     run_scene(ROOT / "scenes" / "drop_weight_single.toml", out=tmp_path, arch=ti_arch, small=True,

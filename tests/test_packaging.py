@@ -27,3 +27,16 @@ def test_every_subpackage_is_listed():
         rel = init.parent.relative_to(ROOT / "kernels")
         found.add(".".join(("breakdem", "kernels") + rel.parts))
     assert found == listed, f"pyproject packages {sorted(listed)} != found {sorted(found)}"
+
+
+def test_readme_opens_with_the_two_commands_and_ci_runs_the_second():
+    """The first lines after the title are the install-and-run command and the test command,
+    and .ci/run runs that same test command."""
+    lines = (ROOT / "README.md").read_text().splitlines()
+    assert lines[0].startswith("# ") and lines[1] == "" and lines[2] == "```", lines[:3]
+    install, test = lines[3], lines[4]
+    assert lines[5] == "```"
+    assert install.startswith("python3 -m venv") and 'pip install -e ".[test]"' in install
+    assert " breakdem run scenes/" in install
+    assert test == "bash scripts/test.sh"
+    assert any(line.startswith(test) for line in (ROOT / ".ci" / "run").read_text().splitlines())

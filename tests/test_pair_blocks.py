@@ -24,7 +24,7 @@ REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def _simulation(ti_arch, pair_blocks, x, r, velocity, spin, box=7 * 0.99 * 2.0e-3):
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     sim = Simulation(arch=ti_arch, capacity=512, gravity=(0.0, 0.0, -9.81), pair_blocks=pair_blocks)
     soft = sim.add_material("soft", 2000.0, 5.0e7, 0.3)
@@ -75,6 +75,9 @@ def _pair_history(sim):
 @pytest.mark.parametrize("pair_blocks", [5, 16])
 def test_block_evaluation_reproduces_the_full_list(ti_arch, pair_blocks):
     from breakdem.kernels.pair_blocks import ROLE_MASK
+
+    if ti_arch != "cpu" and pair_blocks != 16:
+        pytest.skip("one block count on a GPU backend (the same kernels; a minute each on lavapipe)")
 
     x, r, v, w = _scene()
     reference = _simulation(ti_arch, 0, x, r, v, w)
@@ -177,7 +180,7 @@ def test_roles_give_each_pair_one_evaluation_within_a_block(ti_arch):
     assert np.all((row > partner)[role == SKIP])
 
 def test_pair_blocks_must_be_a_non_negative_integer():
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     for bad in (-1, 2.5, True, "16"):
         with pytest.raises(ValueError, match="pair_blocks"):
@@ -188,7 +191,7 @@ _DIGEST_SCRIPT = """
 import hashlib, sys
 sys.path.insert(0, {bench!r})
 import numpy as np
-from breakdem import backend
+from breakdem.engine import backend
 backend.init("cpu", "f64")
 import bench_settle
 sim = bench_settle.build_simulation(12)

@@ -22,7 +22,7 @@ from breakdem import materials, model
 from breakdem.cli import main
 from breakdem.output import RunOutput, run_record
 from breakdem.output.tables import passing_fractions
-from breakdem.report import broken_mask, make_report, read_table
+from breakdem.output.report import broken_mask, make_report, read_table
 from breakdem.scene import load_scene
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -169,7 +169,7 @@ def test_t10_numbers_against_eq23_and_the_table(tmp_path):
 
 
 def test_proportion_broken_counts_initial_particles_or_binned_events(tmp_path):
-    from breakdem.report import load_run, model_case, proportion_broken_data
+    from breakdem.output.report import load_run, model_case, proportion_broken_data
 
     run = load_run(write_run(tmp_path / "broken_only"))
     case = model_case(run)
@@ -219,7 +219,7 @@ def test_cli_report_and_bad_folder(tmp_path, capsys):
 
 def test_report_imports_no_taichi(tmp_path):
     run = write_run(tmp_path / "run")
-    code = ("import sys; from breakdem.report import make_report; "
+    code = ("import sys; from breakdem.output.report import make_report; "
             f"make_report({str(run)!r}); assert 'taichi' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
 
@@ -255,7 +255,7 @@ def test_readme_main_job_numbers_are_the_scenes(capsys):
 
 
 def test_model_case_of_a_bed_takes_its_classes_and_mass_fractions(tmp_path):
-    from breakdem.report import load_run, model_case
+    from breakdem.output.report import load_run, model_case
 
     scene = load_scene(ROOT / "scenes" / "drop_weight_bed.toml")
     out = RunOutput(tmp_path)

@@ -43,8 +43,8 @@ def _events(directory):
 
 @pytest.mark.taichi
 def test_a_breakage_run_interrupted_twice_and_resumed_equals_the_uninterrupted_run(tmp_path, ti_arch):
-    from breakdem import checkpoint
-    from breakdem.runner import CHECKPOINT, resume_run, run_scene
+    from breakdem.run import checkpoint
+    from breakdem.run.runner import CHECKPOINT, resume_run, run_scene
 
     if ti_arch != "cpu":
         pytest.skip("resume determinism is checked on the CPU")
@@ -85,9 +85,9 @@ def test_a_breakage_run_interrupted_twice_and_resumed_equals_the_uninterrupted_r
 @pytest.mark.taichi
 def test_a_checkpoint_of_a_breakage_run_refuses_a_scene_without_breakage(tmp_path, ti_arch):
     """Engine and breakage state belong together: loading one without the other is an error."""
-    from breakdem import checkpoint
-    from breakdem.build import build_simulation
-    from breakdem.runner import CHECKPOINT, run_scene
+    from breakdem.run import checkpoint
+    from breakdem.run.build import build_simulation
+    from breakdem.run.runner import CHECKPOINT, run_scene
     from breakdem.scene import load_scene
 
     if ti_arch != "cpu":

@@ -164,9 +164,9 @@ def test_bad_scene_is_refused_with_path_and_expectation(tmp_path, description, m
     with pytest.raises(SceneError) as info:
         load_scene(scene_file)
     messages = [str(p) for p in info.value.problems]
-    assert any(p.file == "bad.toml" and p.path == path and text in p.message
+    assert any(p.file == str(scene_file) and p.path == path and text in p.message
                for p in info.value.problems), messages
-    assert f"bad.toml: {path}: " in str(info.value)   # "file: key path: what was expected"
+    assert f"{scene_file}: {path}: " in str(info.value)   # "file: key path: what was expected"
 
 
 def test_at_least_a_dozen_kinds_of_mistake():
@@ -287,3 +287,180 @@ def test_validate_command_exit_status_and_messages(tmp_path, capsys):
     code, out = _validate_cli([str(ROOT / "scenes" / "projectile_target.toml"), "--set",
                                "particles[0].count=900"], capsys)
     assert code == 2 and "enlarge the region" in out.err
+
+
+# -- every scene error is a scene error: one test per kind of defect ------------
+
+HUGE = "1" + "0" * 400          # an integer no float holds (the float range ends near 1.8e308)
+
+
+def _problems_of(text, tmp_path, name="scene.toml", **load):
+    path = tmp_path / name
+    path.write_text(text)
+    with pytest.raises(SceneError) as info:
+        load_scene(path, **load)
+    return info.value.problems
+
+
+def _base_text():
+    return BASE.read_text()
+
+
+@pytest.mark.parametrize("place, text_from, text_to, key", [
+    ("a number", "radius_m = 0.01445", f"radius_m = {HUGE}", "particles[0].radius_m"),
+    ("a 3-vector", "position_m = [0.0, 0.0, 0.01445]", f"position_m = [0.0, {HUGE}, 0.01445]",
+     "particles[0].position_m"),
+    ("a list", "gravity_m_s2 = [0.0, 0.0, -9.81]", f"gravity_m_s2 = [0.0, 0.0, -{HUGE}]",
+     "simulation.gravity_m_s2"),
+    ("a breakage inline table", "breakage = { gamma = 3.5 }", f"breakage = {{ gamma = {HUGE} }}",
+     "materials[0].breakage"),
+])
+def test_defect_1_integer_too_large_for_a_float_is_a_scene_error(tmp_path, place, text_from, text_to, key):
+    text = _base_text()
+    assert text_from in text
+    problems = _problems_of(text.replace(text_from, text_to), tmp_path)
+    assert [p.path for p in problems] == [key]
+    assert "integer" in problems[0].message or "number" in problems[0].message
+
+
+def test_defect_1_integer_too_large_in_a_material_file_and_a_set_value(tmp_path):
+    (tmp_path / "rock.toml").write_text(f'name = "rock"\nsigma = {HUGE}\n')
+    text = _base_text().replace('table = "Pedra Sul granulite"', 'file = "rock.toml"')
+    problems = _problems_of(text, tmp_path)
+    assert [p.path for p in problems] == ["materials[0].file"]
+    assert "sigma" in problems[0].message and "beyond the float range" in problems[0].message
+    with pytest.raises(SceneError) as info:
+        load_scene(BASE, overrides=[f"stop.max_duration_s={HUGE}"])
+    assert [str(p) for p in info.value.problems] == [
+        f"{BASE}: stop.max_duration_s: expected a number > 0 [s], got an integer beyond the float "
+        "range (<an integer of about 401 digits>)"]
+
+
+@pytest.mark.parametrize("value", ['["single"]', "{}"])
+def test_defect_2_a_list_or_table_for_a_string_choice_is_a_scene_error(tmp_path, value):
+    text = _base_text()
+    problems = _problems_of(text.replace('kind = "single"', f"kind = {value}"), tmp_path)
+    assert [p.path for p in problems] == ["particles[0].kind"]
+    assert problems[0].message.startswith("expected one of 'single', 'size_class', 'bed', got ")
+    problems = _problems_of(text.replace('kind = "anvil"', f"kind = {value}")
+                            .replace('damping = "tsuji"', f"damping = {value}"), tmp_path)
+    assert sorted(p.path for p in problems) == ["contact_model.damping", "geometry[0].kind"]
+
+
+@pytest.mark.parametrize("override, key, text", [
+    ("particles[0][0]=1", "particles[0][0]", "particles[0] is not an array"),
+    ("particles.radius_m=1", "particles.radius_m", "particles is not a table"),
+    ("scene.name.x=1", "scene.name.x", "scene.name is not a table"),
+    ("particles[3].radius_m=1", "particles[3].radius_m", "particles has 1 entry"),
+    ("particles[0]..radius_m=1", "", "expected a key path like table.key or table[0].key, got "
+                                     "'particles[0]..radius_m'"),
+    ("=1", "", "empty key path"),
+])
+def test_defect_3_a_bad_set_key_path_is_a_scene_error(override, key, text):
+    with pytest.raises(SceneError) as info:
+        load_scene(BASE, overrides=[override])
+    (problem,) = info.value.problems
+    assert (problem.file, problem.path) == ("--set", key) and text in problem.message
+
+
+def test_defect_3_a_bad_small_form_override_names_its_entry(tmp_path):
+    text = _base_text().replace('set = ["stop.max_duration_s = 6.0e-4"', 'set = ["particles[0][0] = 1"')
+    problems = _problems_of(text, tmp_path, small=True)
+    assert [(p.path, "particles[0] is not an array" in p.message) for p in problems] == [("small.set[0]", True)]
+
+
+def test_defect_4_a_corrupt_mesh_file_is_a_scene_error_naming_file_and_key(tmp_path):
+    # meshio prints the reader's complaint and calls sys.exit(1) for this file (SystemExit)
+    (tmp_path / "plate.vtu").write_bytes(b"xx")
+    text = _base_text().replace("[breakage]", '[[geometry]]\nkind = "mesh"\nmaterial = "steel"\n'
+                                               'file = "plate.vtu"\n\n[breakage]')
+    problems = _problems_of(text, tmp_path)
+    assert [p.path for p in problems] == ["geometry[2].file"]
+    assert "plate.vtu" in problems[0].message and "could not read" in problems[0].message
+
+
+def test_defect_5_a_duplicate_key_is_named(tmp_path):
+    text = _base_text().replace("seed = 1\n", "seed = 1\nseed = 2\n")
+    (problem,) = _problems_of(text, tmp_path)
+    assert problem.path == "simulation.seed"
+    assert "not valid TOML at line" in problem.message and "given twice" in problem.message
+    text = _base_text() + "\n[[particles]]\nkind = \"single\"\nradius_m = 0.01\nradius_m = 0.02\n"
+    (problem,) = _problems_of(text, tmp_path)
+    assert problem.path == "particles[1].radius_m"
+    (problem,) = _problems_of(_base_text() + "\n[stop]\n", tmp_path)
+    assert problem.path == "stop" and "declare" in problem.message
+
+
+def test_defect_6_parse_and_schema_errors_name_the_file_as_typed(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "bad.toml").write_text(_base_text().replace("radius_m = 0.01445", "radius_m = -1"))
+    (tmp_path / "sub" / "broken.toml").write_text("[scene\n")
+    for name in ("sub/bad.toml", "sub/broken.toml"):
+        problems = validate_file(name)
+        assert problems and all(p.file == name for p in problems)
+        assert str(problems[0]).startswith(name + ": ")
+
+
+@pytest.mark.parametrize("text_from, text_to, key", [
+    ("seed = 1", "seed = 18446744073709551616", "simulation.seed"),      # 2**64: no 64-bit integer
+    ('name = "drop_weight_single"', 'name = "a\\u0000b"', "scene.name"),  # NUL: no file name takes it
+])
+def test_an_integer_beyond_64_bits_or_a_nul_character_is_a_scene_error(tmp_path, text_from, text_to, key):
+    problems = _problems_of(_base_text().replace(text_from, text_to), tmp_path)
+    assert [p.path for p in problems] == [key]
+
+
+def test_a_direction_near_the_float_limit_is_normalised_without_overflow():
+    from breakdem.scene import scene_from_dict
+
+    raw = _base()
+    raw["geometry"].append({"kind": "plane", "material": "steel", "point_m": [0, 0, 0],
+                            "normal": [1e308, 1e308, 1e308]})
+    scene = scene_from_dict(raw, "s.toml", BASE.parent)
+    assert scene.geometry[2].normal == pytest.approx((3 ** -0.5,) * 3)
+
+
+@pytest.mark.parametrize("text, key, words", [
+    ("v = " + "[" * 600 + "]" * 600, "v", "nested too deeply"),
+    ("v = 1" + "0" * 5000, "v", "more than 4300 digits"),
+    (b"v = 1\n\xff\xfe\n", "", "not a UTF-8 text file"),
+])
+def test_text_tomllib_cannot_read_is_a_scene_error(tmp_path, text, key, words):
+    path = tmp_path / "s.toml"
+    path.write_bytes(text if isinstance(text, bytes) else text.encode())
+    with pytest.raises(SceneError) as info:
+        load_scene(path)
+    (problem,) = info.value.problems
+    assert problem.path == key and words in problem.message
+
+
+def test_cross_key_rules_see_only_checked_values(tmp_path):
+    raw = _base()
+    raw["particles"][0] = {"kind": "bed", "material": "granulite", "sieves_mm": [6.3, 4.75],
+                           "mass_fractions": [10 ** 400], "count": 3, "region_lower_m": [0, 0, 0],
+                           "region_upper_m": [0.1, 0.1, 0.1]}
+    with pytest.raises(SceneError) as info:
+        load_scene(_write(tmp_path, raw))
+    assert [p.path for p in info.value.problems] == ["particles[0].mass_fractions"]
+
+
+def test_an_empty_particles_array_is_a_scene_error():
+    from breakdem.scene import scene_from_dict
+
+    raw = _base()
+    raw["particles"] = []
+    with pytest.raises(SceneError, match=r"particles: expected at least one \[\[particles\]\] entry"):
+        scene_from_dict(raw, "s.toml", BASE.parent)
+
+
+def test_a_breakable_material_without_what_the_dem_coupling_needs_is_refused_before_running():
+    """Pedra Sul granulite's library row has no damage coefficient (the scene assumes γ = 3.5):
+    without it, with breakage on, the scene is refused naming the material and the parameter,
+    not found when the run builds its breakage state."""
+    with pytest.raises(SceneError) as refused:
+        load_scene(ROOT / "scenes" / "drop_weight_single.toml", ["materials[0].breakage={}"])
+    (problem,) = refused.value.problems
+    assert problem.path == "materials[0]" and "gamma" in problem.message and "'granulite'" in problem.message
+    # breakage off: the same material is a valid (unbreakable) DEM material
+    load_scene(ROOT / "scenes" / "drop_weight_single.toml", ["materials[0].breakage={}", "breakage.enabled=false"])

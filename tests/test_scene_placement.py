@@ -118,6 +118,25 @@ def test_region_too_small_is_a_clear_error():
         place_particles(scene)
 
 
+def test_a_region_too_small_is_a_scene_error_at_the_population(capsys):
+    # what `breakdem validate` and `breakdem run` report: file, key path of the population, why
+    from breakdem.cli import main
+    from breakdem.scene import SceneError
+    from breakdem.scene.plausibility import place_checked
+
+    path = SCENES / "projectile_target.toml"
+    scene = load_scene(path, overrides=["particles[0].count=500",
+                                        "particles[0].region_upper_m=[0.02, 0.02, 0.008]"])
+    with pytest.raises(SceneError) as info:
+        place_checked(scene)
+    (problem,) = info.value.problems
+    assert (problem.file, problem.path) == (str(path), "particles[0]")
+    assert problem.message.startswith("could not place particle") and "enlarge the region" in problem.message
+    assert main(["validate", str(path), "--set", "particles[0].count=500", "--set",
+                 "particles[0].region_upper_m=[0.02, 0.02, 0.008]"]) == 2
+    assert f"{path}: particles[0]: could not place particle" in capsys.readouterr().err
+
+
 def test_a_readable_mesh_file_is_accepted(tmp_path):
     points = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]])
     meshio.write(tmp_path / "plate.stl", meshio.Mesh(points, [("triangle", np.array([[0, 1, 2]]))]))

@@ -3,6 +3,7 @@ Ctrl-C stops cleanly; interrupt-and-resume gives the uninterrupted result; a bad
 
 import csv
 import json
+import math
 import os
 import pathlib
 import signal
@@ -18,8 +19,6 @@ from breakdem.output import read_pvd
 from breakdem.scene import load_scene
 from breakdem.scene.placement import place_particles
 
-pytest.importorskip("breakdem.simulation", reason="the DEM engine (breakdem/simulation.py) is missing")
-
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SCENES = sorted((ROOT / "scenes").glob("*.toml"))
 ARRAYS = {"radius_m", "diameter_m", "velocity_m_s", "angular_velocity_rad_s", "fracture_energy_J_kg",
@@ -30,6 +29,12 @@ CLI = "import sys; from breakdem.cli import main; sys.exit(main(['run'] + sys.ar
 # would invalidate the fields of other tests): the ti_arch fixture's, BREAKDEM_TEST_PRECISION's.
 PRECISION = os.environ.get("BREAKDEM_TEST_PRECISION", "f64")
 SESSION = [f'simulation.precision="{PRECISION}"']
+# On a GPU backend (CI: Vulkan on Mesa's software driver, minutes per scene) the runner is run
+# on the scene without breakage and on the drop weight, whose small form breaks: the kernels of
+# the other scenes (beds, targets, repeated impacts) are tested on every backend by the engine
+# and breakage tests
+GPU_SCENES = ("hertz_two_spheres", "drop_weight_single")
+GPU_SKIP = "the runner on a GPU backend is tested with the scenes of GPU_SCENES"
 
 
 def _rows(path):
@@ -42,7 +47,10 @@ def _rows(path):
 @pytest.mark.taichi
 @pytest.mark.parametrize("path", SCENES, ids=[p.stem for p in SCENES])
 def test_bundled_scene_runs_and_writes_its_output(path, tmp_path, ti_arch):
-    from breakdem.runner import run_scene
+    from breakdem.run.runner import run_scene
+
+    if ti_arch != "cpu" and path.stem not in GPU_SCENES:
+        pytest.skip(GPU_SKIP)
 
     result = run_scene(path, out=tmp_path, arch=ti_arch, small=True, progress=False, overrides=SESSION)
     scene = load_scene(path, small=True)
@@ -54,6 +62,11 @@ def test_bundled_scene_runs_and_writes_its_output(path, tmp_path, ti_arch):
     count = len(place_particles(scene))
     events = _rows(tmp_path / "breakage_events.csv")
     assert scene.breakage.enabled or not events
+    if scene.breakage.enabled:
+        # every breakage scene's small form breaks something (its [small] comment says what), so
+        # CI covers the replacement; resolved + fines stay the initial mass to round-off
+        assert events, f"{path.stem}: the small form broke nothing"
+        assert_mass_conserved(tmp_path, body_fines=True)
     for t, name in entries:
         mesh = meshio.read(tmp_path / name)
         assert ARRAYS <= set(mesh.point_data)
@@ -94,7 +107,10 @@ def _check_elastic_rebound(run_dir):
 @pytest.mark.taichi
 def test_drop_weight_speed_at_impact_is_the_free_fall_speed(tmp_path, ti_arch):
     """The striker starts just above the particle and arrives with sqrt(2 g h) (Eq. 2)."""
-    from breakdem.runner import run_scene
+    from breakdem.run.runner import run_scene
+
+    if ti_arch != "cpu":
+        pytest.skip(GPU_SKIP + " (gravity on every backend: tests/test_dem_energy.py, tests/test_drop_weight_mesh.py)")
 
     run_scene(ROOT / "scenes" / "drop_weight_single.toml", out=tmp_path, small=True, progress=False,
               arch=ti_arch,
@@ -125,7 +141,7 @@ def test_interrupt_and_resume_matches_the_uninterrupted_run(tmp_path, ti_arch):
     0.31 ms, and resumed from its folder's checkpoint ends bit-identical to the
     uninterrupted run (same kernels on the same restored engine and breakage state; more
     events across an interruption: tests/test_resume_breakage.py)."""
-    from breakdem.runner import resume_run, run_scene
+    from breakdem.run.runner import resume_run, run_scene
 
     if ti_arch != "cpu":
         pytest.skip(CPU_ONLY)
@@ -158,7 +174,10 @@ def test_ctrl_c_stops_cleanly_and_the_output_is_complete(tmp_path, ti_arch):
         pytest.skip(CPU_ONLY)
     out = tmp_path / "run"
     process = subprocess.Popen(
-        [sys.executable, "-c", CLI, str(ROOT / "scenes" / "drop_weight_single.toml"), "--out", str(out),
+        # SIGINT as a terminal delivers it (an ignored SIGINT, inherited from a shell without job
+        # control, stays ignored)
+        [sys.executable, "-c", "import signal; signal.signal(signal.SIGINT, signal.default_int_handler); " + CLI,
+         str(ROOT / "scenes" / "drop_weight_single.toml"), "--out", str(out),
          "--set", "stop.max_duration_s=1.0", "--set", "stop.until_striker_rebound=false",
          "--set", "stop.until_rest=true", "--set", "output.snapshot_interval_s=2e-5", "--quiet"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -197,17 +216,21 @@ def test_a_bad_scene_runs_nothing(tmp_path):
 @pytest.mark.taichi
 def test_breakage_on_runs_the_tavares_model_in_the_dem(tmp_path, ti_arch):
     """The bundled drop weight has breakage on (γ = 3.5 assumed in the scene): the run goes
-    through breakdem.breakage_in_dem; at 200 J/kg, seed 1, the particle breaks during the impact
+    through breakdem.breakage.coupling; at 200 J/kg, seed 1, the particle breaks during the impact
     (a logged event with eEk ≥ E, its fragments in the last snapshot, fines in the size
     distribution).  At 36 J/kg it does not (P = 8.6 %, Eq. 7): the striker rebounds, the
     surface-breakage fines (Eqs. 15, 19) appear."""
-    from breakdem.build import RunSetupError
-    from breakdem.runner import run_scene
+    from breakdem.run.runner import run_scene
+    from breakdem.scene import SceneError
+
+    if ti_arch != "cpu":
+        pytest.skip(GPU_SKIP + " (breakage kernels on every backend: tests/test_breakage_*.py)")
 
     scene = ROOT / "scenes" / "drop_weight_single.toml"
-    with pytest.raises(RunSetupError, match="gamma"):     # the library row has no γ (Eq. 12)
+    with pytest.raises(SceneError, match="gamma"):     # the library row has no γ (Eq. 12): refused
         run_scene(scene, out=tmp_path / "a", small=True, overrides=SESSION + ["materials[0].breakage={}"],
                   progress=False)
+    assert not (tmp_path / "a").exists()
     broken = run_scene(scene, out=tmp_path / "b", small=True, progress=False, overrides=SESSION)
     events = _rows(broken.directory / "breakage_events.csv")
     first = events[0]
@@ -230,14 +253,17 @@ def test_breakage_on_runs_the_tavares_model_in_the_dem(tmp_path, ti_arch):
 
 
 def assert_mass_conserved(directory, body_fines=False, surface_fines=False):
-    """mass.csv: resolved + body fines + surface fines stays the initial mass to round-off (1e-13
-    relative: a few ulps per fsum over at most hundreds of masses); the fines named are > 0.
+    """mass.csv: resolved + body fines + surface fines stays the initial mass to round-off (the
+    total column to 1e-13 relative: a few ulps per fsum over at most hundreds of masses; the
+    three columns' sum in every row to 1e-12 of the initial total); the fines named are > 0.
     Returns the last row's (resolved, body fines, surface fines) [kg]."""
     rows = _rows(directory / "mass.csv")
     total = np.array([float(r["total_mass_kg"]) for r in rows])
     parts = np.array([[float(r[k]) for k in ("resolved_mass_kg", "body_fines_mass_kg", "surface_fines_mass_kg")]
                       for r in rows])
     assert len(rows) >= 2 and np.all(np.abs(total / total[0] - 1.0) <= 1e-13), total
+    balance = np.array([math.fsum(row) for row in parts]) / total[0] - 1.0
+    assert np.all(np.abs(balance) <= 1e-12), balance
     if body_fines:
         assert parts[-1, 1] > 0.0, parts[-1]
     if surface_fines:
@@ -251,7 +277,7 @@ def test_repeated_impact_control_parks_and_relaunches_the_striker():
     window -> relaunched; after the last rebound the run stops."""
     from types import SimpleNamespace
 
-    from breakdem.runner import LoopState, Runner
+    from breakdem.run.runner import LoopState, Runner
 
     scene = load_scene(ROOT / "scenes" / "repeated_impacts.toml",
                        overrides=["geometry[1].impacts=2", "stop.until_rest=false",

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from breakdem import contact_laws as laws
+from breakdem.contact import laws
 from breakdem.breakage.placement import sibling_effective_overlap
 
 pytestmark = pytest.mark.taichi
@@ -24,7 +24,7 @@ E, NU, RHO = 5.0e10, 0.25, 2700.0
 def _sim(ti_arch, restitution=0.5, friction=0.5, **options):
     import gc
 
-    from breakdem.simulation import Simulation
+    from breakdem.engine.simulation import Simulation
 
     gc.collect()  # earlier simulations give their containers back: compiled kernels are reused
     sim = Simulation(arch=ti_arch, gravity=(0.0, 0.0, 0.0), capacity=16, **options)
@@ -235,7 +235,7 @@ def test_add_sibling_overlaps_validates_its_input(ti_arch):
 
 def test_shielded_fragment_overlapping_a_former_sibling_starts_without_force(ti_arch):
     """A fragment re-breaks: its progeny overlap the fragment's sibling, which the ratchet shielded."""
-    from breakdem.simulation import SimulationUnstable
+    from breakdem.engine.simulation import SimulationUnstable
 
     for shield in (False, True):
         sim, m = _sim(ti_arch)

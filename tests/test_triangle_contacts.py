@@ -2,7 +2,7 @@
 
 References: Ericson, Real-Time Collision Detection (2005) §5.1.5 for the
 closest point; the local-minimum contact rule is described in
-:mod:`breakdem.mesh`.
+:mod:`breakdem.geometry.mesh`.
 """
 
 import math
@@ -11,8 +11,8 @@ import os
 import numpy as np
 import pytest
 
-from breakdem import triangle_geometry as tg
-from breakdem.mesh import TriangleMesh, mesh_sphere_contacts
+from breakdem.geometry import triangles as tg
+from breakdem.geometry.mesh import TriangleMesh, mesh_sphere_contacts
 
 # f64 round-off of a few dot products of O(1) numbers is ~1e-16; 1e-12 leaves
 # room for a different operation order (FMA contraction) in the compiled kernel.

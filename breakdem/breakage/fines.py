@@ -2,7 +2,7 @@
 
 Fragments below the smallest simulated size are "unresolved fines: kept as
 mass (with their size distribution), added to the product size
-distribution, never lost" (shared MODEL.md, "In a DEM simulation"; Tavares
+distribution, never lost" (docs/model.md, "In the DEM"; Tavares
 2022, Sec. 5.2: the EDEM implementation adds them to the resolved spheres'
 size distribution when the simulation ends).  A :class:`FinesAccumulator`
 holds mass per size class of a sieve series

@@ -53,7 +53,7 @@ Eq. 23.  ``rounding = "unbiased"`` (:func:`unbiased_fragment_sizes`, with a
 seeded ``rng`` per parent) draws the counts by stochastic rounding and the
 sizes from each bin's own law, so that the *expected* mass passing every
 aperture is m·B; each parent keeps its exact mass, but not the one-sphere
-bound.  ``breakdem.breakage_in_dem`` uses it by default.
+bound.  ``breakdem.breakage.coupling`` uses it by default.
 
 Cap on the number of progeny: bins are filled coarse to fine; if the cap
 would be exceeded in bin k, bin k and all finer bins become fines

@@ -2,7 +2,7 @@
 
 L.M. Tavares, "Review and Further Validation of a Practical Single-Particle
 Breakage Model", KONA Powder and Particle Journal 39 (2022) 62-83.  Equation
-numbers in docstrings are the paper's (shared MODEL.md writes them out).
+numbers in docstrings are the paper's (docs/model.md writes them out).
 
 Conventions: SI units (J/kg, m, Pa, kg); probabilities, t10, tn, A, ξ and
 cumulative distributions are fractions in [0, 1] (the paper prints %).

@@ -12,7 +12,7 @@ P_j: body-breakage probability of class j at the absorbed energy (Eqs. 7-10);
 fractions of the body- and surface-breakage products of class j that report
 to class i (Eqs. 16-18 at the t10 of Eq. 20, and Eq. 19).  The extracted
 text reads ξ_i and a_i inside the sum; ξ_j and a_ij is the reading that
-conserves mass (shared MODEL.md).
+conserves mass (docs/model.md, Eq. 23).
 
 Mass conservation.  Each column of b and a is built from a cumulative
 distribution G evaluated at the sieves below the parent class, with G = 1

@@ -19,7 +19,7 @@ def surface_mass_loss(size, absorbed_specific_energy, kappa):
     ``ξ = 100 κ d eEk``; with the paper's κ = 4e-4 kg/(mm·J) for Fig. 17 that
     literally means a 10 % loss per 9 J/kg impact of 28.9 mm granulite, which
     contradicts "a small amount of surface breakage products" at low energy.
-    This function follows the reading of shared MODEL.md,
+    This function follows the reading of docs/model.md (Eq. 15),
 
         ξ [%] = κ · d [mm] · eEk [J/kg],   κ in kg/(mm·J),
 

@@ -12,6 +12,33 @@ import os
 import pathlib
 import tempfile
 
+# what temporary_name makes: a writer killed before its rename leaves such a file
+TEMPORARY_GLOB = ".*.tmp*"
+
+
+def file_mode() -> int:
+    """The mode a new file gets under the process's umask (0644 under the usual 022).
+
+    ``tempfile.mkstemp`` creates its file 0600 and the rename keeps that mode,
+    which would hide the output from the group (and from a ParaView server
+    running as another user); the files are set to this mode before the rename.
+    """
+    return 0o666 & ~_umask()
+
+
+def _umask() -> int:
+    """The process's umask: from /proc on Linux (reading it with os.umask means setting it for a
+    moment, in which a file another thread creates would get the wrong mode)."""
+    try:
+        for line in pathlib.Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
 
 def temporary_name(path: pathlib.Path) -> pathlib.Path:
     """A unique temporary name next to ``path`` keeping its suffix (meshio picks the format by it)."""
@@ -38,6 +65,7 @@ def atomic_path(path):
     try:
         yield tmp
         _fsync_file(tmp)
+        os.chmod(tmp, file_mode())
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

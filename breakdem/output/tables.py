@@ -29,6 +29,8 @@ import pathlib
 
 import numpy as np
 
+from breakdem.output.atomic import write_text_atomic
+
 EVENT_COLUMNS = ("time_s", "particle_id", "parent_id", "generation", "diameter_m",
                  "specific_energy_J_kg", "fracture_energy_J_kg", "outcome", "t10",
                  "progeny_count", "fines_mass_kg")
@@ -63,8 +65,6 @@ class CsvTable:
         return table
 
     def _write_all(self, rows) -> None:
-        from breakdem.output.atomic import write_text_atomic
-
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")
         writer.writerow(self.columns)
@@ -92,6 +92,15 @@ class CsvTable:
             handle.write(text)
             handle.flush()
             os.fsync(handle.fileno())
+
+
+def read_header(path) -> tuple[str, ...]:
+    """The column names of a table file (empty when the file has no complete first line)."""
+    with open(path, encoding="utf-8", newline="") as handle:
+        line = handle.readline()
+    if not line.endswith("\n"):
+        return ()
+    return tuple(next(csv.reader([line])))
 
 
 def sieve_columns(sieves_m) -> tuple[str, ...]:

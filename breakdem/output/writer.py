@@ -24,6 +24,7 @@ from breakdem.output.run_info import write_run_json
 
 # tables written with each VTK snapshot (cut at the last scheduled snapshot on resume)
 SNAPSHOT_TABLES = ("energy", "size_distribution", "mass")
+TABLES = SNAPSHOT_TABLES + ("striker", "breakage_events")
 
 
 class RunOutput:
@@ -52,7 +53,22 @@ class RunOutput:
         if resume_time is None:
             for stale in self.directory.glob("*.pvd"):
                 stale.unlink()   # a fresh run in a used folder starts new series
+        else:
+            self._cut_back()
         self.snapshot_count = 0
+
+    def _cut_back(self) -> None:
+        """On resume, cut every table and series of the folder back now, not when it is first
+        written again: one the resumed run writes no more (or writes with other columns, e.g. an
+        energy term that appeared later) keeps its own header and no rows after the cut."""
+        for name in TABLES:
+            path = self.directory / f"{name}.csv"
+            if path.is_file():
+                header = tables.read_header(path)
+                if header:
+                    self._table(name, header)
+        for path in sorted(self.directory.glob("*.pvd")):
+            self._collection(path.stem)
 
     # -- VTK -----------------------------------------------------------------
     def _collection(self, series: str) -> PvdCollection:

@@ -10,8 +10,13 @@ from __future__ import annotations
 
 import difflib
 import pathlib
+import re
 from dataclasses import dataclass
 from typing import Any
+
+from breakdem import materials
+from breakdem.scene import toml_source
+from breakdem.scene.values import as_real, is_number
 
 
 class MaterialSourceError(ValueError):
@@ -34,63 +39,79 @@ class ResolvedMaterial:
     model: Any = None              # breakdem.materials.Material, when the source is one
 
 
-def _library():
-    try:
-        from breakdem import materials
-    except ImportError:
-        return None
-    return materials
-
-
 def library_names() -> list[str]:
     """Names of the rows of the material library."""
-    lib = _library()
-    return [] if lib is None else list(lib.list_materials())
+    return list(materials.list_materials())
 
 
 def _from_library(name: str):
-    lib = _library()
-    if lib is None:
-        raise MaterialSourceError("table", "the material library (breakdem.materials) is not "
-                                           "available; give the material inline instead")
     try:
-        return lib.get(name)
-    except lib.MaterialError as exc:   # its message names the closest rows
+        return materials.get(name)
+    except materials.MaterialError as exc:   # its message names the closest rows
         raise MaterialSourceError("table", str(exc)) from exc
 
 
+def _number_beyond_float(node, where: str = "") -> str | None:
+    """The key path of the first integer in ``node`` that no float holds, or None."""
+    if isinstance(node, dict):
+        names = ((k if re.fullmatch(r"[A-Za-z0-9_-]+", str(k)) else repr(k), v) for k, v in node.items())
+        items = ((f"{where}.{k}" if where else k, v) for k, v in names)
+    elif isinstance(node, list):
+        items = ((f"{where}[{i}]", v) for i, v in enumerate(node))
+    else:
+        return where if is_number(node) and as_real(node) is None else None
+    for path, value in items:
+        found = _number_beyond_float(value, path)
+        if found is not None:
+            return found
+    return None
+
+
 def _from_file(path: pathlib.Path):
+    """The Material of a material file (breakdem.materials format: top-level keys or a [material] table).
+
+    The file is read as scene files are (a parse error names its key path)
+    and an integer no float holds is refused here, so the library sees
+    only numbers it can convert.
+    """
+    shown_path = repr(str(path))
     if not path.is_file():
-        raise MaterialSourceError("file", f"material file {str(path)!r} does not exist")
-    lib = _library()
-    if lib is None:
-        raise MaterialSourceError("file", "the material library (breakdem.materials) is not "
-                                          "available to read material files")
+        raise MaterialSourceError("file", f"material file {shown_path} does not exist")
     try:
-        return lib.from_toml(path)
-    except (lib.MaterialError, OSError, UnicodeDecodeError) as exc:
-        raise MaterialSourceError("file", f"material file {str(path)!r} cannot be used: {exc}") from exc
+        document = toml_source.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise MaterialSourceError("file", f"material file {shown_path} cannot be read: {exc}") from exc
+    except toml_source.TomlSyntaxError as exc:
+        raise MaterialSourceError("file", f"material file {shown_path} cannot be used: {exc}") from exc
+    table = document.get("material", document)
+    beyond = _number_beyond_float(table)
+    if beyond is not None:
+        raise MaterialSourceError("file", f"material file {shown_path} cannot be used: {beyond}: expected "
+                                          "a number, got an integer beyond the float range")
+    try:
+        return materials.from_mapping(table, source=f"file {path}")
+    except materials.MaterialError as exc:
+        raise MaterialSourceError("file", f"material file {shown_path} cannot be used: {exc}") from exc
 
 
 def _breakage_values(overrides: dict) -> dict:
     """Scene ``breakage = {...}`` keys (the material-file keys, units in names) -> SI field values."""
-    lib = _library()
     values = {}
     for key, value in overrides.items():
-        if key not in lib.KEY_TO_FIELD:
-            close = difflib.get_close_matches(key, list(lib.KEY_TO_FIELD), n=1, cutoff=0.6)
+        if key not in materials.KEY_TO_FIELD:
+            close = difflib.get_close_matches(key, list(materials.KEY_TO_FIELD), n=1, cutoff=0.6)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise MaterialSourceError(f"breakage.{key}", f"unknown breakage parameter {key!r}{hint}; "
                                                          "the keys are those of material files")
-        field = lib.KEY_TO_FIELD[key]
-        if field in lib.TN_FIELDS:
+        field = materials.KEY_TO_FIELD[key]
+        if field in materials.TN_FIELDS:
             if not isinstance(value, list):
                 raise MaterialSourceError(f"breakage.{key}", f"expected a list of numbers, got {value!r}")
             values[field] = tuple(float(v) for v in value)
         else:
             if isinstance(value, list):
                 raise MaterialSourceError(f"breakage.{key}", f"expected a number, got {value!r}")
-            values[field] = float(value) / lib.FIELDS[field].per_si
+            values[field] = float(value) / materials.FIELDS[field].per_si
     return values
 
 
@@ -128,7 +149,7 @@ def resolve(entry: dict, scene_dir: pathlib.Path) -> ResolvedMaterial:
         if given:
             try:
                 model = model.with_values(source="scene file", **given)
-            except _library().MaterialError as exc:
+            except materials.MaterialError as exc:
                 raise MaterialSourceError("breakage", str(exc)) from exc
     return ResolvedMaterial(name=entry["name"], density=density, young_modulus=young_modulus,
                             poisson_ratio=poisson_ratio, source=source, model=model)

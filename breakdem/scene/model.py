@@ -269,8 +269,12 @@ def _to_si(key: schema.Key, value, scene_dir: pathlib.Path):
     if key.type in (schema.VEC3, schema.FLOAT_LIST):
         return tuple(float(v) * key.to_si for v in value)
     if key.type == schema.DIRECTION:
-        norm = math.sqrt(sum(float(v) ** 2 for v in value))
-        return tuple(float(v) / norm for v in value)
+        # scaled by the largest component first: no overflow for components near 1e308, whatever
+        # floating-point mode the process runs in (math.hypot alone gave NaN there once Taichi ran)
+        largest = max(abs(float(v)) for v in value)
+        scaled = [float(v) / largest for v in value]
+        norm = math.hypot(*scaled)
+        return tuple(v / norm for v in scaled)
     if key.type == schema.MATERIAL_PAIR:
         return tuple(value)
     if key.type == schema.MESH_FILE:

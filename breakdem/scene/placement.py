@@ -32,7 +32,12 @@ MAX_TRIES_PER_PARTICLE = 2000
 
 
 class PlacementError(ValueError):
-    """Particles that do not fit their region; the message names the population."""
+    """Particles that do not fit their region; ``path`` names the population (``particles[0]``)."""
+
+    def __init__(self, path: str, message: str):
+        self.path = path
+        self.message = message
+        super().__init__(f"{path}: {message}")
 
 
 @dataclass
@@ -62,7 +67,7 @@ def _random_sequential(radii, lower, upper, rng, placed_pos, placed_rad, label):
     for k, r in enumerate(radii):
         lo, hi = lower + r, upper - r
         if np.any(lo > hi):
-            raise PlacementError(f"{label}: a particle of radius {r:g} m does not fit the region "
+            raise PlacementError(label, f"a particle of radius {r:g} m does not fit the region "
                                  f"{lower.tolist()} .. {upper.tolist()} m; enlarge the region")
         existing_pos = np.array(pos_list).reshape(-1, 3)
         existing_rad = np.array(rad_list)
@@ -72,7 +77,7 @@ def _random_sequential(radii, lower, upper, rng, placed_pos, placed_rad, label):
                     np.linalg.norm(existing_pos - candidate, axis=1) >= existing_rad + r):
                 break
         else:
-            raise PlacementError(f"{label}: could not place particle {k + 1} of {len(radii)} without "
+            raise PlacementError(label, f"could not place particle {k + 1} of {len(radii)} without "
                                  f"overlap after {MAX_TRIES_PER_PARTICLE} tries; enlarge the region "
                                  "or place fewer particles")
         out[k] = candidate
@@ -87,7 +92,7 @@ def _lattice(radii, lower, upper, label):
     spacing = 2.0 * float(np.max(radii)) * 1.01
     counts = np.floor((upper - lower) / spacing).astype(int)
     if np.any(counts < 1) or np.prod(counts) < len(radii):
-        raise PlacementError(f"{label}: a lattice of spacing {spacing:g} m in the region holds "
+        raise PlacementError(label, f"a lattice of spacing {spacing:g} m in the region holds "
                              f"{max(int(np.prod(np.maximum(counts, 0))), 0)} particles, not "
                              f"{len(radii)}; enlarge the region (taller for a poured bed)")
     iz, iy, ix = np.unravel_index(np.arange(len(radii)), (counts[2], counts[1], counts[0]))

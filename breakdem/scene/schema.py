@@ -372,7 +372,7 @@ GEOMETRY = TableSpec(
 BREAKAGE = TableSpec(
     "breakage", "Particle breakage (Tavares UFRJ model) inside the DEM: stressing events, damage "
     "(Eqs. 11-12), surface breakage (Eq. 15) and replacement of broken particles by progeny "
-    "(Eqs. 16-21), see breakdem.breakage_in_dem. Every breakable material needs the model's "
+    "(Eqs. 16-21), see breakdem.breakage.coupling. Every breakable material needs the model's "
     "parameters, gamma (Eq. 12) included; a run with breakage resumes from its checkpoints.",
     (
         Key("enabled", BOOL, "break particles", default=False),

@@ -7,7 +7,13 @@ table's cross-key rules.  Then the checks that need the whole scene:
 material names referred to but not defined, library rows that do not exist,
 material or mesh files that are missing or unreadable, particle materials
 without density or elastic constants.  Nothing here simulates or imports
-Taichi.
+Taichi.  Whether the values are physically plausible is
+:mod:`breakdem.scene.plausibility`'s question.
+
+Values are judged by :mod:`breakdem.scene.values`: an integer too large
+for a float, or for 64 bits where an integer is expected, a string with a
+NUL character, is a wrong value like any other; messages show values
+shortened (:func:`~breakdem.scene.values.shown`).
 """
 
 from __future__ import annotations
@@ -18,9 +24,23 @@ import math
 import pathlib
 from typing import Any
 
-from breakdem.scene import schema
+from breakdem.geometry import mesh
+from breakdem.materials import (
+    DEM_BREAKAGE_FIELDS,
+    SURFACE_BREAKAGE_FIELDS,
+    MaterialError,
+)
+from breakdem.scene import material_source, schema
 from breakdem.scene.errors import SceneProblem
 from breakdem.scene.schema import Key, TableSpec
+from breakdem.scene.values import (
+    as_real,
+    is_finite_real,
+    is_int64,
+    is_number,
+    is_text,
+    shown,
+)
 
 _MISSING = object()
 
@@ -34,62 +54,68 @@ class _Collector:
         self.problems.append(SceneProblem(self.file, path, message))
 
 
-def _suggest(word: str, options) -> str:
-    close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
+def _suggest(word, options) -> str:
+    close = difflib.get_close_matches(str(word), [str(o) for o in options], n=1, cutoff=0.6)
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
-def _is_number(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
+def _number_words(value) -> str:
+    """What a value that should be a number is, for a message."""
+    if is_number(value) and as_real(value) is None:
+        return f"an integer beyond the float range ({shown(value)})"
+    return shown(value)
 
 
 def _type_problem(key: Key, value) -> str | None:
-    """Why ``value`` is not of ``key``'s type, or None."""
+    """Why ``value`` is not of ``key``'s type, or None (see breakdem.scene.values)."""
     t = key.type
     if t == schema.FLOAT:
-        if not _is_number(value) or math.isnan(value):
-            return f"expected {key.expected()}, got {value!r}"
-        if math.isinf(value) and key.maximum != schema.INF:
-            return f"expected a finite number, got {value!r}"
+        real = as_real(value)
+        if real is None or math.isnan(real):
+            return f"expected {key.expected()}, got {_number_words(value)}"
+        if math.isinf(real) and key.maximum != schema.INF:
+            return f"expected a finite number, got {shown(value)}"
     elif t == schema.INT:
         if not isinstance(value, int) or isinstance(value, bool):
-            return f"expected {key.expected()}, got {value!r}"
+            return f"expected {key.expected()}, got {shown(value)}"
+        if not is_int64(value):
+            return f"expected {key.expected()}, got {shown(value)}, beyond the 64-bit integer range"
     elif t == schema.BOOL:
         if not isinstance(value, bool):
-            return f"expected true or false, got {value!r}"
+            return f"expected true or false, got {shown(value)}"
     elif t in (schema.STR, schema.MATERIAL, schema.PATH, schema.MESH_FILE):
-        if not isinstance(value, str) or not value:
-            return f"expected {key.expected()} (a non-empty string), got {value!r}"
+        if isinstance(value, str) and "\x00" in value:
+            return f"expected {key.expected()} without NUL characters, got {shown(value)}"
+        if not is_text(value):
+            return (f"expected {key.expected()}" + ("" if key.choices else " (a non-empty string)")
+                    + f", got {shown(value)}")
     elif t in (schema.VEC3, schema.DIRECTION):
-        if (not isinstance(value, list) or len(value) != 3
-                or not all(_is_number(v) and math.isfinite(v) for v in value)):
-            return f"expected a list of 3 finite numbers, got {value!r}"
+        if not isinstance(value, list) or len(value) != 3 or not all(is_finite_real(v) for v in value):
+            return f"expected a list of 3 finite numbers, got {shown(value)}"
         if t == schema.DIRECTION and all(v == 0 for v in value):
             return "expected a direction, got the zero vector"
     elif t == schema.FLOAT_LIST:
-        if (not isinstance(value, list) or not value
-                or not all(_is_number(v) and math.isfinite(v) for v in value)):
-            return f"expected a non-empty list of finite numbers, got {value!r}"
+        if not isinstance(value, list) or not value or not all(is_finite_real(v) for v in value):
+            return f"expected a non-empty list of finite numbers, got {shown(value)}"
     elif t == schema.STR_LIST:
-        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-            return f"expected a list of strings, got {value!r}"
+        if not isinstance(value, list) or not all(isinstance(v, str) and "\x00" not in v for v in value):
+            return f"expected a list of strings, got {shown(value)}"
     elif t == schema.MATERIAL_PAIR:
-        if (not isinstance(value, list) or len(value) != 2
-                or not all(isinstance(v, str) and v for v in value)):
-            return f"expected a list of 2 material names, got {value!r}"
+        if not isinstance(value, list) or len(value) != 2 or not all(is_text(v) for v in value):
+            return f"expected a list of 2 material names, got {shown(value)}"
     elif t == schema.NUMBER_TABLE:
         if not isinstance(value, dict) or not all(
-                _is_number(v) or (isinstance(v, list) and all(_is_number(x) for x in v))
+                as_real(v) is not None or (isinstance(v, list) and all(as_real(x) is not None for x in v))
                 for v in value.values()):
-            return f"expected a table of name = number (or list of numbers), got {value!r}"
+            return f"expected a table of name = number (or list of numbers), got {shown(value)}"
     return None
 
 
 def _range_problem(key: Key, value) -> str | None:
     """Why ``value`` (already of the right type) is out of range or not a choice, or None."""
     if key.choices and value not in key.choices:
-        return f"expected one of {', '.join(repr(c) for c in key.choices)}, got {value!r}" + \
-            _suggest(str(value), key.choices)
+        return f"expected one of {', '.join(repr(c) for c in key.choices)}, got {shown(value)}" + \
+            _suggest(value, key.choices)
     if key.type in (schema.FLOAT, schema.INT):
         values = [value]
     elif key.type == schema.FLOAT_LIST:
@@ -101,7 +127,7 @@ def _range_problem(key: Key, value) -> str | None:
                                                else v < key.minimum)
         too_high = key.maximum is not None and v > key.maximum
         if too_low or too_high:
-            return f"expected {key.expected()}, got {v!r}"
+            return f"expected {key.expected()}, got {shown(v)}"
     return None
 
 
@@ -113,18 +139,17 @@ def _given(entry: dict, name: str) -> bool:
     return value is not False
 
 
-def _check_descending(entry, path, out, name):
-    values = entry.get(name)
-    if isinstance(values, list) and all(_is_number(v) for v in values):
-        if any(b >= a for a, b in zip(values, values[1:])):
-            out.add(f"{path}.{name}", f"expected sieves from coarsest to finest (strictly "
-                                      f"decreasing), got {values!r}")
+def _check_descending(filled, path, out, name):
+    values = filled.get(name)
+    if isinstance(values, list) and any(b >= a for a, b in zip(values, values[1:])):
+        out.add(f"{path}.{name}", f"expected sieves from coarsest to finest (strictly "
+                                  f"decreasing), got {shown(values)}")
 
 
-def _check_fractions_of(entry, path, out, fractions, sieves):
-    f = entry.get(fractions)
-    s = entry.get(sieves)
-    if not (isinstance(f, list) and isinstance(s, list) and all(_is_number(v) for v in f)):
+def _check_fractions_of(filled, path, out, fractions, sieves):
+    f = filled.get(fractions)
+    s = filled.get(sieves)
+    if not (isinstance(f, list) and isinstance(s, list)):
         return
     if len(f) != len(s) - 1:
         out.add(f"{path}.{fractions}", f"expected {len(s) - 1} mass fractions (one per class "
@@ -134,24 +159,26 @@ def _check_fractions_of(entry, path, out, fractions, sieves):
 
 
 # Named cross-key checks used by TableSpec.checks / kind_rules["checks"]: "name:arg:arg".
+# They see only the values that passed their own type and range checks (and the defaults).
 CHECKS = {"descending": _check_descending, "fractions_of": _check_fractions_of}
 
 
 def _check_entry(spec: TableSpec, entry: Any, path: str, out: _Collector) -> dict | None:
     """Check one table (or one entry of an array of tables); return it with defaults filled."""
     if not isinstance(entry, dict):
-        out.add(path, f"expected a table, got {entry!r}")
+        out.add(path, f"expected a table, got {shown(entry)}")
         return None
     kind = None
     if spec.kinds:
+        # the kind is checked as the key it is (a string among the kinds) before it chooses the keys
+        kind_key = next(k for k in spec.keys if k.name == "kind")
         kind = entry.get("kind", _MISSING)
-        choices = tuple(spec.kinds)
         if kind is _MISSING:
-            out.add(f"{path}.kind", f"missing required value: one of {', '.join(map(repr, choices))}")
+            out.add(f"{path}.kind", f"missing required value: {kind_key.expected()}")
             return None
-        if kind not in spec.kinds:
-            out.add(f"{path}.kind", f"expected one of {', '.join(map(repr, choices))}, got {kind!r}"
-                    + _suggest(str(kind), choices))
+        problem = _type_problem(kind_key, kind) or _range_problem(kind_key, kind)
+        if problem:
+            out.add(f"{path}.kind", problem)
             return None
     keys = {k.name: k for k in spec.keys_for(kind)}
     filled: dict[str, Any] = {}
@@ -192,10 +219,10 @@ def _check_entry(spec: TableSpec, entry: Any, path: str, out: _Collector) -> dic
         pairs = zip(va, vb) if isinstance(va, list) else [(va, vb)]
         if not all(x < y for x, y in pairs):
             out.add(f"{path}.{b}", f"expected {b} greater than {a} (componentwise), got "
-                                   f"{a} = {va!r}, {b} = {vb!r}")
+                                   f"{a} = {shown(va)}, {b} = {shown(vb)}")
     for check in spec.rules_for(kind, "checks"):
         name, *args = check.split(":")
-        CHECKS[name](entry, path, out, *args)
+        CHECKS[name](filled, path, out, *args)
     return filled
 
 
@@ -219,9 +246,11 @@ def check_structure(raw: dict, file: str) -> tuple[list[SceneProblem], dict]:
             continue
         if spec.array:
             if not isinstance(value, list):
-                out.add(spec.name, f"expected an array of tables [[{spec.name}]], got {value!r}")
+                out.add(spec.name, f"expected an array of tables [[{spec.name}]], got {shown(value)}")
                 filled[spec.name] = []
                 continue
+            if spec.required and not value:
+                out.add(spec.name, f"expected at least one [[{spec.name}]] entry, got none")
             filled[spec.name] = [_check_entry(spec, e, f"{spec.name}[{i}]", out)
                                  for i, e in enumerate(value)]
         else:
@@ -229,18 +258,40 @@ def check_structure(raw: dict, file: str) -> tuple[list[SceneProblem], dict]:
     return out.problems, filled
 
 
+def check_breakage_models(scene) -> list[SceneProblem]:
+    """With breakage on, in a scene otherwise sound (a :class:`breakdem.scene.model.Scene`): some
+    particle material breaks, and each that does has what the DEM coupling needs
+    (breakdem.materials.DEM_BREAKAGE_FIELDS): found here rather than when a run builds it."""
+
+    out = _Collector(scene.source_file)
+    if not scene.breakage.enabled:
+        return out.problems
+    index = {name: i for i, name in enumerate(scene.materials)}
+    used = sorted({population.material for population in scene.particles})
+    breakable = [name for name in used if scene.materials[name].model is not None]
+    if not breakable:
+        out.add("breakage.enabled", "breakage.enabled = true but no particle material has a breakage "
+                                    "model (give the material a `table`, `file` or `breakage` parameters)")
+    for name in breakable:
+        material = scene.materials[name].model
+        fields = DEM_BREAKAGE_FIELDS + (SURFACE_BREAKAGE_FIELDS if (material.kappa or 0.0) > 0.0 else ())
+        try:
+            material.require(*fields)
+        except MaterialError as exc:
+            out.add(f"materials[{index[name]}]", f"material {name!r} cannot break in the DEM: {exc}")
+    return out.problems
+
+
 def check_references(filled: dict, file: str, scene_dir: pathlib.Path) -> list[SceneProblem]:
     """Checks across tables: material names, library rows, files, meshes."""
-    from breakdem.scene import material_source
 
     out = _Collector(file)
-    materials = [m for m in filled.get("materials", []) if m]
-    names = [m["name"] for m in materials if "name" in m]
     seen = set()
-    for i, name in enumerate(names):
-        if name in seen:
-            out.add(f"materials[{i}].name", f"material {name!r} is defined twice")
-        seen.add(name)
+    for i, entry in enumerate(filled.get("materials", [])):
+        if entry and "name" in entry:
+            if entry["name"] in seen:
+                out.add(f"materials[{i}].name", f"material {entry['name']!r} is defined twice")
+            seen.add(entry["name"])
 
     resolved = {}
     for i, entry in enumerate(filled.get("materials", [])):
@@ -254,7 +305,7 @@ def check_references(filled: dict, file: str, scene_dir: pathlib.Path) -> list[S
     def check_material(path: str, name: str) -> None:
         if name not in seen:
             out.add(path, f"material {name!r} is not defined in [[materials]]"
-                    + (_suggest(name, seen) or (f"; defined: {', '.join(sorted(seen))}" if seen else "")))
+                    + (_suggest(name, seen) or (f"; defined: {', '.join(map(repr, sorted(seen)))}" if seen else "")))
 
     for table in ("particles", "geometry"):
         for i, entry in enumerate(filled.get(table, [])):
@@ -301,13 +352,12 @@ def check_references(filled: dict, file: str, scene_dir: pathlib.Path) -> list[S
     gravity = (filled.get("simulation") or {}).get("gravity_m_s2")
     if strikers and isinstance(gravity, list) and len(gravity) == 3 and not gravity[2] < 0:
         out.add("simulation.gravity_m_s2", f"a drop-weight striker falls along -z: expected a "
-                                           f"negative z component, got {gravity!r}")
+                                           f"negative z component, got {shown(gravity)}")
     return out.problems
 
 
 def _mesh_problem(path: pathlib.Path, scale: float = 1.0) -> str | None:
-    """Why ``path`` is not a usable triangle surface (breakdem.mesh.load_mesh), or None."""
-    from breakdem import mesh
+    """Why ``path`` is not a usable triangle surface (breakdem.geometry.mesh.load_mesh), or None."""
 
     if not path.is_file():
         return f"mesh file {str(path)!r} does not exist"

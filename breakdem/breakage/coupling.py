@@ -1,0 +1,603 @@
+"""Breakage inside the DEM (Tavares 2022): stressing events, damage, replacement by progeny.
+
+:class:`DemBreakage` attaches the Tavares model to a :class:`breakdem.engine.simulation.Simulation`:
+the engine's fused step checks every breakable particle in every step
+(:func:`breakdem.kernels.breakage.check_in_step`) and stops at a step where
+one is to be replaced, which the host then does.  The definitions it implements:
+
+Fracture energy at creation
+    A breakable particle without one (``fracture_energy`` = 0: a feed
+    particle, or a fragment just created) gets E = F⁻¹(u) of Eqs. 7-8 with
+    the median of Eq. 10 for its own diameter, u = :func:`counter_uniform`
+    (seed, particle id, 0).  Eq. 10 takes the factor 1/(1 + kp/ks) of the
+    device the parameters were measured with (``test_surface``, steel by
+    default), the same e the engine gives a particle against such a surface
+    (the compliance split of the contact table, Eq. 9), so that in a
+    particle–steel contact the share cancels in eEk/E as in the test.
+
+Stressing event
+    Every step is a check (see "Check interval" below).
+    A particle's event starts at the first check where its accumulated
+    normal loading work W (``normal_work_loading``: its compliance share,
+    Eq. 9, of F_n dδ over every step in which a contact of it loaded, the
+    DEM counterpart of Eq. 5) is above zero.  Its specific energy is
+    eEk = W / m.  The event ends at the first check where the particle's
+    total normal force ΣF_n (pairs + walls, last step) is at most
+    ``end_fraction`` (0.1) of the event's peak, which includes "no contact
+    left": one collision ends as the particle leaves; a bed loading-
+    unloading cycle with several contacts ends when the load has gone.
+    At the end W is reset to 0.
+
+Outcomes
+    - Body breakage: as soon as eEk ≥ E at a check during the event.  With
+      ``replace_at = "fracture"`` (default) the particle is replaced at that
+      check: E is the energy absorbed up to fracture (Eq. 5), so eEk at
+      replacement is E plus what one step adds; its progeny take
+      the rest of the event's load and can break again.  With
+      ``replace_at = "end_of_loading"`` it is replaced at the first check
+      where its loading work stopped growing (or the event ended), with eEk
+      the whole loading work: the single-event reading of Eq. 21 used by the
+      model's batch form (Eq. 23).  t10 = Eq. 21 at that eEk and E.
+    - Otherwise, at the end of the event, when eEk ≥ ``min_event_energy``:
+      D from Eq. 12 and E ← E (1 − D) (Eq. 11); ``damage`` keeps
+      1 − Π(1 − D); surface breakage Eq. 15: mass m ← m (1 − ξ), radius
+      r (1 − ξ)^(1/3), inertia 0.4 m r², and the mass lost kept per particle
+      (fines with Eq. 19's distribution).  The mass change waits (pending)
+      until the particle touches nothing: applied inside a contact that
+      still carries load it deletes the contact's stored elastic energy
+      (measured: 15 % of a sphere's energy at the end of a rebound at
+      end_fraction 0.1) and leaves the last contact force acting for half a
+      step on a contact that no longer exists (a damping artefact; tested).  In a bed that never unloads it stays pending.
+    - Minimum event energy: events ending with eEk below it are dropped
+      without the damage/surface evaluation (speed only; the model has no
+      threshold; body breakage eEk ≥ E is checked whatever e_min).  The
+      damage skipped per event is at most D(e_min/E), which
+      ``skipped_damage_bound`` reports (tested: < 1e-3 at e_min = 0.01 E50).
+
+Check interval: every step.  The check runs inside the engine's fused step
+kernel, after the particle's contacts of the step were evaluated
+(a ``ti.static`` branch: runs without breakage compile it out), so it adds
+no kernel launch.  What cannot happen inside that parallel loop is left to
+the host, which the kernel calls by a flag (``B.action``), like the
+neighbour-rebuild flag: the step loop stops after that step (its x, v, ω
+and forces are stored) and :meth:`DemBreakage.on_action` applies the due
+surface losses (Eq. 15: other particles read a particle's mass and radius
+in the same loop) and replaces the broken; fracture energies of new
+particles are sampled before the next steps (:meth:`DemBreakage.before_steps`).
+:meth:`DemBreakage.evaluate` runs one whole check from outside the step
+(the kernel :func:`breakdem.kernels.breakage.evaluate_breakage`).  The
+setting ``interval`` is accepted and ignored, so that scripts that pass it still run.
+Cost on the settle benchmark with nothing breaking:
+``benchmarks/results_breakage.md``.
+
+Replacement (host, at the step where the particle broke)
+    Progeny sizes for the particle's t10 (Eq. 21 -> Eqs. 16-18), cut at
+    ``min_resolved_diameter`` and capped at ``max_progeny_per_parent`` and
+    by ``max_particles`` (the rest: fines).  With ``rounding = "unbiased"``
+    (default) the sizes are drawn per parent for the exact t10 by
+    :func:`breakdem.breakage.progeny.unbiased_fragment_sizes` (stochastic
+    rounding of the sphere counts with the parent's generator), so the mean
+    product of a batch is B itself (``tests/test_breakage_batch.py``, and
+    ``benchmarks/analysis_batch_eq23.md`` for why the deterministic families
+    are not); they are placed on the fly whatever ``families`` says.  With
+    ``rounding = "floor"`` the deterministic whole-sphere families come from a
+    :class:`ProgenyFamilyTable` (nearest grid t10) or are built for the exact
+    t10 (``families = "on_the_fly"``).  Placed inside the parent shrunk by
+    its current deepest effective overlap, rotated by a random rotation
+    drawn from ``numpy.random.default_rng([seed, parent id])``: no fragment
+    starts in contact with the walls, striker or neighbours that were
+    loading the parent, whose contact forces end with it (the elastic
+    energy of those contacts is the energy the fracture consumed).
+    Velocities v + ω × s (rigid motion, :mod:`breakdem.breakage.kinematics`);
+    masses exactly m (D/d)³, fines = the exact remainder (added with their
+    distribution to a :class:`FinesAccumulator`), so resolved + fines =
+    parent; momentum conserved, ΔKE = ½ ωᵀ (I_family − I_p) ω.  Overlaps
+    between siblings (and with a former sibling of the parent, when a
+    fragment breaks again) are neutralised by the engine's δ0 ratchet
+    (``Simulation.add_sibling_overlaps`` and ``shield_current_overlaps``;
+    :func:`breakdem.breakage.placement.sibling_effective_overlap` is its
+    numpy twin): such a pair feels max(δ − δ0, 0) with δ0 its overlap at
+    creation, so no elastic energy is released and fragments keep their
+    true radii.  The time step follows the smallest radius (engine
+    set-up).  Fragments get generation + 1, parent id, family = parent id,
+    fresh fracture energies before the next step (they can break again).
+
+Determinism: all random numbers are keyed by (seed, particle id), and the
+broken particles of a check are processed in id order, so a run does not
+depend on thread order.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+
+from breakdem.breakage.events import BreakageEvent
+from breakdem.breakage.family_table import ProgenyFamilyTable, ScaledFamily
+from breakdem.breakage.fines import FinesAccumulator
+from breakdem.breakage.kinematics import fragment_velocities
+from breakdem.breakage.placement import place_fragments, sibling_overlaps
+from breakdem.breakage.progeny import fragment_sizes, material_distribution
+from breakdem.breakage.settings import (
+    REPLACE_AT,
+    BreakageSettings,
+)
+from breakdem.breakage.state import load_state, save_state
+from breakdem.engine.views import contact_elastic_energies
+from breakdem.kernels.breakage import (
+    MAX_BREAKAGE_MATERIALS,
+    NO_EVENT,
+    BreakageParameters,
+    BreakageState,
+    evaluate_breakage,
+    prepare_breakage,
+    settle_actions,
+)
+from breakdem.kernels.field_group import acquire, copy_into, release
+from breakdem.materials import DEM_BREAKAGE_FIELDS, SURFACE_BREAKAGE_FIELDS
+from breakdem.model.damage import DAMAGE_TOLERANCE, damage
+from breakdem.model.fracture_energy import (
+    energy_share,
+    stiffness_ratio,
+)
+from breakdem.model.sieves import root2_series
+
+REFERENCE = ("Tavares (2022) KONA 39, 62-83: Eqs. 7-10 (fracture energy), 11-12 (damage), "
+             "15/19 (surface breakage), 16-18/21 (progeny)")
+
+
+def skipped_damage_bound(min_event_energy, fracture_energy, gamma):
+    """Largest damage an event below ``min_event_energy`` [J/kg] would have done (Eq. 12 at e_min/E)."""
+    return float(damage(min(float(min_event_energy) / float(fracture_energy), 1.0), gamma))
+
+
+@dataclass
+class _MaterialModel:
+    material: object          # breakdem.materials.Material
+    table: ProgenyFamilyTable | None = None
+    surface_products: tuple | None = None   # (dA, λ) where κ > 0
+
+
+class DemBreakage:
+    """The Tavares model attached to a simulation (see the module docstring).
+
+    ``sim``: a :class:`breakdem.engine.simulation.Simulation` whose particles are
+    in place; ``materials``: {engine material id: :class:`breakdem.materials.Material`}
+    for the breakable materials (others never break); ``settings``: a
+    :class:`BreakageSettings`; ``seed``: drives every random number
+    (default ``sim.seed``).  Advance with :meth:`step` / :meth:`run`
+    instead of ``sim.step``.
+    """
+
+    def __init__(self, sim, materials, settings: BreakageSettings, seed=None):
+        settings.check()
+        self.sim = sim
+        self.settings = settings
+        self.seed = int(sim.seed if seed is None else seed) & 0xFFFFFFFF
+        self.models: dict[int, _MaterialModel] = {}
+        self.event_log: list[BreakageEvent] = []
+        self.fines_body_mass = 0.0
+
+        # containers from the engine's pool (compiled kernels are reused), given back with this object
+        self._held = []
+        weakref.finalize(self, _release_all, self._held)
+        self.M = acquire(BreakageParameters)
+        self._held.append(self.M)
+        self.B = None
+        parts = sim.particles()
+        top = float(parts["radius"].max() * 2.0) if len(parts["radius"]) else 1.0
+        sieves = settings.sieves
+        if sieves is None:
+            sieves = root2_series(top * (1.0 + 1e-9), settings.min_resolved_diameter / 64.0)
+        self.fines = FinesAccumulator(sieves)
+        M = self.M
+        M.seed[None] = self.seed
+        M.min_event_energy[None] = float(settings.min_event_energy)
+        M.end_fraction[None] = float(settings.end_fraction)
+        M.replace_at[None] = REPLACE_AT[settings.replace_at]
+        M.damage_tolerance[None] = DAMAGE_TOLERANCE if sim.precision == "f64" else 1e-6
+        for material_id, material in materials.items():
+            m = int(material_id)
+            if not 0 <= m < MAX_BREAKAGE_MATERIALS:
+                raise ValueError(f"material id must lie in 0..{MAX_BREAKAGE_MATERIALS - 1}, got {material_id!r}")
+            values = material.require(*DEM_BREAKAGE_FIELDS)
+            E_inf, d0, phi, sigma, gamma, A, b_prime, k = values
+            kappa = material.kappa or 0.0
+            surface = material.require(*SURFACE_BREAKAGE_FIELDS) if kappa > 0.0 else None
+            ratio = stiffness_ratio(sim._materials[m].young_modulus, sim._materials[m].poisson_ratio,
+                                    *settings.test_surface)
+            M.breakable[m] = 1
+            M.density[m] = sim._materials[m].density
+            M.E_inf[m], M.d0[m], M.phi[m] = E_inf, d0, phi
+            M.test_energy_share[m] = float(energy_share(ratio))
+            M.sigma[m], M.gamma[m], M.A[m], M.b_prime[m], M.k[m] = sigma, gamma, A, b_prime, k
+            emax = material.Emax_over_E50
+            M.Emax_over_E50[m] = 0.0 if emax is None or math.isinf(emax) else float(emax)
+            M.kappa[m] = kappa
+            model = _MaterialModel(material, surface_products=surface)
+            if settings.families == "table" and settings.rounding == "floor":   # else never used
+                model.table = self._build_table(material, parts, m)
+            self.models[m] = model
+        self.initial_mass = self.total_mass()
+        self._prepared = None
+        sim.attach_breakage(self)   # the engine checks breakage inside every step from now on
+
+    # ------------------------------------------------------------------
+    def _build_table(self, material, parts, m):
+        s = self.settings
+        of_material = parts["material"] == m
+        d_max = float(2.0 * parts["radius"][of_material].max()) if np.any(of_material) else 1.0
+        grid = s.t10_grid
+        if grid is None:
+            grid = np.linspace(0.005, min(float(material.A), 0.99), 40)
+        x_min = min(s.min_resolved_diameter / d_max, 0.5)
+        return ProgenyFamilyTable.for_material(material, grid, x_min, int(s.max_progeny_per_parent),
+                                               bins_per_decade=s.bins_per_decade, seed=self.seed)
+
+    def _ensure_state(self):
+        """Per-id state covering every id the engine has handed out (grows by copy)."""
+
+        needed = int(self.sim.P.next_id[None])
+        if self.B is not None and self.B.id_capacity >= needed:
+            return
+        # power-of-two sizes from the container pool: a new run of a similar size reuses the
+        # compiled kernels (kernels/field_group.py)
+        size = 1 << max(12, int(math.ceil(math.log2(2 * max(needed, 1)))))
+        new = acquire(BreakageState, size)
+        if self.B is not None:
+            copy_into(self.B, new, BreakageState.names)
+            release(self.B)
+            self._held.remove(self.B)
+        self._held.append(new)
+        self.B = new
+
+    # ------------------------------------------------------------------
+    def step(self, n=1):
+        """Advance ``n`` steps; every step checks for breakage (inside the engine's step)."""
+        self.sim.step(int(n))
+
+    def run(self, duration):
+        """Advance by ``duration`` seconds (whole steps)."""
+        self.step(max(1, int(round(float(duration) / self.sim.dt))))
+
+    def before_steps(self):
+        """Called by the engine before a run of fused steps: per-id state for every id, fracture
+        energies of particles that have none (new ones), when particles changed since last time."""
+
+        sim = self.sim
+        key = (id(sim.P), int(sim.P.next_id[None]), int(sim.P.n_live[None]))
+        if key == self._prepared and self.B is not None:
+            return
+        self._ensure_state()
+        if prepare_breakage(sim.P, self.M, self.B) < 0:
+            self._ensure_state()
+            prepare_breakage(sim.P, self.M, self.B)
+        self._prepared = key
+
+    def on_action(self):
+        """Called by the engine at a step whose check raised ``B.action``: apply the due surface
+        losses (Eq. 15), then replace the broken particles (a set-up follows)."""
+
+        sim = self.sim
+        broken = settle_actions(sim.P, sim.G, sim.L, sim.S, sim.H, self.M, self.B)
+        if broken:
+            self._replace(broken)
+            self.B.n_broken[None] = 0
+            self._ensure_state()      # room for the fragments' ids
+
+    def evaluate(self):
+        """One whole check now, from outside the step (kernel ``evaluate_breakage``): fracture
+        energies, events, damage, surface loss, then replacement of the broken.  ``step`` needs
+        none of this (it checks every step); a check right after a step sees no loading since
+        that step's check."""
+
+        sim = self.sim
+        if sim._dirty:
+            sim._set_up()
+        if self.B is None:
+            self._ensure_state()
+        broken = evaluate_breakage(sim.P, sim.G, sim.L, sim.S, sim.H, self.M, self.B)
+        if broken < 0:       # ids beyond the per-id state (nothing was done): grow it, check again
+            self._ensure_state()
+            broken = evaluate_breakage(sim.P, sim.G, sim.L, sim.S, sim.H, self.M, self.B)
+        if broken:
+            self._replace(broken)
+            self.B.n_broken[None] = 0
+            self._ensure_state()      # room for the fragments' ids
+
+    # ------------------------------------------------------------------
+    def _family(self, model, material_id, t10, parent_diameter, parent_mass, margin, rng, cap):
+        """The progeny of one parent (a :class:`ScaledFamily`), sizes by ``settings.rounding``.
+
+        "unbiased" (the default of ``BreakageSettings.rounding``): sizes drawn per parent for the exact t10 with ``rng``
+        (:func:`breakdem.breakage.progeny.unbiased_fragment_sizes`: the expected
+        mass of a batch's progeny passing every sieve is B of Eqs. 16-18, so a
+        batch reproduces Eq. 23 with Eq. 21's t10, ``tests/test_breakage_batch.py``),
+        placed here whatever ``families`` says (a table cannot hold them).
+        "floor": the deterministic families (table or on the fly), each within
+        one sphere of B but finer than B on average.
+        """
+        s = self.settings
+        d, m = parent_diameter, parent_mass
+        rotation = _random_rotation(rng)
+        rounding = s.rounding
+        if s.families == "table" and rounding == "floor":
+            plain = model.table.scaled(t10, d, m, s.min_resolved_diameter, max_fragments=cap)
+            if plain.count:
+                margin = min(margin, 0.5 * d - float(plain.radii.max()))
+            return model.table.scaled(t10, d, m, s.min_resolved_diameter, margin=max(margin, 0.0),
+                                      rotation=rotation, max_fragments=cap)
+        distribution = material_distribution(model.material, t10, d)
+        # unbiased sizes reach up to x = 1: keep the largest inside the parent shrunk by its overlap
+        largest = min(max(1.0 - 2.0 * margin / d, 0.5), 1.0)
+        sizes = fragment_sizes(d, m, distribution, s.min_resolved_diameter, cap,
+                               bins_per_decade=s.bins_per_decade, rounding=rounding,
+                               rng=rng if rounding == "unbiased" else None, largest=largest)
+        radii = sizes.diameters / 2.0
+        if radii.size:
+            margin = min(margin, 0.5 * d - float(radii.max()))
+            offsets = place_fragments(radii, 0.5 * d, margin=max(margin, 0.0), rng=rng) @ rotation.T
+        else:
+            offsets = np.zeros((0, 3))
+        pairs, overlaps = sibling_overlaps(offsets, radii) if radii.size else (np.zeros((0, 2), int), np.zeros(0))
+        return ScaledFamily(
+            parent_diameter=d, parent_mass=m, t10_requested=float(t10), t10_family=float(t10),
+            offsets=offsets, diameters=sizes.diameters, masses=sizes.masses, fines_mass=sizes.fines_mass,
+            fines_lump_diameters=sizes.fines_lump_diameters, fines_lump_masses=sizes.fines_lump_masses,
+            fines_below_cut=sizes.fines_below_cut, cut_diameter=sizes.cut_diameter, cut_raised=False,
+            built_on_the_fly=True, cap_reached=sizes.cap_reached, sibling_pairs=pairs,
+            sibling_overlaps=overlaps)
+
+    def _replace(self, count):
+        sim, B, P = self.sim, self.B, self.sim.P
+        slots = B.broken_slot.to_numpy()[:count]
+        energy = B.broken_energy.to_numpy()[:count]
+        fracture = B.broken_fracture_energy.to_numpy()[:count]
+        t10 = B.broken_t10.to_numpy()[:count]
+        # host copies of the occupied slots only: past them a 32-bit field of odd capacity has one
+        # padding entry that a 64-bit one lacks (kernels/field_group.py), so whole copies differ in length
+        n_slots = int(P.n_live[None])
+        ids = P.id.to_numpy()[:n_slots][slots].astype(np.int64)
+        order = np.argsort(ids, kind="stable")
+        released = self._elastic_energy_of_contacts(slots)
+        x = P.x.to_numpy()[sim._parity, :n_slots]
+        v, w = P.v.to_numpy()[:n_slots], P.w.to_numpy()[:n_slots]
+        mass = P.mass.to_numpy()[:n_slots]
+        material, generation = P.material.to_numpy()[:n_slots], P.generation.to_numpy()[:n_slots]
+        own_parent = P.parent_id.to_numpy()[:n_slots]
+        radius = self._mass_equivalent_radius(mass, material)
+        ratio = P.max_overlap_ratio.to_numpy()[:n_slots]
+        live = sim.num_particles
+        cap_total = self.settings.max_particles
+        new = {k: [] for k in ("position", "radius", "mass", "velocity", "angular_velocity", "material",
+                               "generation", "parent_id")}
+        families = []
+        for k in order:
+            i = int(slots[k])
+            pid = int(ids[k])
+            m_id = int(material[i])
+            model = self.models[m_id]
+            R, m = float(radius[i]), float(mass[i])
+            cap = int(self.settings.max_progeny_per_parent)
+            if cap_total is not None:
+                cap = max(0, min(cap, int(cap_total) - (live - 1)))
+            rng = np.random.default_rng([self.seed, pid])
+            family = self._family(model, m_id, float(t10[k]), 2.0 * R, m, float(ratio[i]) * R, rng, cap)
+            kin = fragment_velocities(v[i], w[i], m, R, family.offsets, family.masses, family.radii,
+                                      family.fines_mass)
+            self.fines.add_family_fines(family, material_distribution(model.material, family.t10_family, 2.0 * R))
+            self.fines_body_mass = math.fsum([self.fines_body_mass, family.fines_mass])
+            live += family.count - 1
+            n = family.count
+            new["position"].append(x[i] + family.offsets)
+            new["radius"].append(family.radii)     # true radii: sibling overlaps go to the δ0 ratchet
+            new["mass"].append(family.masses)
+            new["velocity"].append(kin.velocities)
+            new["angular_velocity"].append(kin.angular_velocities)
+            new["material"].append(np.full(n, m_id))
+            new["generation"].append(np.full(n, int(generation[i]) + 1))
+            new["parent_id"].append(np.full(n, pid))
+            families.append((family, pid, i, k, kin))
+        sim.remove_particles(ids[order])
+        arrays = {key: np.concatenate(value) if value else np.zeros(0) for key, value in new.items()}
+        total = arrays["radius"].size
+        new_ids = np.zeros(0, dtype=np.int64)
+        if total:
+            first_slot = int(P.n_live[None])
+            new_ids = sim.add_particles(arrays["position"].reshape(-1, 3), arrays["radius"],
+                                        arrays["material"].astype(np.int64),
+                                        arrays["velocity"].reshape(-1, 3),
+                                        arrays["angular_velocity"].reshape(-1, 3))
+            P = sim.P   # add_particles may have grown the buffers
+            sl = slice(first_slot, first_slot + total)
+            for name, value in (("mass", arrays["mass"]),
+                                ("inertia", 0.4 * arrays["mass"] * arrays["radius"] ** 2),
+                                ("generation", arrays["generation"]), ("parent_id", arrays["parent_id"]),
+                                ("family", arrays["parent_id"])):
+                f = getattr(P, name)
+                a = f.to_numpy()
+                a[sl] = value
+                f.from_numpy(a)
+        start = 0
+        for family, pid, i, k, kin in families:
+            n = family.count
+            fragment_ids = new_ids[start:start + n]
+            if family.sibling_pairs.size:
+                sim.add_sibling_overlaps(fragment_ids[family.sibling_pairs[:, 0]],
+                                         fragment_ids[family.sibling_pairs[:, 1]], family.sibling_overlaps)
+            start += n
+            self.event_log.append(BreakageEvent(
+                time=sim.time, particle_id=pid, diameter=2.0 * float(radius[i]), mass=float(mass[i]),
+                energy=float(energy[k]), fracture_energy=float(fracture[k]), t10=float(t10[k]),
+                progeny=n, fines_mass=float(family.fines_mass), generation=int(generation[i]),
+                material=int(material[i]), t10_family=float(family.t10_family),
+                parent_id=int(own_parent[i]),
+                progeny_ids=tuple(int(j) for j in fragment_ids), velocity=tuple(v[i].tolist()),
+                angular_velocity=tuple(w[i].tolist()), kinetic_energy_before=kin.kinetic_energy_before,
+                kinetic_energy_after=kin.kinetic_energy_after, elastic_energy_released=float(released[k])))
+        if total:
+            # fragments can also overlap a former sibling of their parent (under its ratchet):
+            # δ0 = the engine's δ for every overlap of the new ids, so none starts loaded
+            sim.shield_current_overlaps(new_ids)
+
+    # ------------------------------------------------------------------
+    # read-out
+    # ------------------------------------------------------------------
+    def save_state(self):
+        """The breakage state for a checkpoint (:func:`breakdem.breakage.state.save_state`)."""
+        return save_state(self)
+
+    def load_state(self, arrays, source="checkpoint"):
+        """Restore what :meth:`save_state` returned, on a DemBreakage built from the same scene."""
+        load_state(self, arrays, source)
+
+    def reset_events(self):
+        """Forget the open events and the loading work so far (e.g. after a settling phase)."""
+        self.sim.reset_normal_work_loading()   # closes the events too (this object is its hook)
+
+    def close_events(self, ids=None):
+        """Close the open stressing events of particles ``ids`` (all if None) without evaluating them."""
+        if self.B is None:
+            return
+
+        if ids is None:
+            self.B.in_event.fill(NO_EVENT)
+            return
+        state = self.B.in_event.to_numpy()
+        ids = np.asarray(ids, dtype=np.int64).ravel()
+        state[ids[(ids >= 0) & (ids < self.B.id_capacity)]] = NO_EVENT   # (not len: it may hold a padding entry)
+        self.B.in_event.from_numpy(state)
+
+    def _elastic_energy_of_contacts(self, slots):
+        """Elastic energy [J] stored in the contacts of each particle slot in ``slots`` (normal and
+        tangential, as ``Simulation.energy``); a contact between two of them counts half to each."""
+
+        slots = np.asarray(slots, dtype=np.int64)
+        out = np.zeros(len(slots))
+        if self.sim._dirty or not len(slots):
+            return out
+        contacts, normal, tangential = contact_elastic_energies(self.sim)
+        energy = normal + tangential
+        i, j = np.asarray(contacts["i"], dtype=np.int64), np.asarray(contacts["j"], dtype=np.int64)
+        in_i, in_j = np.isin(i, slots), np.isin(j, slots) & (j >= 0)
+        share = np.where(in_i & in_j, 0.5, 1.0) * energy
+        order = np.argsort(slots)
+        for side, mask in ((i, in_i), (j, in_j)):
+            np.add.at(out, order[np.searchsorted(slots[order], side[mask])], share[mask])
+        return out
+
+    def elastic_energy_released(self):
+        """Elastic energy [J] removed with the replaced parents' contacts so far (sum over the
+        event log's ``elastic_energy_released``)."""
+        return math.fsum(e.elastic_energy_released for e in self.event_log)
+
+    def _mass_equivalent_radius(self, mass, material):
+        density = np.array([m.density for m in self.sim._materials])[np.asarray(material)]
+        return np.cbrt(3.0 * np.asarray(mass) / (4.0 * math.pi * density))
+
+    def sizes(self):
+        """(ids, mass-equivalent diameters [m], masses [kg]) of the live particles."""
+        parts = self.sim.particles()
+        return parts["id"], 2.0 * self._mass_equivalent_radius(parts["mass"], parts["material"]), parts["mass"]
+
+    def last_events(self, ids):
+        """Per particle id: (events evaluated, eEk [J/kg] and E before it [J/kg] of the last one)."""
+        ids = np.asarray(ids, dtype=np.int64)
+        B = self.B
+        return (B.event_count.to_numpy()[ids], B.last_event_energy.to_numpy()[ids],
+                B.last_event_fracture_energy.to_numpy()[ids])
+
+    def surface_mass_lost(self):
+        """{material id: mass [kg] lost by surface breakage (Eq. 15) so far}."""
+        if self.B is None:
+            return {m: 0.0 for m in self.models}
+        n = int(self.sim.P.next_id[None])
+        lost = self.B.surface_mass_lost.to_numpy()[:n]
+        material = self.B.material_of_id.to_numpy()[:n]
+        return {m: math.fsum(lost[material == m]) for m in self.models}
+
+    def total_mass(self):
+        """Resolved particles + body-breakage fines + surface-breakage fines [kg] (constant)."""
+        parts = self.sim.particles()
+        return math.fsum([math.fsum(parts["mass"]), self.fines.total_mass,
+                          *self.surface_mass_lost().values()])
+
+    def product_size_distribution(self, sieves=None):
+        """(sieves [m], fraction passing): resolved particles + fines (body Eqs. 16-18, surface Eq. 19)."""
+        product = FinesAccumulator(self.fines.sieves if sieves is None else sieves)
+        if sieves is None:
+            product.masses = self.fines.masses.copy()
+        elif self.fines.total_mass > 0:
+            raise ValueError("a sieve series other than the run's needs the fines re-binned; "
+                             "give it in BreakageSettings(sieves=...)")
+        for m, lost in self.surface_mass_lost().items():
+            if lost > 0:
+                dA, lam = self.models[m].surface_products
+                product.add_surface_products(lost, dA, lam)
+        _, diameters, masses = self.sizes()
+        return product.product_size_distribution(diameters, masses)
+
+    def fines_at_sizes(self):
+        """Unresolved fines (body + surface breakage) as (diameters [m], masses [kg]): the mass of
+        each class of the run's sieve series at its geometric mean size (the pan at s_last/√2)."""
+        product = FinesAccumulator(self.fines.sieves)
+        product.masses = self.fines.masses.copy()
+        for m, lost in self.surface_mass_lost().items():
+            if lost > 0:
+                dA, lam = self.models[m].surface_products
+                product.add_surface_products(lost, dA, lam)
+        sieves = product.sieves
+        sizes = np.append(np.sqrt(sieves[:-1] * sieves[1:]), sieves[-1] / math.sqrt(2.0))
+        keep = product.masses > 0
+        return sizes[keep], product.masses[keep]
+
+    def event_rows(self, start=0):
+        """Events ``start:`` as dicts with the keys of :data:`breakdem.output.tables.EVENT_COLUMNS`."""
+        return [{"time_s": e.time, "particle_id": e.particle_id, "parent_id": e.parent_id,
+                 "generation": e.generation, "diameter_m": e.diameter, "specific_energy_J_kg": e.energy,
+                 "fracture_energy_J_kg": e.fracture_energy, "outcome": "body_breakage", "t10": e.t10,
+                 "progeny_count": e.progeny, "fines_mass_kg": e.fines_mass}
+                for e in self.event_log[start:]]
+
+    def event_table(self):
+        """The event log as a dict of numpy columns (one row per body-breakage event)."""
+        names = ("time", "particle_id", "diameter", "mass", "energy", "fracture_energy", "t10", "progeny",
+                 "fines_mass", "generation", "material", "t10_family")
+        return {name: np.array([getattr(e, name) for e in self.event_log]) for name in names}
+
+
+def _release_all(held):
+    while held:
+        release(held.pop())
+
+
+def _random_rotation(rng):
+    """A uniformly random rotation matrix (scipy), from the parent's own generator."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.random(random_state=rng).as_matrix()
+
+
+def from_scene(scene, sim, material_ids, sieves=None):
+    """The :class:`DemBreakage` of a scene with ``[breakage] enabled = true`` (runner hook).
+
+    Breakable: every material of a particle population that has a breakage
+    model (``scene.materials[name].model``); ``sieves`` [m]: the run's output
+    series (fines and product on the same sieves).  A material without the
+    parameters breakage needs raises :class:`breakdem.materials.MaterialError`
+    naming them.
+    """
+    b = scene.breakage
+    names = sorted({p.material for p in scene.particles})
+    models = {material_ids[n]: scene.materials[n].model for n in names if scene.materials[n].model is not None}
+    if not models:
+        raise ValueError("breakage.enabled = true but no particle material has a breakage model "
+                         "(give the material a `table`, `file` or `breakage` parameters)")
+    settings = BreakageSettings(min_resolved_diameter=b.min_resolved_size,
+                                max_progeny_per_parent=int(b.max_progeny_per_parent),
+                                max_particles=b.max_particles, min_event_energy=b.min_event_energy,
+                                sieves=None if sieves is None else np.asarray(sieves, dtype=float))
+    return DemBreakage(sim, models, settings, seed=scene.simulation.seed)

@@ -1,0 +1,186 @@
+"""Host-side (numpy) views of the engine state: particles, contacts, energies.
+
+These copy the device fields once and compute in numpy, in a fixed order,
+so they are deterministic and cost nothing while the engine steps.  The
+contacts are picked out of the Verlet list on the device
+(:mod:`kernels.contact_views`), so that only active contacts are copied.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from breakdem.engine.surfaces import (
+    mesh_contact_geometry,
+    wall_effective_radius,  # R* of sphere surfaces
+)
+from breakdem.kernels import contact_views as views
+from breakdem.kernels.contact_views import gather_wall_slots
+
+
+def _live(sim):
+    P = sim.P
+    n = P.n_live[None]
+    alive = P.alive.to_numpy()[:n] == 1
+    return n, alive
+
+
+def particle_arrays(sim):
+    """Live particles (see ``Simulation.particles``)."""
+    P = sim.P
+    n, alive = _live(sim)
+    out = {"id": P.id.to_numpy()[:n][alive].astype(np.int64),
+           "position": P.x.to_numpy()[sim._parity, :n][alive]}
+    for key, name in (("velocity", "v"), ("angular_velocity", "w"), ("radius", "radius"), ("mass", "mass"),
+                      ("material", "material"), ("force", "force"), ("torque", "torque"),
+                      ("normal_work_loading", "normal_work_loading"), ("fracture_energy", "fracture_energy"),
+                      ("damage", "damage"), ("generation", "generation"), ("parent_id", "parent_id"),
+                      ("family", "family")):
+        out[key] = getattr(P, name).to_numpy()[:n][alive]
+    return out
+
+
+def contact_arrays(sim):
+    """Active contacts of the last step, each pair once (pairs whose spheres overlap, δ > 0).
+
+    Keys: i, j (index into the arrays of ``particles()``; a wall is
+    j = −1 − wall index), overlap [m] (the effective overlap δ_eff =
+    max(δ − δ0, 0) the contact law sees), initial_overlap δ0 [m] (of a
+    sibling pair, ``Simulation.add_sibling_overlaps``; 0 for every other
+    contact; after a step the geometric overlap is overlap + initial_overlap),
+    normal (unit, from j to i),
+    normal_force [N] (signed), tangential_force [N] (vec3, on i), work [J]
+    (normal loading work of the contact since it formed), tangential_history ξ [m],
+    normal_work_loading_i, normal_work_loading_j [J] (its split by the
+    compliance shares).
+
+    Between a change of the particles (``add_particles``, ``remove_particles``,
+    breakage) and the next step's set-up the Verlet list is that of the last
+    step: contacts of removed particles are left out, and particles added since
+    have no particle–particle contacts yet.
+    """
+
+    P, G, L, S = sim.P, sim.G, sim.L, sim.S
+    n = P.n_live[None]
+    mat = P.material.to_numpy()[:n]
+    share = sim._host_tables["energy_share"]
+    # pairs: found and copied out on the device (kernels/contact_views.py), only the active slots travel
+    listed = min(n, int(G.built_n_live[None])) if sim._dirty else n   # rows the list has
+    start = G.row_start.to_numpy()[: listed + 1]
+    overlap, row = np.zeros(int(start[-1])), np.zeros(int(start[-1]), np.int32)
+    if len(overlap):
+        views.pair_overlaps(P, G, L, sim._parity, listed, overlap, row)
+    slots = np.nonzero(overlap > 0.0)[0]
+    i = row[slots]
+    k = len(slots)
+    j, normal = np.zeros(k, np.int32), np.zeros((k, 3))
+    normal_force, tangential_force, work = np.zeros(k), np.zeros((k, 3)), np.zeros(k)
+    history, initial = np.zeros((k, 3)), np.zeros(k)
+    if k:
+        views.gather_pair_slots(P, L, sim._parity, slots.astype(np.int32), i, j, normal, normal_force,
+                                tangential_force, work, history, initial)
+    parts = {"i": i, "j": j, "overlap": np.maximum(overlap[slots] - initial, 0.0), "normal": normal,
+             "normal_force": normal_force, "tangential_force": tangential_force, "work": work,
+             "tangential_history": history,
+             "normal_work_loading_i": share[mat[i], mat[j]] * work,
+             "normal_work_loading_j": share[mat[j], mat[i]] * work}
+    # planes, then mesh and sphere surfaces: geometry per kind, history through one gather
+    nw = S.n_walls[None]
+    if nw and n:
+        overlap_w = np.zeros((nw, n))
+        views.plane_overlaps(P, S, sim._parity, n, overlap_w)
+        w_idx, p_idx = np.nonzero(overlap_w > 0.0)
+        normal_w = S.plane_normal.to_numpy()[:nw][w_idx]
+        plane_parts = _wall_contact_parts(sim, w_idx, p_idx, overlap_w[w_idx, p_idx], normal_w, mat, share)
+        parts = _append(parts, plane_parts)
+    mesh = mesh_contact_geometry(sim, n)
+    if mesh is not None:
+        parts = _append(parts, _wall_contact_parts(sim, *mesh, mat, share))
+    parts["initial_overlap"] = np.concatenate([initial, np.zeros(len(parts["i"]) - len(initial))])
+    parts["i"] = parts["i"].astype(np.int64)
+    parts["j"] = parts["j"].astype(np.int64)
+    alive = P.alive.to_numpy()[:n] == 1
+    if not np.all(alive):   # only between a removal and the set-up: index into the live particles
+        index = np.cumsum(alive) - 1
+        on = alive[parts["i"]] & ((parts["j"] < 0) | alive[np.maximum(parts["j"], 0)])
+        parts = {k: v[on] for k, v in parts.items()}
+        parts["i"] = index[parts["i"]]
+        parts["j"] = np.where(parts["j"] < 0, parts["j"], index[np.maximum(parts["j"], 0)])
+    return parts
+
+
+def _wall_contact_parts(sim, wall, particle, overlap, normal, mat, share):
+    """The (wall ``wall[k]``, particle ``particle[k]``) contacts of :func:`contact_arrays`, given their
+    overlap [m] and unit normal; their history is copied from the device."""
+
+    wall, particle = wall.astype(np.int32), particle.astype(np.int32)
+    m = len(wall)
+    normal_force, tangential_force, work, history = np.zeros(m), np.zeros((m, 3)), np.zeros(m), np.zeros((m, 3))
+    if m:
+        gather_wall_slots(sim.H, wall, particle, normal_force, tangential_force, work, history)
+    wmat = sim.S.wall_material.to_numpy()
+    return {"i": particle, "j": -1 - wall, "overlap": overlap, "normal": normal, "normal_force": normal_force,
+            "tangential_force": tangential_force, "work": work, "tangential_history": history,
+            "normal_work_loading_i": share[mat[particle], wmat[wall]] * work,
+            "normal_work_loading_j": share[wmat[wall], mat[particle]] * work}
+
+
+def _append(parts, more):
+    return {key: np.concatenate([parts[key], more[key]]) for key in parts}
+
+
+def energies(sim):
+    """Kinetic, gravitational and elastic energies [J] of the current state."""
+    P = sim.P
+    n, alive = _live(sim)
+    m = P.mass.to_numpy()[:n]
+    inertia = P.inertia.to_numpy()[:n]
+    v = P.v.to_numpy()[:n]
+    w = P.w.to_numpy()[:n]
+    x = P.x.to_numpy()[sim._parity, :n]
+    out = {"kinetic_translational": float(np.sum((0.5 * m * np.sum(v * v, axis=1))[alive])),
+           "kinetic_rotational": float(np.sum((0.5 * inertia * np.sum(w * w, axis=1))[alive])),
+           "gravitational_potential": float(np.sum((-m * (x @ sim.gravity))[alive]))}
+    elastic_n = elastic_t = 0.0
+    if not sim._dirty and n:
+        _, normal, tangential = contact_elastic_energies(sim)
+        elastic_n, elastic_t = float(np.sum(normal)), float(np.sum(tangential))
+    out["elastic_normal"] = elastic_n
+    out["elastic_tangential"] = elastic_t
+    out["total"] = sum(out.values())
+    return out
+
+
+def contact_elastic_energies(sim):
+    """``(contacts, normal, tangential)``: :func:`contact_arrays` and the elastic energy [J] each
+    contact stores, normal 8/15 Y* √R* δ_eff^(5/2) and tangential ½ k_t |ξ|² (a synchronised
+    state: not while a set-up is pending)."""
+    P = sim.P
+    n, _ = _live(sim)
+    c = contact_arrays(sim)
+    if not n or not len(c["i"]):
+        empty = np.zeros(len(c["i"]))
+        return c, empty, empty
+    Y = sim._host_tables["youngs_modulus_eff"]
+    Gs = sim._host_tables["shear_modulus_eff"]
+    r = P.radius.to_numpy()[:n]
+    mat = P.material.to_numpy()[:n]
+    is_wall = c["j"] < 0
+    wmat = sim.S.wall_material.to_numpy()[:sim.S.n_walls[None]]
+    wall_index = np.where(is_wall, -1 - c["j"], 0)
+    # a scene without walls has an empty wall table: nothing to look up
+    wall_material = wmat[wall_index] if len(wmat) else np.zeros_like(wall_index)
+    mj = np.where(is_wall, wall_material, mat[np.where(is_wall, 0, c["j"])])
+    rj = np.where(is_wall, np.inf, r[np.where(is_wall, 0, c["j"])])
+    ri = r[c["i"]]
+    R = np.where(is_wall, ri, ri * np.where(is_wall, 1.0, rj) / (ri + np.where(is_wall, 1.0, rj)))
+    R = np.where(is_wall, wall_effective_radius(sim, -1 - c["j"], ri), R)
+    y = Y[mat[c["i"]], mj]
+    delta = c["overlap"]  # δ_eff: a sibling pair stores energy only beyond its δ0
+    normal = 8.0 / 15.0 * y * np.sqrt(R) * delta ** 2.5
+    kt = 8.0 * Gs[mat[c["i"]], mj] * np.sqrt(R * delta)
+    # the elastic part of F_t is −k_t ξ: the spring stores ½ k_t |ξ|²
+    xi = c["tangential_history"]
+    tangential = 0.5 * kt * np.sum(xi * xi, axis=1)
+    return c, normal, tangential
+

@@ -1,0 +1,3 @@
+"""Wall geometry in numpy: triangle meshes (loading, validation, topology) and
+point/sphere–triangle geometry.  No Taichi.
+"""

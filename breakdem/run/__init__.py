@@ -1,0 +1,2 @@
+"""A headless run of a scene: building the simulation, the run loop, checkpoints.
+"""
