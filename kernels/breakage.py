@@ -40,6 +40,7 @@ What a stressing event is, and what happens at its end, is documented in
 import taichi as ti
 
 from .field_group import FieldGroup, real_type
+from .schedule import loop_end
 
 MAX_BREAKAGE_MATERIALS = 32
 DAMAGE_MAX_ITERATIONS = 60   # = breakdem.model.damage.DAMAGE_MAX_ITERATIONS
@@ -439,27 +440,31 @@ def check_in_step(P: ti.template(), M: ti.template(), B: ti.template(), i, work,
 @ti.func
 def collect_broken(P: ti.template(), M: ti.template(), B: ti.template()):
     """The broken list (slot, eEk, E, t10) from ``replace_now`` (atomic counter: its own task)."""
-    for i in range(P.n_live[None]):
-        pid = P.id[i]
-        if pid < B.id_capacity and P.alive[i] == 1:
-            if B.replace_now[pid] == 1:
-                m = P.material[i]
-                energy = B.replace_energy[pid]
-                E = P.fracture_energy[i]
-                k = ti.atomic_add(B.n_broken[None], 1)
-                B.broken_slot[k] = i
-                B.broken_energy[k] = energy
-                B.broken_fracture_energy[k] = E
-                B.broken_t10[k] = t10_particle(energy, E, M.A[m], M.b_prime[m], M.k[m])
-                B.replace_now[pid] = 0
+    n = P.n_live[None]
+    for i in range(loop_end(n, P.capacity)):
+        if i < n:
+            pid = P.id[i]
+            if pid < B.id_capacity and P.alive[i] == 1:
+                if B.replace_now[pid] == 1:
+                    m = P.material[i]
+                    energy = B.replace_energy[pid]
+                    E = P.fracture_energy[i]
+                    k = ti.atomic_add(B.n_broken[None], 1)
+                    B.broken_slot[k] = i
+                    B.broken_energy[k] = energy
+                    B.broken_fracture_energy[k] = E
+                    B.broken_t10[k] = t10_particle(energy, E, M.A[m], M.b_prime[m], M.k[m])
+                    B.replace_now[pid] = 0
 
 
 @ti.func
 def ids_fit(P: ti.template(), B: ti.template()):
     B.id_overflow[None] = 0
-    for i in range(P.n_live[None]):
-        if P.id[i] >= B.id_capacity:
-            B.id_overflow[None] = 1
+    n = P.n_live[None]
+    for i in range(loop_end(n, P.capacity)):
+        if i < n:
+            if P.id[i] >= B.id_capacity:
+                B.id_overflow[None] = 1
 
 
 @ti.kernel
@@ -469,10 +474,12 @@ def prepare_breakage(P: ti.template(), M: ti.template(), B: ti.template()) -> ti
     Returns 0, or −1 (and nothing changed) if an id is beyond ``B``'s capacity.
     """
     ids_fit(P, B)
-    for i in range(P.n_live[None]):
-        m = P.material[i]
-        if B.id_overflow[None] == 0 and P.alive[i] == 1 and M.breakable[m] == 1:
-            assign_fracture_energy(P, M, B, i, m)
+    n = P.n_live[None]
+    for i in range(loop_end(n, P.capacity)):
+        if i < n:
+            m = P.material[i]
+            if B.id_overflow[None] == 0 and P.alive[i] == 1 and M.breakable[m] == 1:
+                assign_fracture_energy(P, M, B, i, m)
     return -B.id_overflow[None]
 
 
@@ -481,14 +488,16 @@ def settle_actions(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.t
                    H: ti.template(), M: ti.template(), B: ti.template()) -> ti.i32:
     """What the step's check left to the host: the due surface losses (Eq. 15), then the broken
     list.  Returns the number of broken particles listed; clears ``B.action``."""
-    for i in range(P.n_live[None]):
-        m = P.material[i]
-        if M.breakable[m] == 1 and P.alive[i] == 1:
-            pid = P.id[i]
-            if pid < B.id_capacity:
-                work = P.normal_work_loading[i]
-                if surface_loss_due(P, B, i, pid, work, total_normal_force(P, G, L, S, H, i)) == 1:
-                    apply_surface_loss(P, B, i, pid)
+    n = P.n_live[None]
+    for i in range(loop_end(n, P.capacity)):
+        if i < n:
+            m = P.material[i]
+            if M.breakable[m] == 1 and P.alive[i] == 1:
+                pid = P.id[i]
+                if pid < B.id_capacity:
+                    work = P.normal_work_loading[i]
+                    if surface_loss_due(P, B, i, pid, work, total_normal_force(P, G, L, S, H, i)) == 1:
+                        apply_surface_loss(P, B, i, pid)
     collect_broken(P, M, B)
     B.action[None] = 0
     return B.n_broken[None]
@@ -509,17 +518,19 @@ def evaluate_breakage(P: ti.template(), G: ti.template(), L: ti.template(), S: t
     ``B``'s capacity: the host grows it and calls again.
     """
     ids_fit(P, B)
-    for i in range(P.n_live[None]):
-        m = P.material[i]
-        if B.id_overflow[None] == 0 and P.alive[i] == 1 and M.breakable[m] == 1:
-            pid = P.id[i]
-            assign_fracture_energy(P, M, B, i, m)
-            work = P.normal_work_loading[i]
-            # i changes only its own mass and radius here, and nothing else in this loop reads them
-            force = total_normal_force(P, G, L, S, H, i)
-            if surface_loss_due(P, B, i, pid, work, force) == 1:
-                apply_surface_loss(P, B, i, pid)
-            advance_event(P, M, B, i, pid, m, work, force)
+    n = P.n_live[None]
+    for i in range(loop_end(n, P.capacity)):
+        if i < n:
+            m = P.material[i]
+            if B.id_overflow[None] == 0 and P.alive[i] == 1 and M.breakable[m] == 1:
+                pid = P.id[i]
+                assign_fracture_energy(P, M, B, i, m)
+                work = P.normal_work_loading[i]
+                # i changes only its own mass and radius here, and nothing else in this loop reads them
+                force = total_normal_force(P, G, L, S, H, i)
+                if surface_loss_due(P, B, i, pid, work, force) == 1:
+                    apply_surface_loss(P, B, i, pid)
+                advance_event(P, M, B, i, pid, m, work, force)
     collect_broken(P, M, B)
     result = B.n_broken[None]
     if B.id_overflow[None] == 1:

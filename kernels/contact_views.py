@@ -18,6 +18,7 @@ alone comes back holding whatever that device buffer last held.
 import taichi as ti
 
 from .bodies import PLANE
+from .schedule import loop_end
 
 
 @ti.kernel
@@ -30,16 +31,17 @@ def pair_overlaps(P: ti.template(), G: ti.template(), L: ti.template(), parity: 
     A pair is in contact where ``overlap[s] > 0`` (the geometric overlap; a
     sibling pair's δ0 is not subtracted here).
     """
-    for i in range(listed):
-        xi = P.x[parity, i]
-        ri = P.radius[i]
-        for s in range(G.row_start[i], G.row_start[i + 1]):
-            j = L.partner[s]
-            value = 0.0
-            if i < j:
-                value = ri + P.radius[j] - (xi - P.x[parity, j]).norm()
-            overlap[s] = value
-            row[s] = i
+    for i in range(loop_end(listed, P.capacity)):
+        if i < listed:
+            xi = P.x[parity, i]
+            ri = P.radius[i]
+            for s in range(G.row_start[i], G.row_start[i + 1]):
+                j = L.partner[s]
+                value = 0.0
+                if i < j:
+                    value = ri + P.radius[j] - (xi - P.x[parity, j]).norm()
+                overlap[s] = value
+                row[s] = i
 
 
 @ti.kernel
@@ -53,34 +55,37 @@ def gather_pair_slots(P: ti.template(), L: ti.template(), parity: ti.i32, slot: 
     (signed), ``tangential_force`` [N] on i (k, 3), ``work`` [J] (normal loading work),
     ``xi`` tangential history ξ [m] (k, 3), ``initial_overlap`` sibling δ0 [m].
     """
-    for k in range(slot.shape[0]):
-        s, i = slot[k], row[k]
-        j = L.partner[s]
-        d = P.x[parity, i] - P.x[parity, j]
-        n = d / d.norm()
-        partner[k] = j
-        normal_force[k] = L.normal_force_prev[s]
-        work[k] = L.work[s]
-        initial_overlap[k] = L.initial_overlap[s]
-        for c in ti.static(range(3)):
-            normal[k, c] = n[c]
-            tangential_force[k, c] = L.tangential_force[s][c]
-            xi[k, c] = L.xi[s][c]
+    count = slot.shape[0]
+    for k in range(loop_end(count, L.list_capacity)):
+        if k < count:
+            s, i = slot[k], row[k]
+            j = L.partner[s]
+            d = P.x[parity, i] - P.x[parity, j]
+            n = d / d.norm()
+            partner[k] = j
+            normal_force[k] = L.normal_force_prev[s]
+            work[k] = L.work[s]
+            initial_overlap[k] = L.initial_overlap[s]
+            for c in ti.static(range(3)):
+                normal[k, c] = n[c]
+                tangential_force[k, c] = L.tangential_force[s][c]
+                xi[k, c] = L.xi[s][c]
 
 
 @ti.kernel
 def plane_overlaps(P: ti.template(), S: ti.template(), parity: ti.i32, n: ti.i32, overlap: ti.types.ndarray()):
     """``overlap[w, i]`` = r_i − d [m] where particle i's centre lies at distance d > 0 in front of
     plane w (as in :func:`wall_contacts.wall_contact_forces`), else 0; 0 for walls that are no plane."""
-    for i in range(n):
-        xi = P.x[parity, i]
-        for w in range(S.n_walls[None]):
-            value = 0.0
-            if S.wall_kind[w] == PLANE:
-                distance = (xi - S.plane_point[w] - S.displacement[S.wall_body[w]]).dot(S.plane_normal[w])
-                if distance > 0.0:
-                    value = ti.max(P.radius[i] - distance, 0.0)
-            overlap[w, i] = value
+    for i in range(loop_end(n, P.capacity)):
+        if i < n:
+            xi = P.x[parity, i]
+            for w in range(S.n_walls[None]):
+                value = 0.0
+                if S.wall_kind[w] == PLANE:
+                    distance = (xi - S.plane_point[w] - S.displacement[S.wall_body[w]]).dot(S.plane_normal[w])
+                    if distance > 0.0:
+                        value = ti.max(P.radius[i] - distance, 0.0)
+                overlap[w, i] = value
 
 
 @ti.kernel
@@ -89,10 +94,12 @@ def gather_wall_slots(H: ti.template(), wall: ti.types.ndarray(), particle: ti.t
                       work: ti.types.ndarray(), xi: ti.types.ndarray()):
     """Copy the history of the (wall ``wall[k]``, particle ``particle[k]``) contacts into the k-th
     output entries (the wall counterparts of :func:`gather_pair_slots`)."""
-    for k in range(wall.shape[0]):
-        w, i = wall[k], particle[k]
-        normal_force[k] = H.normal_force_prev[w, i]
-        work[k] = H.work[w, i]
-        for c in ti.static(range(3)):
-            tangential_force[k, c] = H.tangential_force[w, i][c]
-            xi[k, c] = H.xi[w, i][c]
+    count = wall.shape[0]
+    for k in range(loop_end(count, H.capacity * H.max_walls)):
+        if k < count:
+            w, i = wall[k], particle[k]
+            normal_force[k] = H.normal_force_prev[w, i]
+            work[k] = H.work[w, i]
+            for c in ti.static(range(3)):
+                tangential_force[k, c] = H.tangential_force[w, i][c]
+                xi[k, c] = H.xi[w, i][c]

@@ -20,6 +20,7 @@ every ``Simulation.step(n)``) or ``SETUP``.
 import taichi as ti
 
 from .run_control import record_event
+from .schedule import loop_end
 
 
 @ti.func
@@ -72,13 +73,17 @@ def finish_kick(P: ti.template(), C: ti.template(), i, parity):
 def finish_kicks(P: ti.template(), C: ti.template(), parity: ti.i32):
     """:func:`finish_kick` of every particle: v, ω of the step whose forces were just stored (the host
     stops a run of fused steps after one whose check called it, see ``Simulation._advance``)."""
-    for i in range(P.n_live[None]):
-        finish_kick(P, C, i, parity)
+    n = P.n_live[None]
+    for i in range(loop_end(n, P.capacity)):
+        if i < n:
+            finish_kick(P, C, i, parity)
 
 
 @ti.kernel
 def set_half_step_velocities(P: ti.template(), parity: ti.i32):
     """Before a force evaluation at a synchronised state: v_half := v (set-up)."""
-    for i in range(P.n_live[None]):
-        P.vh[parity, i] = P.v[i]
-        P.wh[parity, i] = P.w[i]
+    n = P.n_live[None]
+    for i in range(loop_end(n, P.capacity)):
+        if i < n:
+            P.vh[parity, i] = P.v[i]
+            P.wh[parity, i] = P.w[i]

@@ -35,6 +35,7 @@ import numpy as np
 import taichi as ti
 
 from .field_group import FieldGroup, real_type
+from .schedule import loop_end
 from .triangle_contacts import TriangleMeshFields, even, padded
 
 MESH = 1    # wall kinds (``bodies.PLANE`` = 0)
@@ -232,18 +233,20 @@ def mesh_slot_geometry(M: ti.template(), P: ti.template(), S: ti.template(), par
     ``overlap`` (walls, n) and ``normal`` (walls, n, 3), of shape (``S.n_walls``, n)
     at least; ``overlap`` is 0 where a wall is not a mesh slot or sphere.
     """
-    for w, i in ti.ndrange(S.n_walls[None], n):
-        overlap[w, i] = 0.0
-        local = P.x[parity, i] - S.displacement[S.wall_body[w]]
-        o = 0.0
-        nv = ti.Vector([0.0, 0.0, 1.0])
-        if S.wall_kind[w] == MESH:
-            o, nv = M.slot_contact(w, local, P.radius[i])
-        elif S.wall_kind[w] == SPHERE:
-            o, nv, R_eff = M.sphere_contact(w, local, P.radius[i])
-        if S.wall_kind[w] == MESH or S.wall_kind[w] == SPHERE:
-            overlap[w, i] = o
-        # every element is written: a write-only ndarray is not copied to the device (Vulkan),
-        # so an element left alone comes back holding whatever that device buffer held
-        for k in ti.static(range(3)):
-            normal[w, i, k] = nv[k]
+    nw = S.n_walls[None]
+    for w, i in ti.ndrange(loop_end(nw, S.max_walls), loop_end(n, P.capacity)):
+        if w < nw and i < n:
+            overlap[w, i] = 0.0
+            local = P.x[parity, i] - S.displacement[S.wall_body[w]]
+            o = 0.0
+            nv = ti.Vector([0.0, 0.0, 1.0])
+            if S.wall_kind[w] == MESH:
+                o, nv = M.slot_contact(w, local, P.radius[i])
+            elif S.wall_kind[w] == SPHERE:
+                o, nv, R_eff = M.sphere_contact(w, local, P.radius[i])
+            if S.wall_kind[w] == MESH or S.wall_kind[w] == SPHERE:
+                overlap[w, i] = o
+            # every element is written: a write-only ndarray is not copied to the device (Vulkan),
+            # so an element left alone comes back holding whatever that device buffer held
+            for k in ti.static(range(3)):
+                normal[w, i, k] = nv[k]

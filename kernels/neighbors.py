@@ -53,6 +53,7 @@ import taichi as ti
 from .field_group import FieldGroup, real_type
 from .pair_blocks import SIBLING_FLAG
 from .scan import block_count, inclusive_scan
+from .schedule import loop_end
 
 HISTORY_FIELDS = ("xi", "delta_prev", "normal_force_prev", "work", "initial_overlap")
 
@@ -204,15 +205,18 @@ def snapshot_history(P: ti.template(), G: ti.template(), L: ti.template()):
     """Copy the current list and history into ``old_*`` (read by the carry-over)."""
     n = G.built_n_live[None]
     G.old_n_live[None] = n
-    for i in range(n + 1):
-        G.old_row_start[i] = G.row_start[i]
-    for s in range(G.row_start[n]):
-        L.old_partner_id[s] = L.partner_id[s]
-        L.old_xi[s] = L.xi[s]
-        L.old_delta_prev[s] = L.delta_prev[s]
-        L.old_normal_force_prev[s] = L.normal_force_prev[s]
-        L.old_work[s] = L.work[s]
-        L.old_initial_overlap[s] = L.initial_overlap[s]
+    for i in range(loop_end(n + 1, P.capacity + 1)):
+        if i < n + 1:
+            G.old_row_start[i] = G.row_start[i]
+    entries = G.row_start[n]
+    for s in range(loop_end(entries, L.list_capacity)):
+        if s < entries:
+            L.old_partner_id[s] = L.partner_id[s]
+            L.old_xi[s] = L.xi[s]
+            L.old_delta_prev[s] = L.delta_prev[s]
+            L.old_normal_force_prev[s] = L.normal_force_prev[s]
+            L.old_work[s] = L.work[s]
+            L.old_initial_overlap[s] = L.initial_overlap[s]
 
 
 @ti.kernel
@@ -230,15 +234,16 @@ def bin_particles_by_bucket(P: ti.template(), G: ti.template(), parity: ti.i32):
         G.bucket_cursor[b] = 0
     for l in range(G.max_levels):
         G.population[l] = 0
-    for i in range(n):
-        bucket = G.table_size
-        if P.alive[i] == 1:
-            level = level_of_radius(G, P.radius[i])
-            P.level[i] = level
-            bucket = home_bucket(G, level, P.x[parity, i])
-            ti.atomic_add(G.population[level], 1)
-        P.bucket[i] = bucket
-        ti.atomic_add(G.bucket_count[bucket], 1)
+    for i in range(loop_end(n, P.capacity)):
+        if i < n:
+            bucket = G.table_size
+            if P.alive[i] == 1:
+                level = level_of_radius(G, P.radius[i])
+                P.level[i] = level
+                bucket = home_bucket(G, level, P.x[parity, i])
+                ti.atomic_add(G.population[level], 1)
+            P.bucket[i] = bucket
+            ti.atomic_add(G.bucket_count[bucket], 1)
     # bucket_start[b + 1] = particles in buckets ≤ b (blocked scan: T is O(capacity))
     for b in range(G.table_size + 1):
         G.bucket_start[b + 1] = G.bucket_count[b]
@@ -246,35 +251,39 @@ def bin_particles_by_bucket(P: ti.template(), G: ti.template(), parity: ti.i32):
     inclusive_scan(G.bucket_start, 1, G.table_size + 1, G.scan_block_sum)
     # file each particle in its bucket (any order), then rank it among the bucket's
     # particles by slot: the final order inside a bucket is slot order (deterministic)
-    for i in range(n):
-        b = P.bucket[i]
-        G.scatter[G.bucket_start[b] + ti.atomic_add(G.bucket_cursor[b], 1)] = i
-    for i in range(n):
-        b = P.bucket[i]
-        rank = 0
-        for q in range(G.bucket_start[b], G.bucket_start[b + 1]):
-            if G.scatter[q] < i:
-                rank += 1
-        G.order[G.bucket_start[b] + rank] = i
+    for i in range(loop_end(n, P.capacity)):
+        if i < n:
+            b = P.bucket[i]
+            G.scatter[G.bucket_start[b] + ti.atomic_add(G.bucket_cursor[b], 1)] = i
+    for i in range(loop_end(n, P.capacity)):
+        if i < n:
+            b = P.bucket[i]
+            rank = 0
+            for q in range(G.bucket_start[b], G.bucket_start[b + 1]):
+                if G.scatter[q] < i:
+                    rank += 1
+            G.order[G.bucket_start[b] + rank] = i
 
 
 @ti.kernel
 def sort_particles_by_bucket(P: ti.template(), G: ti.template(), parity: ti.i32):
     """Permute every per-particle field into bucket order; removed particles end up behind n_live."""
     n = P.n_live[None]
-    for a in range(n):
-        old = G.order[a]
-        for src, tmp in ti.static(P.sorted_pairs):
-            tmp[a] = src[old]
-        for src, tmp in ti.static(P.sorted_parity_pairs):
-            tmp[a] = src[parity, old]
-    for a in range(n):
-        for dst, tmp in ti.static(P.sorted_pairs):
-            dst[a] = tmp[a]
-        for dst, tmp in ti.static(P.sorted_parity_pairs):
-            dst[parity, a] = tmp[a]
-        P.old_slot[a] = G.order[a]
-        P.alive[a] = ti.select(a < G.bucket_start[G.table_size], 1, 0)
+    for a in range(loop_end(n, P.capacity)):
+        if a < n:
+            old = G.order[a]
+            for src, tmp in ti.static(P.sorted_pairs):
+                tmp[a] = src[old]
+            for src, tmp in ti.static(P.sorted_parity_pairs):
+                tmp[a] = src[parity, old]
+    for a in range(loop_end(n, P.capacity)):
+        if a < n:
+            for dst, tmp in ti.static(P.sorted_pairs):
+                dst[a] = tmp[a]
+            for dst, tmp in ti.static(P.sorted_parity_pairs):
+                dst[parity, a] = tmp[a]
+            P.old_slot[a] = G.order[a]
+            P.alive[a] = ti.select(a < G.bucket_start[G.table_size], 1, 0)
     P.n_live[None] = G.bucket_start[G.table_size]
 
 
@@ -335,10 +344,11 @@ def count_neighbors(P: ti.template(), G: ti.template(), L: ti.template(), parity
     particles are credited to the bigger one by :func:`count_reverse_neighbors`.
     """
     n = P.n_live[None]
-    for i in range(n):
-        G.reverse_count[i] = 0
-        G.reverse_cursor[i] = 0
-        G.own_count[i] = visit_candidates(P, G, L, parity, i, False)
+    for i in range(loop_end(n, P.capacity)):
+        if i < n:
+            G.reverse_count[i] = 0
+            G.reverse_cursor[i] = 0
+            G.own_count[i] = visit_candidates(P, G, L, parity, i, False)
     row_offsets(P, G)
 
 
@@ -346,8 +356,9 @@ def count_neighbors(P: ti.template(), G: ti.template(), L: ti.template(), parity
 def row_offsets(P: ti.template(), G: ti.template()):
     """Row offsets: row_start[i + 1] = Σ_{k ≤ i} (own + reverse row lengths) (blocked scan)."""
     n = P.n_live[None]
-    for i in range(n):
-        G.row_start[i + 1] = G.own_count[i] + G.reverse_count[i]
+    for i in range(loop_end(n, P.capacity)):
+        if i < n:
+            G.row_start[i + 1] = G.own_count[i] + G.reverse_count[i]
     G.row_start[0] = 0
     inclusive_scan(G.row_start, 1, n, G.scan_block_sum)
     G.total_entries[None] = G.row_start[n]
@@ -387,12 +398,13 @@ def fill_neighbors(P: ti.template(), G: ti.template(), L: ti.template(), parity:
     order either way)."""
     n = P.n_live[None]
     room = record_room(L, n)
-    for i in range(n):
-        if recorded == 1 and G.own_count[i] <= room:
-            for k in range(G.own_count[i]):
-                L.partner[G.row_start[i] + k] = L.partner_id[i * room + k]
-        else:
-            visit_candidates(P, G, L, parity, i, True)
+    for i in range(loop_end(n, P.capacity)):
+        if i < n:
+            if recorded == 1 and G.own_count[i] <= room:
+                for k in range(G.own_count[i]):
+                    L.partner[G.row_start[i] + k] = L.partner_id[i * room + k]
+            else:
+                visit_candidates(P, G, L, parity, i, True)
     ti.loop_config(serialize=True)
     for i in range(n * multilevel):
         for s in range(G.row_start[i], G.row_start[i] + G.own_count[i]):
@@ -406,28 +418,29 @@ def fill_neighbors(P: ti.template(), G: ti.template(), L: ti.template(), parity:
 def carry_over_history(P: ti.template(), G: ti.template(), L: ti.template(), parity: ti.i32):
     """Give each new slot the history of the same (particle id, partner id) pair in the old list."""
     n = P.n_live[None]
-    for a in range(n):
-        old = P.old_slot[a]
-        for s in range(G.row_start[a], G.row_start[a + 1]):
-            pid = P.id[L.partner[s]]
-            L.partner_id[s] = pid
-            L.xi[s] = ti.Vector([0.0, 0.0, 0.0])
-            L.delta_prev[s] = 0.0
-            L.normal_force_prev[s] = 0.0
-            L.work[s] = 0.0
-            L.initial_overlap[s] = 0.0
-            L.tangential_force[s] = ti.Vector([0.0, 0.0, 0.0])
-            if old < G.old_n_live[None]:
-                for t in range(G.old_row_start[old], G.old_row_start[old + 1]):
-                    if L.old_partner_id[t] == pid:
-                        L.xi[s] = L.old_xi[t]
-                        L.delta_prev[s] = L.old_delta_prev[t]
-                        L.normal_force_prev[s] = L.old_normal_force_prev[t]
-                        L.work[s] = L.old_work[t]
-                        L.initial_overlap[s] = L.old_initial_overlap[t]
-                        if L.old_initial_overlap[t] != 0.0:
-                            L.role[s] = L.role[s] | SIBLING_FLAG  # (no atomic |=: see count_neighbors)
-        P.x_build[a] = P.x[parity, a]
+    for a in range(loop_end(n, P.capacity)):
+        if a < n:
+            old = P.old_slot[a]
+            for s in range(G.row_start[a], G.row_start[a + 1]):
+                pid = P.id[L.partner[s]]
+                L.partner_id[s] = pid
+                L.xi[s] = ti.Vector([0.0, 0.0, 0.0])
+                L.delta_prev[s] = 0.0
+                L.normal_force_prev[s] = 0.0
+                L.work[s] = 0.0
+                L.initial_overlap[s] = 0.0
+                L.tangential_force[s] = ti.Vector([0.0, 0.0, 0.0])
+                if old < G.old_n_live[None]:
+                    for t in range(G.old_row_start[old], G.old_row_start[old + 1]):
+                        if L.old_partner_id[t] == pid:
+                            L.xi[s] = L.old_xi[t]
+                            L.delta_prev[s] = L.old_delta_prev[t]
+                            L.normal_force_prev[s] = L.old_normal_force_prev[t]
+                            L.work[s] = L.old_work[t]
+                            L.initial_overlap[s] = L.old_initial_overlap[t]
+                            if L.old_initial_overlap[t] != 0.0:
+                                L.role[s] = L.role[s] | SIBLING_FLAG  # (no atomic |=: see count_neighbors)
+            P.x_build[a] = P.x[parity, a]
     G.built_n_live[None] = n
 
 
@@ -462,16 +475,18 @@ def shield_current_overlaps(P: ti.template(), G: ti.template(), L: ti.template()
     exactly.  Each row writes only its own slots, and the two rows of a pair
     compute the same δ: deterministic, both slots equal.
     """
-    for i in range(P.n_live[None]):
-        xi = P.x[parity, i]
-        ri = P.radius[i]
-        for s in range(G.row_start[i], G.row_start[i + 1]):
-            j = L.partner[s]
-            if flagged[i] == 1 or flagged[j] == 1:
-                d = xi - P.x[parity, j]
-                reach = ri + P.radius[j]
-                dist2 = d.dot(d)
-                if dist2 < reach * reach:
-                    overlap = reach - ti.sqrt(dist2)
-                    L.initial_overlap[s] = ti.max(L.initial_overlap[s], overlap)
-                    L.role[s] = L.role[s] | SIBLING_FLAG
+    n = P.n_live[None]
+    for i in range(loop_end(n, P.capacity)):
+        if i < n:
+            xi = P.x[parity, i]
+            ri = P.radius[i]
+            for s in range(G.row_start[i], G.row_start[i + 1]):
+                j = L.partner[s]
+                if flagged[i] == 1 or flagged[j] == 1:
+                    d = xi - P.x[parity, j]
+                    reach = ri + P.radius[j]
+                    dist2 = d.dot(d)
+                    if dist2 < reach * reach:
+                        overlap = reach - ti.sqrt(dist2)
+                        L.initial_overlap[s] = ti.max(L.initial_overlap[s], overlap)
+                        L.role[s] = L.role[s] | SIBLING_FLAG

@@ -53,6 +53,8 @@ twice, all particles in parallel: the scheme for GPUs.
 
 import taichi as ti
 
+from .schedule import loop_end
+
 SKIP, OWNER, BOTH = 0, 1, 2
 ROLE_MASK = 3  # L.role & ROLE_MASK is the role; the bit above it:
 SIBLING_FLAG = 4  # the slot may hold a sibling δ0 (L.initial_overlap ≠ 0): set wherever one is written
@@ -105,51 +107,57 @@ def order_rows_by_role(P: ti.template(), G: ti.template(), L: ti.template()):
     n = P.n_live[None]
     size = block_size(G, n)
     G.pair_block_size[None] = size
-    for i in range(n):
-        start = G.row_start[i]
-        end = G.row_start[i + 1]
-        k = start
-        for s in range(start, end):
-            j = L.partner[s]
-            role = pair_role(i, j, size)
-            if role != SKIP:
-                L.partner_id[k] = j
-                L.role[k] = role
-                k += 1
-        G.evaluated_end[i] = k
-        for s in range(start, end):
-            j = L.partner[s]
-            if pair_role(i, j, size) == SKIP:
-                L.partner_id[k] = j
-                L.role[k] = SKIP
-                k += 1
-        for s in range(start, end):
-            L.partner[s] = L.partner_id[s]
+    for i in range(loop_end(n, P.capacity)):
+        if i < n:
+            start = G.row_start[i]
+            end = G.row_start[i + 1]
+            k = start
+            for s in range(start, end):
+                j = L.partner[s]
+                role = pair_role(i, j, size)
+                if role != SKIP:
+                    L.partner_id[k] = j
+                    L.role[k] = role
+                    k += 1
+            G.evaluated_end[i] = k
+            for s in range(start, end):
+                j = L.partner[s]
+                if pair_role(i, j, size) == SKIP:
+                    L.partner_id[k] = j
+                    L.role[k] = SKIP
+                    k += 1
+            for s in range(start, end):
+                L.partner[s] = L.partner_id[s]
 
 
 @ti.kernel
 def link_mirror_slots(P: ti.template(), G: ti.template(), L: ti.template()):
     """After the carry-over: for every ``OWNER`` slot, the slot of the same pair in the partner's row
     (among that row's skipped slots); −1 elsewhere."""
-    for i in range(P.n_live[None]):
-        for s in range(G.row_start[i], G.evaluated_end[i]):
-            mirror = -1
-            if L.role[s] & ROLE_MASK == OWNER:
-                j = L.partner[s]
-                for t in range(G.evaluated_end[j], G.row_start[j + 1]):
-                    if L.partner[t] == i:
-                        mirror = t
-            L.mirror[s] = mirror
-        for s in range(G.evaluated_end[i], G.row_start[i + 1]):
-            L.mirror[s] = -1
+    n = P.n_live[None]
+    for i in range(loop_end(n, P.capacity)):
+        if i < n:
+            for s in range(G.row_start[i], G.evaluated_end[i]):
+                mirror = -1
+                if L.role[s] & ROLE_MASK == OWNER:
+                    j = L.partner[s]
+                    for t in range(G.evaluated_end[j], G.row_start[j + 1]):
+                        if L.partner[t] == i:
+                            mirror = t
+                L.mirror[s] = mirror
+            for s in range(G.evaluated_end[i], G.row_start[i + 1]):
+                L.mirror[s] = -1
 
 
 @ti.kernel
 def mirror_pair_history(G: ti.template(), L: ti.template()):
     """Copy each owner slot's history into the skipped slot of the same pair (ξ, F_t negated: the
     partner's view), so that both slots agree outside the step."""
-    for s in range(G.row_start[G.built_n_live[None]]):
-        t = L.mirror[s]
+    entries = G.row_start[G.built_n_live[None]]
+    for s in range(loop_end(entries, L.list_capacity)):
+        t = -1
+        if s < entries:
+            t = L.mirror[s]
         if t >= 0:  # (an owner slot: link_mirror_slots)
             L.xi[t] = -L.xi[s]
             L.tangential_force[t] = -L.tangential_force[s]

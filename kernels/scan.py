@@ -17,6 +17,8 @@ so determinism does not depend on the backend's thread count.
 
 import taichi as ti
 
+from .schedule import loop_end
+
 SCAN_BLOCK = 1024
 
 
@@ -36,14 +38,16 @@ def inclusive_scan(values: ti.template(), first, count, block_sum: ti.template()
     ``block_sum`` needs :func:`block_count` (count) entries.
     """
     n_blocks = (count + SCAN_BLOCK - 1) // SCAN_BLOCK
-    for b in range(n_blocks):
-        total = 0
-        for k in range(b * SCAN_BLOCK, ti.min(count, (b + 1) * SCAN_BLOCK)):
-            total += values[first + k]
-            values[first + k] = total
-        block_sum[b] = total
+    for b in range(loop_end(n_blocks, block_sum.shape[0])):
+        if b < n_blocks:
+            total = 0
+            for k in range(b * SCAN_BLOCK, ti.min(count, (b + 1) * SCAN_BLOCK)):
+                total += values[first + k]
+                values[first + k] = total
+            block_sum[b] = total
     ti.loop_config(serialize=True)
     for b in range(1, n_blocks):
         block_sum[b] += block_sum[b - 1]
-    for k in range(SCAN_BLOCK, count):
-        values[first + k] += block_sum[k // SCAN_BLOCK - 1]
+    for k in range(SCAN_BLOCK, loop_end(count, ti.static(max(values.shape[0], SCAN_BLOCK + 1)))):
+        if k < count:
+            values[first + k] += block_sum[k // SCAN_BLOCK - 1]

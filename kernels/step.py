@@ -30,7 +30,7 @@ from .integrate import finished_velocities, kick_and_drift, kick_and_drift_from
 from .pair_blocks import BLOCK_WORKERS, ITERATIONS_PER_WORKER, block_count
 from .pair_contacts import pair_contact_forces
 from .run_control import record_event
-from .schedule import iteration_count, slot_of_iteration
+from .schedule import constant_end, iteration_count, slot_of_iteration
 from .wall_contacts import sum_wall_forces_on_bodies, wall_contact_forces
 
 SETUP, FINISH, CONTINUE = 0, 1, 2
@@ -48,10 +48,32 @@ def begin_step(P: ti.template(), S: ti.template(), C: ti.template(), parity: ti.
     """First half kick and drift of step ``step`` (bodies, then particles)."""
     advance_bodies_to_half_step(S, C, 1)
     n = P.n_live[None]
-    for k in range(iteration_count(n)):
-        i = slot_of_iteration(k, n)  # balanced order (kernels/schedule.py)
+    for k in range(iteration_count(n, P.capacity)):
+        i = slot_of_iteration(k, n, P.capacity)  # balanced order on the CPU (kernels/schedule.py)
         if i < n:
             kick_and_drift(P, C, i, parity, step)
+
+
+@ti.func
+def step_iterations(n, size, capacity: ti.template()):
+    """Iterations of the particle loop of :func:`compute_forces_and_advance` for blocks of ``size``
+    slots: one per slot (balanced order), or the block claimers (:func:`claims_blocks`); on GPU
+    backends a constant that covers both (:func:`kernels.schedule.loop_end`)."""
+    if ti.static(constant_end(capacity)):
+        return ti.static(max(capacity, BLOCK_WORKERS))
+    else:
+        return ti.select(size == 1, iteration_count(n, capacity), BLOCK_WORKERS * ITERATIONS_PER_WORKER)
+
+
+@ti.func
+def claims_blocks(k, capacity: ti.template()):
+    """Whether iteration ``k`` of :func:`step_iterations` is one of the BLOCK_WORKERS block claimers:
+    every ITERATIONS_PER_WORKER-th on the CPU (one in each thread's contiguous share of the loop),
+    the first BLOCK_WORKERS on GPU backends (each iteration is a thread of its own there)."""
+    if ti.static(constant_end(capacity)):
+        return k < BLOCK_WORKERS
+    else:
+        return k % ITERATIONS_PER_WORKER == 0
 
 
 @ti.func
@@ -113,14 +135,14 @@ def compute_forces_and_advance(P: ti.template(), G: ti.template(), L: ti.templat
     # (pair_blocks = 0, GPUs): one iteration per slot, in the balanced order (kernels/schedule.py).
     # Else BLOCK_WORKERS workers claim blocks from a counter (load balance: the blocks' costs differ).
     # One call of particle_step: the kernel is compiled once, not once per scheme.
+    # On GPU backends the loop runs to a constant end that covers both schemes (kernels/schedule.py).
     count = block_count(n, size)
-    iterations = ti.select(size == 1, iteration_count(n), BLOCK_WORKERS * ITERATIONS_PER_WORKER)
     G.next_block[None] = 0
-    for k in range(iterations):
+    for k in range(step_iterations(n, size, P.capacity)):
         block = count  # (no block)
         if size == 1:
-            block = slot_of_iteration(k, n)  # ≥ n for the padding iterations
-        elif k % ITERATIONS_PER_WORKER == 0:
+            block = slot_of_iteration(k, n, P.capacity)  # ≥ n for the padding iterations
+        elif claims_blocks(k, P.capacity):
             block = ti.atomic_add(G.next_block[None], 1)
         while block < count:
             for i in range(block * size, ti.min(block * size + size, n)):

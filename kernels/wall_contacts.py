@@ -31,6 +31,7 @@ from .bodies import FIXED, PLANE, RIGID
 from .contact_response import contact_response, loading_work_increment
 from .field_group import FieldGroup, real_type
 from .mesh_contacts import MESH, SPHERE
+from .schedule import loop_end
 
 CHUNK = 256  # particles per partial sum of the body-force reduction
 FAR_BITS = 32  # walls 0..31 can be marked far (one i32 mask per particle)
@@ -173,13 +174,16 @@ def sum_wall_forces_on_bodies(P: ti.template(), S: ti.template(), H: ti.template
 @ti.kernel
 def sort_wall_history(H: ti.template(), S: ti.template(), G: ti.template(), n_before_sort: ti.i32):
     """Apply the rebuild's permutation (``G.order``) to the per-(wall, particle) history."""
-    for w, a in ti.ndrange(S.n_walls[None], n_before_sort):
-        old = G.order[a]
-        for f, tmp in ti.static(zip(H.sorted_fields, H.scratch_fields)):
-            tmp[w, a] = f[w, old]
-    for w, a in ti.ndrange(S.n_walls[None], n_before_sort):
-        for f, tmp in ti.static(zip(H.sorted_fields, H.scratch_fields)):
-            f[w, a] = tmp[w, a]
+    nw = S.n_walls[None]
+    for w, a in ti.ndrange(loop_end(nw, S.max_walls), loop_end(n_before_sort, H.capacity)):
+        if w < nw and a < n_before_sort:
+            old = G.order[a]
+            for f, tmp in ti.static(zip(H.sorted_fields, H.scratch_fields)):
+                tmp[w, a] = f[w, old]
+    for w, a in ti.ndrange(loop_end(nw, S.max_walls), loop_end(n_before_sort, H.capacity)):
+        if w < nw and a < n_before_sort:
+            for f, tmp in ti.static(zip(H.sorted_fields, H.scratch_fields)):
+                f[w, a] = tmp[w, a]
 
 
 @ti.kernel
@@ -190,25 +194,27 @@ def mark_far_walls(P: ti.template(), S: ti.template(), H: ti.template(), G: ti.t
     unless a particle jumped by more than a skin in one step).
     """
     nw = ti.min(S.n_walls[None], FAR_BITS)
-    for i in range(P.n_live[None]):
-        xi = P.x[parity, i]
-        reach = P.radius[i] + G.skin[None]
-        far = 0
-        for w in range(nw):
-            b = S.wall_body[w]
-            if S.wall_kind[w] == PLANE and S.body_kind[b] == FIXED:
-                distance = (xi - S.plane_point[w] - S.displacement[b]).dot(S.plane_normal[w])
-                if distance > reach:
-                    far |= 1 << w
-                if distance > reach and (H.delta_prev[w, i] != 0.0 or H.force[w, i].any()):
-                    # (a history is nonzero only while in contact: reading two values, not writing six)
-                    H.force[w, i] = ti.Vector([0.0, 0.0, 0.0])
-                    H.xi[w, i] = ti.Vector([0.0, 0.0, 0.0])
-                    H.tangential_force[w, i] = ti.Vector([0.0, 0.0, 0.0])
-                    H.delta_prev[w, i] = 0.0
-                    H.normal_force_prev[w, i] = 0.0
-                    H.work[w, i] = 0.0
-        H.far[i] = far
+    n = P.n_live[None]
+    for i in range(loop_end(n, P.capacity)):
+        if i < n:
+            xi = P.x[parity, i]
+            reach = P.radius[i] + G.skin[None]
+            far = 0
+            for w in range(nw):
+                b = S.wall_body[w]
+                if S.wall_kind[w] == PLANE and S.body_kind[b] == FIXED:
+                    distance = (xi - S.plane_point[w] - S.displacement[b]).dot(S.plane_normal[w])
+                    if distance > reach:
+                        far |= 1 << w
+                    if distance > reach and (H.delta_prev[w, i] != 0.0 or H.force[w, i].any()):
+                        # (a history is nonzero only while in contact: reading two values, not writing six)
+                        H.force[w, i] = ti.Vector([0.0, 0.0, 0.0])
+                        H.xi[w, i] = ti.Vector([0.0, 0.0, 0.0])
+                        H.tangential_force[w, i] = ti.Vector([0.0, 0.0, 0.0])
+                        H.delta_prev[w, i] = 0.0
+                        H.normal_force_prev[w, i] = 0.0
+                        H.work[w, i] = 0.0
+            H.far[i] = far
 
 
 @ti.kernel

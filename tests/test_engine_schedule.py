@@ -1,4 +1,5 @@
-"""The balanced visiting order of the step's particle loop (kernels/schedule.py) is a permutation."""
+"""The visiting order of the step's particle loop (kernels/schedule.py) is a permutation: balanced on
+the CPU, slot order up to a constant end (the container's capacity) on GPU backends."""
 
 import numpy as np
 import pytest
@@ -10,22 +11,25 @@ pytestmark = pytest.mark.taichi
 def test_slot_order_visits_every_slot_once(ti_arch, n):
     import taichi as ti
 
-    from breakdem.kernels.schedule import iteration_count, slot_of_iteration
+    from breakdem.kernels.schedule import constant_end, iteration_count, slot_of_iteration
 
-    visited = ti.field(ti.i32, 100032)
+    capacity = 100032
+    visited = ti.field(ti.i32, capacity)
 
     @ti.kernel
     def fill(n: ti.i32) -> ti.i32:
-        for k in range(iteration_count(n)):
-            visited[k] = slot_of_iteration(k, n)
-        return iteration_count(n)
+        for k in range(iteration_count(n, capacity)):
+            visited[k] = slot_of_iteration(k, n, capacity)
+        return iteration_count(n, capacity)
 
     count = fill(n)
-    assert n <= count <= n + 32
+    balanced = not constant_end(capacity)
+    assert balanced == (ti_arch == "cpu")
+    assert n <= count <= (n + 32 if balanced else capacity)
     slots = visited.to_numpy()[:count]
     assert len(np.unique(slots)) == count               # no slot twice
     np.testing.assert_array_equal(np.sort(slots[slots < n]), np.arange(n))   # every slot once
-    if n >= 64:
+    if balanced and n >= 64:
         # a contiguous half of the iterations covers all four quarters of the slots alike
         first_half = slots[: count // 2]
         quarters = np.bincount(np.minimum(first_half[first_half < n] * 4 // n, 3), minlength=4)
