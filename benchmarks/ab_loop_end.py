@@ -52,8 +52,9 @@ def build(arch, particles):
 
 
 def worker(args):
-    from breakdem.engine import backend
     from breakdem.kernels import schedule
+
+    from breakdem.engine import backend
 
     if args.variant == "runtime":
         schedule.MAX_CONSTANT_END = 0

@@ -4,9 +4,7 @@
 # (marker `taichi`) again on Vulkan (Mesa's software driver in CI: the GPU
 # code path).  Each pass runs its tests in one pytest process per core
 # (pytest-xdist; BREAKDEM_TEST_WORKERS to change: a number, or 0 for one
-# process).  On Vulkan, tests/conftest.py resets Taichi after every Taichi
-# test, so that one process never holds more than one test's field trees
-# (Taichi 1.7.4 on lavapipe aborts after many).
+# process).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 workers="${BREAKDEM_TEST_WORKERS:-auto}"

@@ -7,7 +7,6 @@ on the backend named by the environment variable ``BREAKDEM_TEST_ARCH``
 ``BREAKDEM_TEST_PRECISION`` says otherwise.
 """
 
-import gc
 import os
 
 import pytest
@@ -21,12 +20,3 @@ def ti_arch():
     precision = os.environ.get("BREAKDEM_TEST_PRECISION", "f64")
     backend.init(arch, precision)
     return arch
-
-
-@pytest.fixture(autouse=True)
-def _fresh_taichi_between_gpu_tests(request):
-    """On a GPU backend, free every field tree after a Taichi test (see ``backend.restart``)."""
-    yield
-    if "ti_arch" in request.fixturenames and os.environ.get("BREAKDEM_TEST_ARCH", "cpu") != "cpu":
-        gc.collect()   # simulations of the test give their containers back first
-        backend.restart()

@@ -10,8 +10,11 @@ pytestmark = pytest.mark.taichi
 @pytest.mark.parametrize("n", [0, 1, 5, 31, 32, 33, 1000, 64000, 99999])
 def test_slot_order_visits_every_slot_once(ti_arch, n):
     import taichi as ti
-
-    from breakdem.kernels.schedule import constant_end, iteration_count, slot_of_iteration
+    from breakdem.kernels.schedule import (
+        constant_end,
+        iteration_count,
+        slot_of_iteration,
+    )
 
     capacity = 100032
     visited = ti.field(ti.i32, capacity)

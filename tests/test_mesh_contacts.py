@@ -82,8 +82,9 @@ def test_read_out_of_mesh_and_sphere_walls(ti_arch):
 
     from breakdem.kernels.field_group import FieldGroup, real_type
 
-    class Particles:  # the fields of the engine's ParticleState that slot_geometry reads
+    class Particles:  # the fields (and capacity) of the engine's ParticleState that slot_geometry reads
         def __init__(self, x, r):
+            self.capacity = len(r)
             g = self.group = FieldGroup()
             g.vector(self, "x", real_type(), (2, len(r)))
             g.scalar(self, "radius", real_type(), len(r))
@@ -91,9 +92,10 @@ def test_read_out_of_mesh_and_sphere_walls(ti_arch):
             self.x.from_numpy(np.stack([x, x]))
             self.radius.from_numpy(r)
 
-    class Walls:  # the fields of the engine's WallSet that slot_geometry reads
+    class Walls:  # the fields (and capacity) of the engine's WallSet that slot_geometry reads
         def __init__(self, kinds, bodies, displacement):
             n = len(kinds)
+            self.max_walls = n
             g = self.group = FieldGroup()
             g.scalar(self, "n_walls", ti.i32, ())
             g.scalar(self, "wall_kind", ti.i32, n)

@@ -68,21 +68,6 @@ def init(arch: str = "cpu", precision: str = "f64", *, debug: bool = False):
     return ti
 
 
-def restart():
-    """Reset Taichi and initialise it again with the same backend and precision.
-
-    Every field and compiled kernel is freed (the pooled engine containers
-    too).  The Vulkan test pass calls it between tests: Taichi 1.7.4 on
-    lavapipe aborts once one process holds many field trees.
-    """
-    global _current
-    key = _current
-    _reset_taichi()
-    _current = None
-    if key is not None:
-        init(*key)
-
-
 _on_reset = []   # callables that forget what a Taichi reset frees (see on_reset)
 
 
