@@ -48,48 +48,60 @@ class WallSet:
         g.scalar(self, "body_mass", real, B)
         g.vector(self, "body_free_axes", real, B)
         g.vector(self, "displacement", real, B)
-        g.vector(self, "velocity", real, B)        # full step
-        g.vector(self, "velocity_half", real, B)   # half step: what the contacts see
-        g.vector(self, "force", real, B)           # sum of the contact forces on the body [N]
+        g.vector(self, "velocity", real, B)  # full step
+        g.vector(self, "velocity_half", real, B)  # half step: what the contacts see
+        g.vector(self, "force", real, B)  # sum of the contact forces on the body [N]
         g.scalar(self, "n_walls", ti.i32, ())
         g.scalar(self, "n_bodies", ti.i32, ())
         g.finalize()
 
-    names = ("wall_kind", "wall_body", "wall_material", "plane_point", "plane_normal", "body_kind",
-             "body_mass", "body_free_axes", "displacement", "velocity", "velocity_half", "force")
+    names = (
+        "wall_kind",
+        "wall_body",
+        "wall_material",
+        "plane_point",
+        "plane_normal",
+        "body_kind",
+        "body_mass",
+        "body_free_axes",
+        "displacement",
+        "velocity",
+        "velocity_half",
+        "force",
+    )
 
 
 @ti.func
-def body_acceleration(S: ti.template(), C: ti.template(), b):
+def body_acceleration(walls: ti.template(), control: ti.template(), b):
     """a = (F/M + g) on the free axes of a rigid body [m/s²]."""
-    return (S.force[b] / S.body_mass[b] + C.gravity[None]) * S.body_free_axes[b]
+    return (walls.force[b] / walls.body_mass[b] + control.gravity[None]) * walls.body_free_axes[b]
 
 
 @ti.func
-def advance_bodies_to_half_step(S: ti.template(), C: ti.template(), enabled):
+def advance_bodies_to_half_step(walls: ti.template(), control: ti.template(), enabled):
     """Kick (half step) and drift every moving body, if ``enabled`` (serial: a handful of bodies)."""
-    dt = C.dt[None]
+    dt = control.dt[None]
     ti.loop_config(serialize=True)
-    for b in range(S.n_bodies[None] * enabled):
-        if S.body_kind[b] == RIGID:
-            S.velocity_half[b] = S.velocity[b] + 0.5 * dt * body_acceleration(S, C, b)
+    for b in range(walls.n_bodies[None] * enabled):
+        if walls.body_kind[b] == RIGID:
+            walls.velocity_half[b] = walls.velocity[b] + 0.5 * dt * body_acceleration(walls, control, b)
         else:
-            S.velocity_half[b] = S.velocity[b]
-        if S.body_kind[b] != FIXED:
-            S.displacement[b] += dt * S.velocity_half[b]
+            walls.velocity_half[b] = walls.velocity[b]
+        if walls.body_kind[b] != FIXED:
+            walls.displacement[b] += dt * walls.velocity_half[b]
 
 
 @ti.func
-def finish_bodies_kick(S: ti.template(), C: ti.template(), enabled):
+def finish_bodies_kick(walls: ti.template(), control: ti.template(), enabled):
     """Second half kick of the rigid bodies with the new contact forces, if ``enabled``."""
-    dt = C.dt[None]
+    dt = control.dt[None]
     ti.loop_config(serialize=True)
-    for b in range(S.n_bodies[None] * enabled):
-        if S.body_kind[b] == RIGID:
-            S.velocity[b] = S.velocity_half[b] + 0.5 * dt * body_acceleration(S, C, b)
+    for b in range(walls.n_bodies[None] * enabled):
+        if walls.body_kind[b] == RIGID:
+            walls.velocity[b] = walls.velocity_half[b] + 0.5 * dt * body_acceleration(walls, control, b)
 
 
 @ti.kernel
-def set_half_step_velocities_of_bodies(S: ti.template()):
-    for b in range(S.n_bodies[None]):
-        S.velocity_half[b] = S.velocity[b]
+def set_half_step_velocities_of_bodies(walls: ti.template()):
+    for b in range(walls.n_bodies[None]):
+        walls.velocity_half[b] = walls.velocity[b]

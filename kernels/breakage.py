@@ -25,7 +25,7 @@ surface loss) is :func:`advance_event`.  It runs
   ``damage`` and ``normal_work_loading``, which no other particle reads in
   that loop.  What must not happen there is left to the host: a particle to
   replace, or a pending surface loss now due (a mass/radius change, read by
-  the other particles of the same loop), raises ``B.action``; the host then
+  the other particles of the same loop), raises ``breakage_state.action``; the host then
   stops the step loop at that step and calls :func:`settle_actions`
   (surface losses, the broken list) and replaces the broken;
 - in :func:`evaluate_breakage`, a whole check launched by the host
@@ -43,8 +43,8 @@ from .field_group import FieldGroup, real_type
 from .schedule import loop_end
 
 MAX_BREAKAGE_MATERIALS = 32
-DAMAGE_MAX_ITERATIONS = 60   # = breakdem.model.damage.DAMAGE_MAX_ITERATIONS
-DAMAGE_TOLERANCE = 1e-13     # = breakdem.model.damage.DAMAGE_TOLERANCE (f64)
+DAMAGE_MAX_ITERATIONS = 60  # = breakdem.model.damage.DAMAGE_MAX_ITERATIONS
+DAMAGE_TOLERANCE = 1e-13  # = breakdem.model.damage.DAMAGE_TOLERANCE (f64)
 
 # what evaluate_breakage decided for a particle (per id, read by the host)
 NO_EVENT, IN_EVENT = 0, 1
@@ -60,12 +60,24 @@ class BreakageParameters:
         g = self.group = FieldGroup()
         m = MAX_BREAKAGE_MATERIALS
         g.scalar(self, "breakable", ti.i32, m)
-        for name in ("density", "E_inf", "d0", "phi", "test_energy_share", "sigma", "Emax_over_E50", "gamma", "A",
-                     "b_prime", "k", "kappa"):
+        for name in (
+            "density",
+            "E_inf",
+            "d0",
+            "phi",
+            "test_energy_share",
+            "sigma",
+            "Emax_over_E50",
+            "gamma",
+            "A",
+            "b_prime",
+            "k",
+            "kappa",
+        ):
             g.scalar(self, name, real, m)
         g.scalar(self, "seed", ti.u32, ())
-        g.scalar(self, "min_event_energy", real, ())   # J/kg: events below are not evaluated
-        g.scalar(self, "end_fraction", real, ())       # event ends when ΣF_n ≤ end_fraction · peak
+        g.scalar(self, "min_event_energy", real, ())  # J/kg: events below are not evaluated
+        g.scalar(self, "end_fraction", real, ())  # event ends when ΣF_n ≤ end_fraction · peak
         g.scalar(self, "replace_at", ti.i32, ())
         g.scalar(self, "damage_tolerance", real, ())
         g.finalize()
@@ -94,8 +106,13 @@ class BreakageState:
         cap = self.id_capacity
         for name in ("in_event", "will_break", "event_count", "material_of_id"):
             g.scalar(self, name, ti.i32, cap)
-        for name in ("peak_force", "work_at_last_check", "surface_mass_lost", "last_event_energy",
-                     "last_event_fracture_energy"):
+        for name in (
+            "peak_force",
+            "work_at_last_check",
+            "surface_mass_lost",
+            "last_event_energy",
+            "last_event_fracture_energy",
+        ):
             g.scalar(self, name, real, cap)
         g.scalar(self, "n_broken", ti.i32, ())
         g.scalar(self, "broken_slot", ti.i32, cap)
@@ -103,13 +120,22 @@ class BreakageState:
             g.scalar(self, name, real, cap)
         g.scalar(self, "id_overflow", ti.i32, ())
         # set by advance_event, read by settle_actions (never copied: cleared at every hand-over)
-        g.scalar(self, "replace_now", ti.i32, cap)       # 1: replace this id at this check
-        g.scalar(self, "replace_energy", real, cap)      # its eEk then [J/kg]
-        g.scalar(self, "action", ti.i32, ())             # 1: the host must call settle_actions
+        g.scalar(self, "replace_now", ti.i32, cap)  # 1: replace this id at this check
+        g.scalar(self, "replace_energy", real, cap)  # its eEk then [J/kg]
+        g.scalar(self, "action", ti.i32, ())  # 1: the host must call settle_actions
         g.finalize()
 
-    names = ("in_event", "will_break", "event_count", "material_of_id", "peak_force", "work_at_last_check",
-             "surface_mass_lost", "last_event_energy", "last_event_fracture_energy")
+    names = (
+        "in_event",
+        "will_break",
+        "event_count",
+        "material_of_id",
+        "peak_force",
+        "work_at_last_check",
+        "surface_mass_lost",
+        "last_event_energy",
+        "last_event_fracture_energy",
+    )
 
 
 # ---------------------------------------------------------------------------
@@ -188,13 +214,13 @@ def counter_uniform(seed, particle_id, counter):
 @ti.func
 def standard_normal_quantile(p):
     """z with Φ(z) = p, 0 < p < 1: Acklam's algorithm (relative error < 1.15e-9)."""
-    a0, a1, a2 = -3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02
-    a3, a4, a5 = 1.383577518672690e+02, -3.066479806614716e+01, 2.506628277459239e+00
-    b0, b1, b2 = -5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02
-    b3, b4 = 6.680131188771972e+01, -1.328068155288572e+01
-    c0, c1, c2 = -7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00
-    c3, c4, c5 = -2.549732539343734e+00, 4.374664141464968e+00, 2.938163982698783e+00
-    d0, d1, d2, d3 = 7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00, 3.754408661907416e+00
+    a0, a1, a2 = -3.969683028665376e01, 2.209460984245205e02, -2.759285104469687e02
+    a3, a4, a5 = 1.383577518672690e02, -3.066479806614716e01, 2.506628277459239e00
+    b0, b1, b2 = -5.447609879822406e01, 1.615858368580409e02, -1.556989798598866e02
+    b3, b4 = 6.680131188771972e01, -1.328068155288572e01
+    c0, c1, c2 = -7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e00
+    c3, c4, c5 = -2.549732539343734e00, 4.374664141464968e00, 2.938163982698783e00
+    d0, d1, d2, d3 = 7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e00, 3.754408661907416e00
     p_low = 0.02425
     z = 0.0
     if p < p_low:
@@ -203,8 +229,11 @@ def standard_normal_quantile(p):
     elif p <= 1.0 - p_low:
         q = p - 0.5
         r = q * q
-        z = (((((a0 * r + a1) * r + a2) * r + a3) * r + a4) * r + a5) * q / \
-            (((((b0 * r + b1) * r + b2) * r + b3) * r + b4) * r + 1.0)
+        z = (
+            (((((a0 * r + a1) * r + a2) * r + a3) * r + a4) * r + a5)
+            * q
+            / (((((b0 * r + b1) * r + b2) * r + b3) * r + b4) * r + 1.0)
+        )
     else:
         q = ti.sqrt(-2.0 * log_(1.0 - p))
         z = -(((((c0 * q + c1) * q + c2) * q + c3) * q + c4) * q + c5) / ((((d0 * q + d1) * q + d2) * q + d3) * q + 1.0)
@@ -300,67 +329,89 @@ def surface_mass_loss(size, absorbed_specific_energy, kappa):
 # kernels
 # ---------------------------------------------------------------------------
 @ti.func
-def total_normal_force(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.template(),
-                       H: ti.template(), i):
+def total_normal_force(
+    particles: ti.template(),
+    grid: ti.template(),
+    pair_list: ti.template(),
+    walls: ti.template(),
+    wall_history: ti.template(),
+    i,
+):
     """Σ max(F_n, 0) over particle i's contacts of the last step [N] (pairs and walls)."""
     total = 0.0
-    for s in range(G.row_start[i], G.row_start[i + 1]):
-        if L.delta_prev[s] > 0.0:
-            total += ti.max(L.normal_force_prev[s], 0.0)
-    for w in range(S.n_walls[None]):
-        if H.delta_prev[w, i] > 0.0:
-            total += ti.max(H.normal_force_prev[w, i], 0.0)
+    for s in range(grid.row_start[i], grid.row_start[i + 1]):
+        if pair_list.delta_prev[s] > 0.0:
+            total += ti.max(pair_list.normal_force_prev[s], 0.0)
+    for w in range(walls.n_walls[None]):
+        if wall_history.delta_prev[w, i] > 0.0:
+            total += ti.max(wall_history.normal_force_prev[w, i], 0.0)
     return total
 
 
 @ti.func
-def particle_size(P: ti.template(), M: ti.template(), i, m):
+def particle_size(particles: ti.template(), breakage_parameters: ti.template(), i, m):
     """Mass-equivalent diameter [m]: 2 r to rounding (radius and mass change together, Eq. 15
     included); from the mass so that the size the model sees follows the mass exactly."""
-    return pow_(6.0 * P.mass[i] / (3.141592653589793 * M.density[m]), 1.0 / 3.0)
+    return pow_(6.0 * particles.mass[i] / (3.141592653589793 * breakage_parameters.density[m]), 1.0 / 3.0)
 
 
 @ti.func
-def assign_fracture_energy(P: ti.template(), M: ti.template(), B: ti.template(), i, m):
+def assign_fracture_energy(
+    particles: ti.template(), breakage_parameters: ti.template(), breakage_state: ti.template(), i, m
+):
     """Record i's material by id; sample its fracture energy (Eqs. 7-10) if it has none yet."""
-    pid = P.id[i]
-    B.material_of_id[pid] = m
-    if P.fracture_energy[i] <= 0.0:
-        u = counter_uniform(M.seed[None], pid, 0)
-        e50 = median_fracture_energy(particle_size(P, M, i, m), M.E_inf[m], M.d0[m], M.phi[m],
-                                     M.test_energy_share[m])
-        P.fracture_energy[i] = fracture_energy_inverse_cdf(u, e50, M.sigma[m], M.Emax_over_E50[m])
+    pid = particles.id[i]
+    breakage_state.material_of_id[pid] = m
+    if particles.fracture_energy[i] <= 0.0:
+        u = counter_uniform(breakage_parameters.seed[None], pid, 0)
+        e50 = median_fracture_energy(
+            particle_size(particles, breakage_parameters, i, m),
+            breakage_parameters.E_inf[m],
+            breakage_parameters.d0[m],
+            breakage_parameters.phi[m],
+            breakage_parameters.test_energy_share[m],
+        )
+        particles.fracture_energy[i] = fracture_energy_inverse_cdf(
+            u, e50, breakage_parameters.sigma[m], breakage_parameters.Emax_over_E50[m]
+        )
 
 
 @ti.func
-def surface_loss_due(P: ti.template(), B: ti.template(), i, pid, work, force):
+def surface_loss_due(particles: ti.template(), breakage_state: ti.template(), i, pid, work, force):
     """1 if particle i's (id ``pid``) pending Eq. 15 loss is to be applied now: no open event, no loading work
     ``work`` [J], and no contact carrying load (ΣF_n ``force`` [N] = 0: a smaller radius inside a
     loaded contact would delete its stored elastic energy and leave the last, stale, contact
     force acting for half a step)."""
     due = 0
-    if P.pending_surface_loss[i] > 0.0 and B.in_event[pid] == NO_EVENT and work == 0.0 and force == 0.0:
+    if (
+        particles.pending_surface_loss[i] > 0.0
+        and breakage_state.in_event[pid] == NO_EVENT
+        and work == 0.0
+        and force == 0.0
+    ):
         due = 1
     return due
 
 
 @ti.func
-def apply_surface_loss(P: ti.template(), B: ti.template(), i, pid):
+def apply_surface_loss(particles: ti.template(), breakage_state: ti.template(), i, pid):
     """Eq. 15: m ← m (1 − ξ), r ← r (1 − ξ)^(1/3), I ← 0.4 m r²; the lost mass kept per id."""
-    xi = P.pending_surface_loss[i]
-    mass = P.mass[i]
+    xi = particles.pending_surface_loss[i]
+    mass = particles.mass[i]
     new_mass = mass * (1.0 - xi)
-    radius = P.radius[i] * pow_(1.0 - xi, 1.0 / 3.0)
-    B.surface_mass_lost[pid] += mass - new_mass
-    P.mass[i] = new_mass
-    P.radius[i] = radius
+    radius = particles.radius[i] * pow_(1.0 - xi, 1.0 / 3.0)
+    breakage_state.surface_mass_lost[pid] += mass - new_mass
+    particles.mass[i] = new_mass
+    particles.radius[i] = radius
     # I = 0.4 m r² with m × (1 − ξ) and r² × (1 − ξ)^(2/3)
-    P.inertia[i] = P.inertia[i] * (1.0 - xi) * pow_(1.0 - xi, 2.0 / 3.0)
-    P.pending_surface_loss[i] = 0.0
+    particles.inertia[i] = particles.inertia[i] * (1.0 - xi) * pow_(1.0 - xi, 2.0 / 3.0)
+    particles.pending_surface_loss[i] = 0.0
 
 
 @ti.func
-def advance_event(P: ti.template(), M: ti.template(), B: ti.template(), i, pid, m, work, force):
+def advance_event(
+    particles: ti.template(), breakage_parameters: ti.template(), breakage_state: ti.template(), i, pid, m, work, force
+):
     """One check of particle i's stressing event, loading work ``work`` [J] so far, ΣF_n ``force`` [N]
     (Σ max(F_n, 0) over its contacts of the last step, pairs and walls).
 
@@ -372,49 +423,55 @@ def advance_event(P: ti.template(), M: ti.template(), B: ti.template(), i, pid, 
     i's fracture_energy, damage and normal_work_loading.
     """
     replace = 0
-    if B.in_event[pid] == NO_EVENT and work > 0.0:
-        B.in_event[pid] = IN_EVENT
-        B.peak_force[pid] = 0.0
-        B.work_at_last_check[pid] = 0.0
-        B.will_break[pid] = 0
-    if B.in_event[pid] == IN_EVENT:
-        B.peak_force[pid] = ti.max(B.peak_force[pid], force)
-        energy = work / P.mass[i]                    # eEk [J/kg] of the event so far
-        E = P.fracture_energy[i]
-        loading = work > B.work_at_last_check[pid]
-        B.work_at_last_check[pid] = work
+    if breakage_state.in_event[pid] == NO_EVENT and work > 0.0:
+        breakage_state.in_event[pid] = IN_EVENT
+        breakage_state.peak_force[pid] = 0.0
+        breakage_state.work_at_last_check[pid] = 0.0
+        breakage_state.will_break[pid] = 0
+    if breakage_state.in_event[pid] == IN_EVENT:
+        breakage_state.peak_force[pid] = ti.max(breakage_state.peak_force[pid], force)
+        energy = work / particles.mass[i]  # eEk [J/kg] of the event so far
+        E = particles.fracture_energy[i]
+        loading = work > breakage_state.work_at_last_check[pid]
+        breakage_state.work_at_last_check[pid] = work
         if energy >= E:
-            B.will_break[pid] = 1
-        ended = force <= M.end_fraction[None] * B.peak_force[pid]
-        if B.will_break[pid] == 1 and (M.replace_at[None] == REPLACE_AT_FRACTURE or not loading or ended):
+            breakage_state.will_break[pid] = 1
+        ended = force <= breakage_parameters.end_fraction[None] * breakage_state.peak_force[pid]
+        if breakage_state.will_break[pid] == 1 and (
+            breakage_parameters.replace_at[None] == REPLACE_AT_FRACTURE or not loading or ended
+        ):
             replace = 1
-            B.replace_now[pid] = 1
-            B.replace_energy[pid] = energy
-            B.in_event[pid] = NO_EVENT
+            breakage_state.replace_now[pid] = 1
+            breakage_state.replace_energy[pid] = energy
+            breakage_state.in_event[pid] = NO_EVENT
         elif ended:
-            if energy >= M.min_event_energy[None]:
-                B.last_event_energy[pid] = energy
-                B.last_event_fracture_energy[pid] = E
-                D = damage(energy / E, M.gamma[m], M.damage_tolerance[None])
+            if energy >= breakage_parameters.min_event_energy[None]:
+                breakage_state.last_event_energy[pid] = energy
+                breakage_state.last_event_fracture_energy[pid] = E
+                D = damage(energy / E, breakage_parameters.gamma[m], breakage_parameters.damage_tolerance[None])
                 # Eq. 11; kept > 0 (0 means "not assigned yet") should D round to 1
-                P.fracture_energy[i] = ti.max(E * (1.0 - D), E * 1e-30)
-                P.damage[i] = 1.0 - (1.0 - P.damage[i]) * (1.0 - D)  # accumulated
-                xi = surface_mass_loss(particle_size(P, M, i, m), energy, M.kappa[m])
-                q = P.pending_surface_loss[i]
-                P.pending_surface_loss[i] = 1.0 - (1.0 - q) * (1.0 - xi)
-                B.event_count[pid] += 1
-            P.normal_work_loading[i] = 0.0
-            B.in_event[pid] = NO_EVENT
+                particles.fracture_energy[i] = ti.max(E * (1.0 - D), E * 1e-30)
+                particles.damage[i] = 1.0 - (1.0 - particles.damage[i]) * (1.0 - D)  # accumulated
+                xi = surface_mass_loss(
+                    particle_size(particles, breakage_parameters, i, m), energy, breakage_parameters.kappa[m]
+                )
+                q = particles.pending_surface_loss[i]
+                particles.pending_surface_loss[i] = 1.0 - (1.0 - q) * (1.0 - xi)
+                breakage_state.event_count[pid] += 1
+            particles.normal_work_loading[i] = 0.0
+            breakage_state.in_event[pid] = NO_EVENT
     return replace
 
 
 @ti.func
-def check_in_step(P: ti.template(), M: ti.template(), B: ti.template(), i, work, force):
+def check_in_step(
+    particles: ti.template(), breakage_parameters: ti.template(), breakage_state: ti.template(), i, work, force
+):
     """The check of particle i inside the fused step, after its contacts of this step were evaluated
     (``work``: its ``normal_work_loading`` [J] now, ``force``: its ΣF_n [N] of this step, the terms
     of :func:`total_normal_force`, the pair part summed in the order of :mod:`pair_blocks`: the
     check compares it with 0 and with the event's own peak, both from this sum).  Replacement and a due surface loss are left to
-    the host (``B.action``); a particle without a fracture energy yet (not prepared) is skipped.
+    the host (``breakage_state.action``); a particle without a fracture energy yet (not prepared) is skipped.
 
     The same decisions as :func:`surface_loss_due` then :func:`advance_event`, ordered so that a
     particle doing no loading work reads only per-slot fields, in slot order (this runs for every
@@ -423,116 +480,152 @@ def check_in_step(P: ti.template(), M: ti.template(), B: ti.template(), i, work,
     :meth:`breakdem.engine.simulation.Simulation.reset_normal_work_loading`).  So with W = 0 no event is
     open or starts, and only a pending Eq. 15 loss can be due (ΣF_n = 0).
     """
-    m = P.material[i]
-    if M.breakable[m] == 1:
+    m = particles.material[i]
+    if breakage_parameters.breakable[m] == 1:
         if work > 0.0:  # an event open or starting; a surface loss is never due with W > 0
-            pid = P.id[i]
-            if pid < B.id_capacity and P.alive[i] == 1 and P.fracture_energy[i] > 0.0:
-                if advance_event(P, M, B, i, pid, m, work, force) == 1:
-                    B.action[None] = 1
-        elif force == 0.0 and P.pending_surface_loss[i] > 0.0:
-            pid = P.id[i]
-            if pid < B.id_capacity and P.alive[i] == 1 and P.fracture_energy[i] > 0.0:
-                if surface_loss_due(P, B, i, pid, work, force) == 1:
-                    B.action[None] = 1
+            pid = particles.id[i]
+            if pid < breakage_state.id_capacity and particles.alive[i] == 1 and particles.fracture_energy[i] > 0.0:
+                if advance_event(particles, breakage_parameters, breakage_state, i, pid, m, work, force) == 1:
+                    breakage_state.action[None] = 1
+        elif force == 0.0 and particles.pending_surface_loss[i] > 0.0:
+            pid = particles.id[i]
+            if pid < breakage_state.id_capacity and particles.alive[i] == 1 and particles.fracture_energy[i] > 0.0:
+                if surface_loss_due(particles, breakage_state, i, pid, work, force) == 1:
+                    breakage_state.action[None] = 1
 
 
 @ti.func
-def collect_broken(P: ti.template(), M: ti.template(), B: ti.template()):
+def collect_broken(particles: ti.template(), breakage_parameters: ti.template(), breakage_state: ti.template()):
     """The broken list (slot, eEk, E, t10) from ``replace_now`` (atomic counter: its own task)."""
-    n = P.n_live[None]
-    for i in range(loop_end(n, P.capacity)):
+    n = particles.n_live[None]
+    for i in range(loop_end(n, particles.capacity)):
         if i < n:
-            pid = P.id[i]
-            if pid < B.id_capacity and P.alive[i] == 1:
-                if B.replace_now[pid] == 1:
-                    m = P.material[i]
-                    energy = B.replace_energy[pid]
-                    E = P.fracture_energy[i]
-                    k = ti.atomic_add(B.n_broken[None], 1)
-                    B.broken_slot[k] = i
-                    B.broken_energy[k] = energy
-                    B.broken_fracture_energy[k] = E
-                    B.broken_t10[k] = t10_particle(energy, E, M.A[m], M.b_prime[m], M.k[m])
-                    B.replace_now[pid] = 0
+            pid = particles.id[i]
+            if pid < breakage_state.id_capacity and particles.alive[i] == 1:
+                if breakage_state.replace_now[pid] == 1:
+                    m = particles.material[i]
+                    energy = breakage_state.replace_energy[pid]
+                    E = particles.fracture_energy[i]
+                    k = ti.atomic_add(breakage_state.n_broken[None], 1)
+                    breakage_state.broken_slot[k] = i
+                    breakage_state.broken_energy[k] = energy
+                    breakage_state.broken_fracture_energy[k] = E
+                    breakage_state.broken_t10[k] = t10_particle(
+                        energy, E, breakage_parameters.A[m], breakage_parameters.b_prime[m], breakage_parameters.k[m]
+                    )
+                    breakage_state.replace_now[pid] = 0
 
 
 @ti.func
-def ids_fit(P: ti.template(), B: ti.template()):
-    B.id_overflow[None] = 0
-    n = P.n_live[None]
-    for i in range(loop_end(n, P.capacity)):
+def ids_fit(particles: ti.template(), breakage_state: ti.template()):
+    breakage_state.id_overflow[None] = 0
+    n = particles.n_live[None]
+    for i in range(loop_end(n, particles.capacity)):
         if i < n:
-            if P.id[i] >= B.id_capacity:
-                B.id_overflow[None] = 1
+            if particles.id[i] >= breakage_state.id_capacity:
+                breakage_state.id_overflow[None] = 1
 
 
 @ti.kernel
-def prepare_breakage(P: ti.template(), M: ti.template(), B: ti.template()) -> ti.i32:
+def prepare_breakage(
+    particles: ti.template(), breakage_parameters: ti.template(), breakage_state: ti.template()
+) -> ti.i32:
     """Fracture energies of particles without one and the material of every id (before stepping).
 
-    Returns 0, or −1 (and nothing changed) if an id is beyond ``B``'s capacity.
+    Returns 0, or −1 (and nothing changed) if an id is beyond ``breakage_state``'s capacity.
     """
-    ids_fit(P, B)
-    n = P.n_live[None]
-    for i in range(loop_end(n, P.capacity)):
+    ids_fit(particles, breakage_state)
+    n = particles.n_live[None]
+    for i in range(loop_end(n, particles.capacity)):
         if i < n:
-            m = P.material[i]
-            if B.id_overflow[None] == 0 and P.alive[i] == 1 and M.breakable[m] == 1:
-                assign_fracture_energy(P, M, B, i, m)
-    return -B.id_overflow[None]
+            m = particles.material[i]
+            if (
+                breakage_state.id_overflow[None] == 0
+                and particles.alive[i] == 1
+                and breakage_parameters.breakable[m] == 1
+            ):
+                assign_fracture_energy(particles, breakage_parameters, breakage_state, i, m)
+    return -breakage_state.id_overflow[None]
 
 
 @ti.kernel
-def settle_actions(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.template(),
-                   H: ti.template(), M: ti.template(), B: ti.template()) -> ti.i32:
+def settle_actions(
+    particles: ti.template(),
+    grid: ti.template(),
+    pair_list: ti.template(),
+    walls: ti.template(),
+    wall_history: ti.template(),
+    breakage_parameters: ti.template(),
+    breakage_state: ti.template(),
+) -> ti.i32:
     """What the step's check left to the host: the due surface losses (Eq. 15), then the broken
-    list.  Returns the number of broken particles listed; clears ``B.action``."""
-    n = P.n_live[None]
-    for i in range(loop_end(n, P.capacity)):
+    list.  Returns the number of broken particles listed; clears ``breakage_state.action``."""
+    n = particles.n_live[None]
+    for i in range(loop_end(n, particles.capacity)):
         if i < n:
-            m = P.material[i]
-            if M.breakable[m] == 1 and P.alive[i] == 1:
-                pid = P.id[i]
-                if pid < B.id_capacity:
-                    work = P.normal_work_loading[i]
-                    if surface_loss_due(P, B, i, pid, work, total_normal_force(P, G, L, S, H, i)) == 1:
-                        apply_surface_loss(P, B, i, pid)
-    collect_broken(P, M, B)
-    B.action[None] = 0
-    return B.n_broken[None]
+            m = particles.material[i]
+            if breakage_parameters.breakable[m] == 1 and particles.alive[i] == 1:
+                pid = particles.id[i]
+                if pid < breakage_state.id_capacity:
+                    work = particles.normal_work_loading[i]
+                    if (
+                        surface_loss_due(
+                            particles,
+                            breakage_state,
+                            i,
+                            pid,
+                            work,
+                            total_normal_force(particles, grid, pair_list, walls, wall_history, i),
+                        )
+                        == 1
+                    ):
+                        apply_surface_loss(particles, breakage_state, i, pid)
+    collect_broken(particles, breakage_parameters, breakage_state)
+    breakage_state.action[None] = 0
+    return breakage_state.n_broken[None]
 
 
 @ti.kernel
-def evaluate_breakage(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.template(),
-                      H: ti.template(), M: ti.template(), B: ti.template()) -> ti.i32:
+def evaluate_breakage(
+    particles: ti.template(),
+    grid: ti.template(),
+    pair_list: ti.template(),
+    walls: ti.template(),
+    wall_history: ti.template(),
+    breakage_parameters: ti.template(),
+    breakage_state: ti.template(),
+) -> ti.i32:
     """One whole check outside the step: fracture energies of new particles, stressing events,
     damage, surface loss; the broken list.
 
-    Inputs: particles ``P``, list ``G``/``L``, walls ``S``/``H``, parameters
-    ``M``.  Writes: ``P.fracture_energy`` (sampled where 0: Eqs. 7-10 with
-    the particle's diameter), ``P.damage``, ``P.mass``/``radius``/``inertia``
-    (Eq. 15), ``P.normal_work_loading`` (reset at each event end), the
-    per-id event state and the broken list of ``B``.  Returns the number of
+    Inputs: particles ``particles``, list ``grid``/``pair_list``, walls ``walls``/``wall_history``, parameters
+    ``breakage_parameters``.  Writes: ``particles.fracture_energy`` (sampled where 0: Eqs. 7-10 with
+    the particle's diameter), ``particles.damage``, ``particles.mass``/``radius``/``inertia``
+    (Eq. 15), ``particles.normal_work_loading`` (reset at each event end), the
+    per-id event state and the broken list of ``breakage_state``.  Returns the number of
     broken particles listed, or −1 (and nothing changed) if an id is beyond
-    ``B``'s capacity: the host grows it and calls again.
+    ``breakage_state``'s capacity: the host grows it and calls again.
     """
-    ids_fit(P, B)
-    n = P.n_live[None]
-    for i in range(loop_end(n, P.capacity)):
+    ids_fit(particles, breakage_state)
+    n = particles.n_live[None]
+    for i in range(loop_end(n, particles.capacity)):
         if i < n:
-            m = P.material[i]
-            if B.id_overflow[None] == 0 and P.alive[i] == 1 and M.breakable[m] == 1:
-                pid = P.id[i]
-                assign_fracture_energy(P, M, B, i, m)
-                work = P.normal_work_loading[i]
+            m = particles.material[i]
+            if (
+                breakage_state.id_overflow[None] == 0
+                and particles.alive[i] == 1
+                and breakage_parameters.breakable[m] == 1
+            ):
+                pid = particles.id[i]
+                assign_fracture_energy(particles, breakage_parameters, breakage_state, i, m)
+                work = particles.normal_work_loading[i]
                 # i changes only its own mass and radius here, and nothing else in this loop reads them
-                force = total_normal_force(P, G, L, S, H, i)
-                if surface_loss_due(P, B, i, pid, work, force) == 1:
-                    apply_surface_loss(P, B, i, pid)
-                advance_event(P, M, B, i, pid, m, work, force)
-    collect_broken(P, M, B)
-    result = B.n_broken[None]
-    if B.id_overflow[None] == 1:
+                force = total_normal_force(particles, grid, pair_list, walls, wall_history, i)
+                if surface_loss_due(particles, breakage_state, i, pid, work, force) == 1:
+                    apply_surface_loss(particles, breakage_state, i, pid)
+                advance_event(particles, breakage_parameters, breakage_state, i, pid, m, work, force)
+    collect_broken(particles, breakage_parameters, breakage_state)
+    result = breakage_state.n_broken[None]
+    if breakage_state.id_overflow[None] == 1:
         result = -1
     return result

@@ -42,8 +42,9 @@ def viscous_damping_coefficient(beta, stiffness, m_eff):
 
 
 @ti.func
-def tangential_force_with_history(history, tangential_velocity, normal, dt,
-                                  tangential_stiffness, tangential_damping, friction, normal_force):
+def tangential_force_with_history(
+    history, tangential_velocity, normal, dt, tangential_stiffness, tangential_damping, friction, normal_force
+):
     """Mindlin tangential force with an elastic history and a Coulomb limit.
 
     Arguments, in order: ``history`` ξ [m] (vec3, the accumulated tangential

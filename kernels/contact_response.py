@@ -6,18 +6,35 @@ Shared by particle–particle (:mod:`pair_contacts`) and particle–wall
 
 import taichi as ti
 
-from .contact_laws import (hertz_normal_force, hertz_normal_stiffness, mindlin_tangential_stiffness,
-                           rolling_resistance_torque, tangential_force_with_history,
-                           viscous_damping_coefficient)
+from .contact_laws import (
+    hertz_normal_force,
+    hertz_normal_stiffness,
+    mindlin_tangential_stiffness,
+    rolling_resistance_torque,
+    tangential_force_with_history,
+    viscous_damping_coefficient,
+)
 
 
 @ti.func
-def contact_response(T: ti.template(), C: ti.template(), material_i, material_j, R_eff, m_eff, overlap,
-                     normal, relative_velocity, spin_velocity, relative_angular_velocity, contact_radius_i,
-                     history):
+def contact_response(
+    contact_table: ti.template(),
+    control: ti.template(),
+    material_i,
+    material_j,
+    R_eff,
+    m_eff,
+    overlap,
+    normal,
+    relative_velocity,
+    spin_velocity,
+    relative_angular_velocity,
+    contact_radius_i,
+    history,
+):
     """Forces of one contact on body i.
 
-    Inputs: pair table ``T``, run control ``C`` (dt, force clip), the two
+    Inputs: pair table ``contact_table``, run control ``control`` (dt, force clip), the two
     material ids, R* [m], m* [kg], overlap δ > 0 [m], unit ``normal`` e_n
     from j to i, ``relative_velocity`` v_i − v_j [m/s], ``spin_velocity``
     e_n × (c_i ω_i + c_j ω_j) [m/s], ``relative_angular_velocity`` ω_i − ω_j
@@ -28,23 +45,32 @@ def contact_response(T: ti.template(), C: ti.template(), material_i, material_j,
     and its rolling-resistance part M_r [N m] (j's torque is
     −c_j e_n × F_t − M_r: :mod:`pair_contacts`).
     """
-    Y = T.youngs_modulus_eff[material_i, material_j]
-    G = T.shear_modulus_eff[material_i, material_j]
-    beta = T.damping_beta[material_i, material_j]
+    Y = contact_table.youngs_modulus_eff[material_i, material_j]
+    G = contact_table.shear_modulus_eff[material_i, material_j]
+    beta = contact_table.damping_beta[material_i, material_j]
     normal_velocity = relative_velocity.dot(normal)
     normal_stiffness = hertz_normal_stiffness(Y, R_eff, overlap)
-    normal_force = hertz_normal_force(Y, R_eff, overlap) \
+    normal_force = (
+        hertz_normal_force(Y, R_eff, overlap)
         - viscous_damping_coefficient(beta, normal_stiffness, m_eff) * normal_velocity
-    if C.clip_normal_force[None] == 1:
+    )
+    if control.clip_normal_force[None] == 1:
         normal_force = ti.max(normal_force, 0.0)
     tangential_stiffness = mindlin_tangential_stiffness(G, R_eff, overlap)
     tangential_velocity = relative_velocity - normal_velocity * normal + spin_velocity
     tangential_force, history_new = tangential_force_with_history(
-        history, tangential_velocity, normal, C.dt[None], tangential_stiffness,
+        history,
+        tangential_velocity,
+        normal,
+        control.dt[None],
+        tangential_stiffness,
         viscous_damping_coefficient(beta, tangential_stiffness, m_eff),
-        T.friction[material_i, material_j], normal_force)
-    rolling = rolling_resistance_torque(T.rolling_friction[material_i, material_j], R_eff, normal_force,
-                                        relative_angular_velocity)
+        contact_table.friction[material_i, material_j],
+        normal_force,
+    )
+    rolling = rolling_resistance_torque(
+        contact_table.rolling_friction[material_i, material_j], R_eff, normal_force, relative_angular_velocity
+    )
     torque = -contact_radius_i * normal.cross(tangential_force) + rolling
     return normal_force, tangential_force, history_new, torque, rolling
 

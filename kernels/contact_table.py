@@ -17,8 +17,14 @@ The tables are symmetric except ``energy_share`` (share[a,b] + share[b,a] = 1).
 
 from .field_group import FieldGroup, real_type
 
-PAIR_FIELDS = ("youngs_modulus_eff", "shear_modulus_eff", "damping_beta", "friction",
-               "rolling_friction", "energy_share")
+PAIR_FIELDS = (
+    "youngs_modulus_eff",
+    "shear_modulus_eff",
+    "damping_beta",
+    "friction",
+    "rolling_friction",
+    "energy_share",
+)
 
 
 class ContactTable:

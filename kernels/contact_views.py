@@ -22,8 +22,15 @@ from .schedule import loop_end
 
 
 @ti.kernel
-def pair_overlaps(P: ti.template(), G: ti.template(), L: ti.template(), parity: ti.i32, listed: ti.i32,
-                  overlap: ti.types.ndarray(), row: ti.types.ndarray()):
+def pair_overlaps(
+    particles: ti.template(),
+    grid: ti.template(),
+    pair_list: ti.template(),
+    parity: ti.i32,
+    listed: ti.i32,
+    overlap: ti.types.ndarray(),
+    row: ti.types.ndarray(),
+):
     """``overlap[s]`` = r_i + r_j − |x_i − x_j| [m] of every list slot s of the rows i < ``listed``
     whose partner j > i (each pair once), and 0 for the slots of pairs seen from j < i;
     ``row[s]`` = i, the particle whose row holds slot s.
@@ -31,24 +38,34 @@ def pair_overlaps(P: ti.template(), G: ti.template(), L: ti.template(), parity: 
     A pair is in contact where ``overlap[s] > 0`` (the geometric overlap; a
     sibling pair's δ0 is not subtracted here).
     """
-    for i in range(loop_end(listed, P.capacity)):
+    for i in range(loop_end(listed, particles.capacity)):
         if i < listed:
-            xi = P.x[parity, i]
-            ri = P.radius[i]
-            for s in range(G.row_start[i], G.row_start[i + 1]):
-                j = L.partner[s]
+            xi = particles.x[parity, i]
+            ri = particles.radius[i]
+            for s in range(grid.row_start[i], grid.row_start[i + 1]):
+                j = pair_list.partner[s]
                 value = 0.0
                 if i < j:
-                    value = ri + P.radius[j] - (xi - P.x[parity, j]).norm()
+                    value = ri + particles.radius[j] - (xi - particles.x[parity, j]).norm()
                 overlap[s] = value
                 row[s] = i
 
 
 @ti.kernel
-def gather_pair_slots(P: ti.template(), L: ti.template(), parity: ti.i32, slot: ti.types.ndarray(),
-                      row: ti.types.ndarray(), partner: ti.types.ndarray(), normal: ti.types.ndarray(),
-                      normal_force: ti.types.ndarray(), tangential_force: ti.types.ndarray(),
-                      work: ti.types.ndarray(), xi: ti.types.ndarray(), initial_overlap: ti.types.ndarray()):
+def gather_pair_slots(
+    particles: ti.template(),
+    pair_list: ti.template(),
+    parity: ti.i32,
+    slot: ti.types.ndarray(),
+    row: ti.types.ndarray(),
+    partner: ti.types.ndarray(),
+    normal: ti.types.ndarray(),
+    normal_force: ti.types.ndarray(),
+    tangential_force: ti.types.ndarray(),
+    work: ti.types.ndarray(),
+    xi: ti.types.ndarray(),
+    initial_overlap: ti.types.ndarray(),
+):
     """Copy the state of the list slots ``slot[k]`` (of row ``row[k]``) into the k-th output entries.
 
     ``partner`` (index j), ``normal`` (unit, from j to i; (k, 3)), ``normal_force`` [N]
@@ -56,50 +73,60 @@ def gather_pair_slots(P: ti.template(), L: ti.template(), parity: ti.i32, slot: 
     ``xi`` tangential history ξ [m] (k, 3), ``initial_overlap`` sibling δ0 [m].
     """
     count = slot.shape[0]
-    for k in range(loop_end(count, L.list_capacity)):
+    for k in range(loop_end(count, pair_list.list_capacity)):
         if k < count:
             s, i = slot[k], row[k]
-            j = L.partner[s]
-            d = P.x[parity, i] - P.x[parity, j]
+            j = pair_list.partner[s]
+            d = particles.x[parity, i] - particles.x[parity, j]
             n = d / d.norm()
             partner[k] = j
-            normal_force[k] = L.normal_force_prev[s]
-            work[k] = L.work[s]
-            initial_overlap[k] = L.initial_overlap[s]
+            normal_force[k] = pair_list.normal_force_prev[s]
+            work[k] = pair_list.work[s]
+            initial_overlap[k] = pair_list.initial_overlap[s]
             for c in ti.static(range(3)):
                 normal[k, c] = n[c]
-                tangential_force[k, c] = L.tangential_force[s][c]
-                xi[k, c] = L.xi[s][c]
+                tangential_force[k, c] = pair_list.tangential_force[s][c]
+                xi[k, c] = pair_list.xi[s][c]
 
 
 @ti.kernel
-def plane_overlaps(P: ti.template(), S: ti.template(), parity: ti.i32, n: ti.i32, overlap: ti.types.ndarray()):
+def plane_overlaps(
+    particles: ti.template(), walls: ti.template(), parity: ti.i32, n: ti.i32, overlap: ti.types.ndarray()
+):
     """``overlap[w, i]`` = r_i − d [m] where particle i's centre lies at distance d > 0 in front of
     plane w (as in :func:`wall_contacts.wall_contact_forces`), else 0; 0 for walls that are no plane."""
-    for i in range(loop_end(n, P.capacity)):
+    for i in range(loop_end(n, particles.capacity)):
         if i < n:
-            xi = P.x[parity, i]
-            for w in range(S.n_walls[None]):
+            xi = particles.x[parity, i]
+            for w in range(walls.n_walls[None]):
                 value = 0.0
-                if S.wall_kind[w] == PLANE:
-                    distance = (xi - S.plane_point[w] - S.displacement[S.wall_body[w]]).dot(S.plane_normal[w])
+                if walls.wall_kind[w] == PLANE:
+                    distance = (xi - walls.plane_point[w] - walls.displacement[walls.wall_body[w]]).dot(
+                        walls.plane_normal[w]
+                    )
                     if distance > 0.0:
-                        value = ti.max(P.radius[i] - distance, 0.0)
+                        value = ti.max(particles.radius[i] - distance, 0.0)
                 overlap[w, i] = value
 
 
 @ti.kernel
-def gather_wall_slots(H: ti.template(), wall: ti.types.ndarray(), particle: ti.types.ndarray(),
-                      normal_force: ti.types.ndarray(), tangential_force: ti.types.ndarray(),
-                      work: ti.types.ndarray(), xi: ti.types.ndarray()):
+def gather_wall_slots(
+    wall_history: ti.template(),
+    wall: ti.types.ndarray(),
+    particle: ti.types.ndarray(),
+    normal_force: ti.types.ndarray(),
+    tangential_force: ti.types.ndarray(),
+    work: ti.types.ndarray(),
+    xi: ti.types.ndarray(),
+):
     """Copy the history of the (wall ``wall[k]``, particle ``particle[k]``) contacts into the k-th
     output entries (the wall counterparts of :func:`gather_pair_slots`)."""
     count = wall.shape[0]
-    for k in range(loop_end(count, H.capacity * H.max_walls)):
+    for k in range(loop_end(count, wall_history.capacity * wall_history.max_walls)):
         if k < count:
             w, i = wall[k], particle[k]
-            normal_force[k] = H.normal_force_prev[w, i]
-            work[k] = H.work[w, i]
+            normal_force[k] = wall_history.normal_force_prev[w, i]
+            work[k] = wall_history.work[w, i]
             for c in ti.static(range(3)):
-                tangential_force[k, c] = H.tangential_force[w, i][c]
-                xi[k, c] = H.xi[w, i][c]
+                tangential_force[k, c] = wall_history.tangential_force[w, i][c]
+                xi[k, c] = wall_history.xi[w, i][c]

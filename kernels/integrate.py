@@ -24,66 +24,68 @@ from .schedule import loop_end
 
 
 @ti.func
-def kick_and_drift(P: ti.template(), C: ti.template(), i, parity, step):
+def kick_and_drift(particles: ti.template(), control: ti.template(), i, parity, step):
     """Half kick from the full-step velocity, then drift; writes parity 1 − ``parity``."""
-    kick_and_drift_from(P, C, i, parity, step, P.v[i], P.w[i], P.force[i], P.torque[i])
+    kick_and_drift_from(
+        particles, control, i, parity, step, particles.v[i], particles.w[i], particles.force[i], particles.torque[i]
+    )
 
 
 @ti.func
-def kick_and_drift_from(P: ti.template(), C: ti.template(), i, parity, step, v, w, force, torque):
+def kick_and_drift_from(particles: ti.template(), control: ti.template(), i, parity, step, v, w, force, torque):
     """:func:`kick_and_drift` with the full-step velocities ``v``, ``w`` and the contact ``force``,
     ``torque`` given (in registers: the fused step does not store them between its two kicks)."""
-    dt = C.dt[None]
-    vh = v + 0.5 * dt * (force / P.mass[i] + C.gravity[None])
-    wh = w + 0.5 * dt * torque / P.inertia[i]
-    x = P.x[parity, i] + dt * vh
+    dt = control.dt[None]
+    vh = v + 0.5 * dt * (force / particles.mass[i] + control.gravity[None])
+    wh = w + 0.5 * dt * torque / particles.inertia[i]
+    x = particles.x[parity, i] + dt * vh
     nxt = 1 - parity
-    P.vh[nxt, i] = vh
-    P.wh[nxt, i] = wh
-    P.x[nxt, i] = x
-    moved = x - P.x_build[i]
-    if moved.dot(moved) > C.half_skin_squared[None]:
-        C.rebuild_needed[None] = 1
+    particles.vh[nxt, i] = vh
+    particles.wh[nxt, i] = wh
+    particles.x[nxt, i] = x
+    moved = x - particles.x_build[i]
+    if moved.dot(moved) > control.half_skin_squared[None]:
+        control.rebuild_needed[None] = 1
     check = x.sum() + vh.sum() + wh.sum()
     if not (ti.abs(check) < 1e30):  # NaN or inf in position or velocity
-        record_event(C, P.nonfinite_step, i, step)
-    if C.use_domain[None] == 1:
-        if any(x < C.domain_lower[None]) or any(x > C.domain_upper[None]):
-            record_event(C, P.outside_step, i, step)
+        record_event(control, particles.nonfinite_step, i, step)
+    if control.use_domain[None] == 1:
+        if any(x < control.domain_lower[None]) or any(x > control.domain_upper[None]):
+            record_event(control, particles.outside_step, i, step)
 
 
 @ti.func
-def finished_velocities(P: ti.template(), C: ti.template(), i, parity, force, torque):
+def finished_velocities(particles: ti.template(), control: ti.template(), i, parity, force, torque):
     """Second half kick with the new ``force``, ``torque``: returns v(t+dt) = v_half + dt/2 a(t+dt) and ω(t+dt)."""
-    dt = C.dt[None]
-    v = P.vh[parity, i] + 0.5 * dt * (force / P.mass[i] + C.gravity[None])
-    w = P.wh[parity, i] + 0.5 * dt * torque / P.inertia[i]
+    dt = control.dt[None]
+    v = particles.vh[parity, i] + 0.5 * dt * (force / particles.mass[i] + control.gravity[None])
+    w = particles.wh[parity, i] + 0.5 * dt * torque / particles.inertia[i]
     return v, w
 
 
 @ti.func
-def finish_kick(P: ti.template(), C: ti.template(), i, parity):
+def finish_kick(particles: ti.template(), control: ti.template(), i, parity):
     """Second half kick with the stored force: v(t+dt) = v_half + dt/2 a(t+dt)."""
-    v, w = finished_velocities(P, C, i, parity, P.force[i], P.torque[i])
-    P.v[i] = v
-    P.w[i] = w
+    v, w = finished_velocities(particles, control, i, parity, particles.force[i], particles.torque[i])
+    particles.v[i] = v
+    particles.w[i] = w
 
 
 @ti.kernel
-def finish_kicks(P: ti.template(), C: ti.template(), parity: ti.i32):
+def finish_kicks(particles: ti.template(), control: ti.template(), parity: ti.i32):
     """:func:`finish_kick` of every particle: v, ω of the step whose forces were just stored (the host
     stops a run of fused steps after one whose check called it, see ``Simulation._advance``)."""
-    n = P.n_live[None]
-    for i in range(loop_end(n, P.capacity)):
+    n = particles.n_live[None]
+    for i in range(loop_end(n, particles.capacity)):
         if i < n:
-            finish_kick(P, C, i, parity)
+            finish_kick(particles, control, i, parity)
 
 
 @ti.kernel
-def set_half_step_velocities(P: ti.template(), parity: ti.i32):
+def set_half_step_velocities(particles: ti.template(), parity: ti.i32):
     """Before a force evaluation at a synchronised state: v_half := v (set-up)."""
-    n = P.n_live[None]
-    for i in range(loop_end(n, P.capacity)):
+    n = particles.n_live[None]
+    for i in range(loop_end(n, particles.capacity)):
         if i < n:
-            P.vh[parity, i] = P.v[i]
-            P.wh[parity, i] = P.w[i]
+            particles.vh[parity, i] = particles.v[i]
+            particles.wh[parity, i] = particles.w[i]

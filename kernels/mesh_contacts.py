@@ -38,7 +38,7 @@ from .field_group import FieldGroup, real_type
 from .schedule import loop_end
 from .triangle_contacts import TriangleMeshFields, even, padded
 
-MESH = 1    # wall kinds (``bodies.PLANE`` = 0)
+MESH = 1  # wall kinds (``bodies.PLANE`` = 0)
 SPHERE = 2
 MAX_GRID_CELLS = 1 << 21  # per mesh; the cell size grows to respect it
 
@@ -96,11 +96,19 @@ class MeshWalls:
         # Vulkan, Taichi 1.7.4, a tree whose i32 fields hold an odd number of elements
         # in all corrupts its f64 fields; see triangle_contacts.even)
         ns = nm = even(max(1, self.num_spheres, self.num_meshes))
-        host = dict(sphere_wall=np.full(ns, -1, np.int32), sphere_center=np.zeros((ns, 3)),
-                    sphere_radius=np.ones(ns), mesh_first_wall=np.full(nm, -1, np.int32),
-                    mesh_slots=np.zeros(nm, np.int32), grid_origin=np.zeros((nm, 3)), grid_cell=np.ones(nm),
-                    grid_dims=np.ones((nm, 3), np.int32), grid_base=np.zeros(nm, np.int32),
-                    cell_start=np.zeros(2, np.int32), cell_triangles=np.zeros(2, np.int32))
+        host = dict(
+            sphere_wall=np.full(ns, -1, np.int32),
+            sphere_center=np.zeros((ns, 3)),
+            sphere_radius=np.ones(ns),
+            mesh_first_wall=np.full(nm, -1, np.int32),
+            mesh_slots=np.zeros(nm, np.int32),
+            grid_origin=np.zeros((nm, 3)),
+            grid_cell=np.ones(nm),
+            grid_dims=np.ones((nm, 3), np.int32),
+            grid_base=np.zeros(nm, np.int32),
+            cell_start=np.zeros(2, np.int32),
+            cell_triangles=np.zeros(2, np.int32),
+        )
         for k, (wall, center, radius) in enumerate(self.spheres):
             host["sphere_wall"][k] = int(wall)
             host["sphere_center"][k] = np.asarray(center, dtype=float)
@@ -224,27 +232,34 @@ class MeshWalls:
 
 
 @ti.kernel
-def mesh_slot_geometry(M: ti.template(), P: ti.template(), S: ti.template(), parity: ti.i32, n: ti.i32,
-                       overlap: ti.types.ndarray(), normal: ti.types.ndarray()):
+def mesh_slot_geometry(
+    surfaces: ti.template(),
+    particles: ti.template(),
+    walls: ti.template(),
+    parity: ti.i32,
+    n: ti.i32,
+    overlap: ti.types.ndarray(),
+    normal: ti.types.ndarray(),
+):
     """Read-out: overlap [m] and unit normal of every (mesh-slot or sphere wall, particle) at ``parity``.
 
-    Inputs: surfaces ``M`` (:class:`MeshWalls`), the engine's particles ``P``
-    and walls ``S``, the parity slot and particle count ``n``; outputs
-    ``overlap`` (walls, n) and ``normal`` (walls, n, 3), of shape (``S.n_walls``, n)
+    Inputs: surfaces ``surfaces`` (:class:`MeshWalls`), the engine's particles ``particles``
+    and walls ``walls``, the parity slot and particle count ``n``; outputs
+    ``overlap`` (walls, n) and ``normal`` (walls, n, 3), of shape (``walls.n_walls``, n)
     at least; ``overlap`` is 0 where a wall is not a mesh slot or sphere.
     """
-    nw = S.n_walls[None]
-    for w, i in ti.ndrange(loop_end(nw, S.max_walls), loop_end(n, P.capacity)):
+    nw = walls.n_walls[None]
+    for w, i in ti.ndrange(loop_end(nw, walls.max_walls), loop_end(n, particles.capacity)):
         if w < nw and i < n:
             overlap[w, i] = 0.0
-            local = P.x[parity, i] - S.displacement[S.wall_body[w]]
+            local = particles.x[parity, i] - walls.displacement[walls.wall_body[w]]
             o = 0.0
             nv = ti.Vector([0.0, 0.0, 1.0])
-            if S.wall_kind[w] == MESH:
-                o, nv = M.slot_contact(w, local, P.radius[i])
-            elif S.wall_kind[w] == SPHERE:
-                o, nv, R_eff = M.sphere_contact(w, local, P.radius[i])
-            if S.wall_kind[w] == MESH or S.wall_kind[w] == SPHERE:
+            if walls.wall_kind[w] == MESH:
+                o, nv = surfaces.slot_contact(w, local, particles.radius[i])
+            elif walls.wall_kind[w] == SPHERE:
+                o, nv, R_eff = surfaces.sphere_contact(w, local, particles.radius[i])
+            if walls.wall_kind[w] == MESH or walls.wall_kind[w] == SPHERE:
                 overlap[w, i] = o
             # every element is written: a write-only ndarray is not copied to the device (Vulkan),
             # so an element left alone comes back holding whatever that device buffer held

@@ -10,15 +10,15 @@ fused step (:mod:`kernels.step`) runs the blocks in parallel and the rows of
 one block one after the other, in slot order.  A pair (i, j) is evaluated
 
 - **once** when i and j are in the same block: by the row of the smaller
-  slot, which adds the reaction to the partner's ``P.pair_reaction``; the
+  slot, which adds the reaction to the partner's ``particles.pair_reaction``; the
   partner's row comes later in the same serial block and starts from it;
 - **twice** otherwise, by both rows, each for itself, as in the full-list
   scheme.
 
-The slot roles (``L.role``) are set at every neighbour rebuild: ``OWNER``
+The slot roles (``pair_list.role``) are set at every neighbour rebuild: ``OWNER``
 evaluates and scatters, ``SKIP`` leaves the pair to its owner slot,
 ``BOTH`` evaluates for its own particle only.  Each row lists the slots it
-evaluates first (up to ``G.evaluated_end``), so a skipped slot costs the
+evaluates first (up to ``grid.evaluated_end``), so a skipped slot costs the
 step nothing.
 
 **No races, no atomics on floats, the same result for any thread count.**
@@ -26,7 +26,7 @@ A block writes reaction sums of its own slots only, and its rows run
 serially, so every sum is formed in one fixed order: the result depends on
 B (the grouping of the sums), not on the number of threads or on which
 thread runs a block.  Every particle reads its sum after all contributions
-(they come from earlier rows of its block).  The flag ``P.has_pair_reaction``
+(they come from earlier rows of its block).  The flag ``particles.has_pair_reaction``
 says whether a sum holds anything: the first contribution is written, later
 ones added, and the particle clears the flag when it reads the sum, so every
 flag is 0 between launches and a sum is never zeroed (the memory traffic of
@@ -56,8 +56,8 @@ import taichi as ti
 from .schedule import loop_end
 
 SKIP, OWNER, BOTH = 0, 1, 2
-ROLE_MASK = 3  # L.role & ROLE_MASK is the role; the bit above it:
-SIBLING_FLAG = 4  # the slot may hold a sibling δ0 (L.initial_overlap ≠ 0): set wherever one is written
+ROLE_MASK = 3  # pair_list.role & ROLE_MASK is the role; the bit above it:
+SIBLING_FLAG = 4  # the slot may hold a sibling δ0 (pair_list.initial_overlap ≠ 0): set wherever one is written
 #                   (carry-over, set_initial_overlaps, shield_current_overlaps, Simulation.load_state),
 #                   cleared by the rebuild; the step reads δ0 of flagged slots only (one array less
 #                   streamed per step: ordinary packings have none)
@@ -73,9 +73,9 @@ ITERATIONS_PER_WORKER = 512
 
 
 @ti.func
-def block_size(G: ti.template(), n):
+def block_size(grid: ti.template(), n):
     """B: slots per block for n live particles (1 when ``pair_blocks`` is 0)."""
-    blocks = G.pair_blocks[None]
+    blocks = grid.pair_blocks[None]
     size = 1
     if blocks > 0:
         size = ti.max(1, (n + blocks - 1) // blocks)
@@ -98,70 +98,70 @@ def pair_role(i, j, size):
 
 
 @ti.kernel
-def order_rows_by_role(P: ti.template(), G: ti.template(), L: ti.template()):
+def order_rows_by_role(particles: ti.template(), grid: ti.template(), pair_list: ti.template()):
     """After the list fill, before the history carry-over: the role of every slot, and in every row
     the partners i evaluates (``OWNER``, ``BOTH``) first, then the skipped ones, each group in find
-    order; ``G.evaluated_end[i]`` ends the first group (the step loops over it only: a skipped slot
-    costs no load and no unpredictable branch).  ``L.partner_id`` is the scratch (the carry-over
+    order; ``grid.evaluated_end[i]`` ends the first group (the step loops over it only: a skipped slot
+    costs no load and no unpredictable branch).  ``pair_list.partner_id`` is the scratch (the carry-over
     rewrites it from ``partner``)."""
-    n = P.n_live[None]
-    size = block_size(G, n)
-    G.pair_block_size[None] = size
-    for i in range(loop_end(n, P.capacity)):
+    n = particles.n_live[None]
+    size = block_size(grid, n)
+    grid.pair_block_size[None] = size
+    for i in range(loop_end(n, particles.capacity)):
         if i < n:
-            start = G.row_start[i]
-            end = G.row_start[i + 1]
+            start = grid.row_start[i]
+            end = grid.row_start[i + 1]
             k = start
             for s in range(start, end):
-                j = L.partner[s]
+                j = pair_list.partner[s]
                 role = pair_role(i, j, size)
                 if role != SKIP:
-                    L.partner_id[k] = j
-                    L.role[k] = role
+                    pair_list.partner_id[k] = j
+                    pair_list.role[k] = role
                     k += 1
-            G.evaluated_end[i] = k
+            grid.evaluated_end[i] = k
             for s in range(start, end):
-                j = L.partner[s]
+                j = pair_list.partner[s]
                 if pair_role(i, j, size) == SKIP:
-                    L.partner_id[k] = j
-                    L.role[k] = SKIP
+                    pair_list.partner_id[k] = j
+                    pair_list.role[k] = SKIP
                     k += 1
             for s in range(start, end):
-                L.partner[s] = L.partner_id[s]
+                pair_list.partner[s] = pair_list.partner_id[s]
 
 
 @ti.kernel
-def link_mirror_slots(P: ti.template(), G: ti.template(), L: ti.template()):
+def link_mirror_slots(particles: ti.template(), grid: ti.template(), pair_list: ti.template()):
     """After the carry-over: for every ``OWNER`` slot, the slot of the same pair in the partner's row
     (among that row's skipped slots); −1 elsewhere."""
-    n = P.n_live[None]
-    for i in range(loop_end(n, P.capacity)):
+    n = particles.n_live[None]
+    for i in range(loop_end(n, particles.capacity)):
         if i < n:
-            for s in range(G.row_start[i], G.evaluated_end[i]):
+            for s in range(grid.row_start[i], grid.evaluated_end[i]):
                 mirror = -1
-                if L.role[s] & ROLE_MASK == OWNER:
-                    j = L.partner[s]
-                    for t in range(G.evaluated_end[j], G.row_start[j + 1]):
-                        if L.partner[t] == i:
+                if pair_list.role[s] & ROLE_MASK == OWNER:
+                    j = pair_list.partner[s]
+                    for t in range(grid.evaluated_end[j], grid.row_start[j + 1]):
+                        if pair_list.partner[t] == i:
                             mirror = t
-                L.mirror[s] = mirror
-            for s in range(G.evaluated_end[i], G.row_start[i + 1]):
-                L.mirror[s] = -1
+                pair_list.mirror[s] = mirror
+            for s in range(grid.evaluated_end[i], grid.row_start[i + 1]):
+                pair_list.mirror[s] = -1
 
 
 @ti.kernel
-def mirror_pair_history(G: ti.template(), L: ti.template()):
+def mirror_pair_history(grid: ti.template(), pair_list: ti.template()):
     """Copy each owner slot's history into the skipped slot of the same pair (ξ, F_t negated: the
     partner's view), so that both slots agree outside the step."""
-    entries = G.row_start[G.built_n_live[None]]
-    for s in range(loop_end(entries, L.list_capacity)):
+    entries = grid.row_start[grid.built_n_live[None]]
+    for s in range(loop_end(entries, pair_list.list_capacity)):
         t = -1
         if s < entries:
-            t = L.mirror[s]
+            t = pair_list.mirror[s]
         if t >= 0:  # (an owner slot: link_mirror_slots)
-            L.xi[t] = -L.xi[s]
-            L.tangential_force[t] = -L.tangential_force[s]
-            L.delta_prev[t] = L.delta_prev[s]
-            L.normal_force_prev[t] = L.normal_force_prev[s]
-            L.work[t] = L.work[s]
-            L.initial_overlap[t] = L.initial_overlap[s]
+            pair_list.xi[t] = -pair_list.xi[s]
+            pair_list.tangential_force[t] = -pair_list.tangential_force[s]
+            pair_list.delta_prev[t] = pair_list.delta_prev[s]
+            pair_list.normal_force_prev[t] = pair_list.normal_force_prev[s]
+            pair_list.work[t] = pair_list.work[s]
+            pair_list.initial_overlap[t] = pair_list.initial_overlap[s]

@@ -27,10 +27,19 @@ from .field_group import FieldGroup, real_type
 
 # per-particle fields that follow a particle when the rebuild sorts slots
 # overlap/nonfinite/outside_step: first step of a stability event (NO_EVENT = none)
-INT_FIELDS = ("id", "material", "generation", "parent_id", "family", "level", "bucket", "overlap_step",
-              "nonfinite_step", "outside_step")
-REAL_FIELDS = ("radius", "mass", "inertia", "normal_work_loading", "fracture_energy", "damage",
-               "pending_surface_loss")
+INT_FIELDS = (
+    "id",
+    "material",
+    "generation",
+    "parent_id",
+    "family",
+    "level",
+    "bucket",
+    "overlap_step",
+    "nonfinite_step",
+    "outside_step",
+)
+REAL_FIELDS = ("radius", "mass", "inertia", "normal_work_loading", "fracture_energy", "damage", "pending_surface_loss")
 VECTOR_FIELDS = ("v", "w", "force", "torque")
 REACTION_SIZE = 9  # components of pair_reaction (kernels/pair_contacts.py)
 PARITY_FIELDS = ("x", "vh", "wh")
@@ -54,7 +63,7 @@ class ParticleState:
         for name in PARITY_FIELDS:
             g.vector(self, name, real, (2, cap))
         g.scalar(self, "alive", ti.i32, cap)
-        g.vector(self, "x_build", real, cap)      # position at the last rebuild
+        g.vector(self, "x_build", real, cap)  # position at the last rebuild
         g.scalar(self, "max_overlap_ratio", real, cap)  # largest δ / r_min over its contacts (last step)
         # reactions of the pairs another row evaluated in this step (kernels/pair_blocks.py): force [N],
         # torque [N m], max δ_eff/r_min, loading-work share [J], Σ max(F_n, 0) [N]; 0 between launches
@@ -67,15 +76,16 @@ class ParticleState:
             g.scalar(self, "scratch_" + name, real, cap)
         for name in VECTOR_FIELDS + PARITY_FIELDS:
             g.vector(self, "scratch_" + name, real, cap)
-        g.scalar(self, "old_slot", ti.i32, cap)   # slot before the last sort (carry-over of history)
+        g.scalar(self, "old_slot", ti.i32, cap)  # slot before the last sort (carry-over of history)
         g.scalar(self, "n_live", ti.i32, ())
         g.scalar(self, "next_id", ti.i32, ())
-        g.scalar(self, "overflow", ti.i32, ())     # set when an inserting kernel found no free slot
+        g.scalar(self, "overflow", ti.i32, ())  # set when an inserting kernel found no free slot
         g.finalize()
         self.initialise()
         # (field, scratch) pairs the rebuild sort permutes
-        self.sorted_pairs = tuple((getattr(self, n), getattr(self, "scratch_" + n))
-                                  for n in INT_FIELDS + REAL_FIELDS + VECTOR_FIELDS)
+        self.sorted_pairs = tuple(
+            (getattr(self, n), getattr(self, "scratch_" + n)) for n in INT_FIELDS + REAL_FIELDS + VECTOR_FIELDS
+        )
         self.sorted_parity_pairs = tuple((getattr(self, n), getattr(self, "scratch_" + n)) for n in PARITY_FIELDS)
 
     def initialise(self):
@@ -90,8 +100,8 @@ class ParticleState:
 
 
 @ti.func
-def allocate_particle_slot(P: ti.template()) -> ti.i32:
-    """Take a free slot for a new particle from a kernel; −1 (and ``P.overflow`` set) if full.
+def allocate_particle_slot(particles: ti.template()) -> ti.i32:
+    """Take a free slot for a new particle from a kernel; −1 (and ``particles.overflow`` set) if full.
 
     The caller writes every field of the slot (``alive`` = 1, a new id from
     :func:`allocate_particle_id`, radius, mass, ...) and the host then runs
@@ -99,15 +109,15 @@ def allocate_particle_slot(P: ti.template()) -> ti.i32:
     room beforehand with ``Simulation.reserve(count)``: an overflow is never
     silent (``Simulation.step`` raises and names the setting to raise).
     """
-    slot = ti.atomic_add(P.n_live[None], 1)
-    if slot >= P.capacity:
-        P.overflow[None] = 1
-        ti.atomic_sub(P.n_live[None], 1)
+    slot = ti.atomic_add(particles.n_live[None], 1)
+    if slot >= particles.capacity:
+        particles.overflow[None] = 1
+        ti.atomic_sub(particles.n_live[None], 1)
         slot = -1
     return slot
 
 
 @ti.func
-def allocate_particle_id(P: ti.template()) -> ti.i32:
+def allocate_particle_id(particles: ti.template()) -> ti.i32:
     """A new unique particle id (ids are never reused)."""
-    return ti.atomic_add(P.next_id[None], 1)
+    return ti.atomic_add(particles.next_id[None], 1)

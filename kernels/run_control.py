@@ -23,14 +23,14 @@ class RunControl:
         g = self.group = FieldGroup()
         g.scalar(self, "dt", real, ())
         g.vector(self, "gravity", real, ())
-        g.scalar(self, "half_skin_squared", real, ())    # (skin/2)²: rebuild criterion
+        g.scalar(self, "half_skin_squared", real, ())  # (skin/2)²: rebuild criterion
         g.scalar(self, "max_overlap_fraction", real, ())  # instability: δ > fraction · r_min
         g.scalar(self, "clip_normal_force", ti.i32, ())  # 1: F_n = max(F_n, 0)
         g.scalar(self, "rebuild_needed", ti.i32, ())
         g.scalar(self, "use_domain", ti.i32, ())
         g.vector(self, "domain_lower", real, ())
         g.vector(self, "domain_upper", real, ())
-        g.scalar(self, "event_flag", ti.i32, ())       # 1: some particle recorded an event
+        g.scalar(self, "event_flag", ti.i32, ())  # 1: some particle recorded an event
         g.finalize()
 
 
@@ -38,8 +38,8 @@ EVENTS = ("overlap", "nonfinite", "outside")
 
 
 @ti.func
-def record_event(C: ti.template(), step_field: ti.template(), i, step):
+def record_event(control: ti.template(), step_field: ti.template(), i, step):
     """Remember the first step particle slot i had this event; raise the global flag."""
     if step_field[i] == NO_EVENT:
         step_field[i] = step
-    C.event_flag[None] = 1
+    control.event_flag[None] = 1

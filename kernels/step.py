@@ -14,7 +14,7 @@ last with ``mode = FINISH``), checking the rebuild flag between launches.
 of velocity Verlet, like LAMMPS' ``setup``); FINISH forces + second kick;
 CONTINUE forces + second kick + the next step's kick and drift.  Only
 SETUP and FINISH store ``force``, ``torque``, ``max_overlap_ratio``, the
-pairs' F_t (``L.tangential_force``) and (FINISH) ``v``, ``w``; CONTINUE keeps them in registers (nothing reads them
+pairs' F_t (``pair_list.tangential_force``) and (FINISH) ``v``, ``w``; CONTINUE keeps them in registers (nothing reads them
 before the next FINISH), see :mod:`kernels.integrate`; with breakage on,
 force, torque and the ratio are stored in every step (``has_breakage``).
 
@@ -44,14 +44,20 @@ NO_BREAKAGE = _NoBreakage()
 
 
 @ti.kernel
-def begin_step(P: ti.template(), S: ti.template(), C: ti.template(), parity: ti.i32, step: ti.i32):
-    """First half kick and drift of step ``step`` (bodies, then particles)."""
-    advance_bodies_to_half_step(S, C, 1)
-    n = P.n_live[None]
-    for k in range(iteration_count(n, P.capacity)):
-        i = slot_of_iteration(k, n, P.capacity)  # balanced order on the CPU (kernels/schedule.py)
+def begin_step(particles: ti.template(), walls: ti.template(), control: ti.template(), parity: ti.i32, step: ti.i32):
+    """First half kick and drift of step ``step`` (bodies, then particles).
+
+    Reads ``control`` (dt, gravity, skin, domain), the bodies of ``walls`` and the particles'
+    v, ω, force, torque and parity slot ``parity``; writes the bodies' half-step velocity and
+    displacement, the particles' slot 1 − ``parity`` (x, v_half, ω_half) and the rebuild and
+    event flags.
+    """
+    advance_bodies_to_half_step(walls, control, 1)
+    n = particles.n_live[None]
+    for k in range(iteration_count(n, particles.capacity)):
+        i = slot_of_iteration(k, n, particles.capacity)  # balanced order on the CPU (kernels/schedule.py)
         if i < n:
-            kick_and_drift(P, C, i, parity, step)
+            kick_and_drift(particles, control, i, parity, step)
 
 
 @ti.func
@@ -77,9 +83,24 @@ def claims_blocks(k, capacity: ti.template()):
 
 
 @ti.func
-def particle_step(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.template(), H: ti.template(),
-                  T: ti.template(), C: ti.template(), i, parity, step, mode, update_history, M: ti.template(),
-                  has_breakage: ti.template(), BM: ti.template(), BB: ti.template()):
+def particle_step(
+    particles: ti.template(),
+    grid: ti.template(),
+    pair_list: ti.template(),
+    walls: ti.template(),
+    wall_history: ti.template(),
+    contact_table: ti.template(),
+    control: ti.template(),
+    i,
+    parity,
+    step,
+    mode,
+    update_history,
+    surfaces: ti.template(),
+    has_breakage: ti.template(),
+    breakage_parameters: ti.template(),
+    breakage_state: ti.template(),
+):
     """Particle i's part of :func:`compute_forces_and_advance`: its contacts, then its kicks."""
     # store force and torque and the pairs' F_t (else they stay in registers, see
     # kernels/integrate.py); with breakage in every step, so that the host can stop after any
@@ -87,73 +108,110 @@ def particle_step(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.te
     keep = 1
     if ti.static(not has_breakage):
         keep = ti.select(mode == CONTINUE, 0, 1)
-    f_pair, t_pair, ratio_pair, work_pair, fn_pair = pair_contact_forces(P, G, L, T, C, i, parity,
-                                                                         update_history, keep)
-    f_wall, t_wall, ratio_wall, work_wall, fn_total = wall_contact_forces(P, S, H, T, C, i, parity,
-                                                                          update_history, M, fn_pair)
+    f_pair, t_pair, ratio_pair, work_pair, fn_pair = pair_contact_forces(
+        particles, grid, pair_list, contact_table, control, i, parity, update_history, keep
+    )
+    f_wall, t_wall, ratio_wall, work_wall, fn_total = wall_contact_forces(
+        particles, walls, wall_history, contact_table, control, i, parity, update_history, surfaces, fn_pair
+    )
     force = f_pair + f_wall
     torque = t_pair + t_wall
     work = work_pair + work_wall
     if work != 0.0:  # most particles do no loading work in a step: skip the read-modify-write
-        P.normal_work_loading[i] = P.normal_work_loading[i] + work  # (not +=: an atomic)
+        particles.normal_work_loading[i] = particles.normal_work_loading[i] + work  # (not +=: an atomic)
     ratio = ti.max(ratio_pair, ratio_wall)
-    if ratio > C.max_overlap_fraction[None]:
-        record_event(C, P.overlap_step, i, step)
+    if ratio > control.max_overlap_fraction[None]:
+        record_event(control, particles.overlap_step, i, step)
     if keep == 1:
-        P.force[i] = force
-        P.torque[i] = torque
-        P.max_overlap_ratio[i] = ratio
+        particles.force[i] = force
+        particles.torque[i] = torque
+        particles.max_overlap_ratio[i] = ratio
     if mode != SETUP:
         if ti.static(has_breakage):
-            check_in_step(P, BM, BB, i, P.normal_work_loading[i], fn_total)
-        v, w = finished_velocities(P, C, i, parity, force, torque)
+            check_in_step(particles, breakage_parameters, breakage_state, i, particles.normal_work_loading[i], fn_total)
+        v, w = finished_velocities(particles, control, i, parity, force, torque)
         if mode == FINISH:
-            P.v[i] = v
-            P.w[i] = w
+            particles.v[i] = v
+            particles.w[i] = w
         if mode == CONTINUE:
-            kick_and_drift_from(P, C, i, parity, step + 1, v, w, force, torque)
+            kick_and_drift_from(particles, control, i, parity, step + 1, v, w, force, torque)
 
 
 @ti.kernel
-def compute_forces_and_advance(P: ti.template(), G: ti.template(), L: ti.template(), S: ti.template(),
-                               H: ti.template(), T: ti.template(), C: ti.template(), parity: ti.i32,
-                               step: ti.i32, mode: ti.i32, has_rigid_bodies: ti.template(), M: ti.template(),
-                               has_breakage: ti.template(), BM: ti.template(), BB: ti.template()):
+def compute_forces_and_advance(
+    particles: ti.template(),
+    grid: ti.template(),
+    pair_list: ti.template(),
+    walls: ti.template(),
+    wall_history: ti.template(),
+    contact_table: ti.template(),
+    control: ti.template(),
+    parity: ti.i32,
+    step: ti.i32,
+    mode: ti.i32,
+    has_rigid_bodies: ti.template(),
+    surfaces: ti.template(),
+    has_breakage: ti.template(),
+    breakage_parameters: ti.template(),
+    breakage_state: ti.template(),
+):
     """Contact forces at parity slot ``parity`` of step ``step``, then the kicks ``mode`` asks for.
 
     ``has_breakage``: check every particle's stressing event after its forces
-    (:func:`kernels.breakage.check_in_step`, parameters ``BM``, state
-    ``BB``); then force and torque are stored in every mode, and the bodies
-    are not advanced when the check raised ``BB.action``, so the host can stop
+    (:func:`kernels.breakage.check_in_step`, parameters ``breakage_parameters``, state
+    ``breakage_state``); then force and torque are stored in every mode, and the bodies
+    are not advanced when the check raised ``breakage_state.action``, so the host can stop
     at this step (``Simulation._advance``: it recomputes v, ω with
     :func:`kernels.integrate.finish_kicks`).
+
+    Reads every container; writes the particles' loading work, slot 1 − ``parity`` (CONTINUE)
+    and, where the mode stores them (module docstring), force, torque, v, ω; the pair and wall
+    histories (``pair_list``, ``wall_history``); the bodies' forces and velocities (``walls``);
+    the event flags (``control``) and, with breakage, ``breakage_state``.
     """
     update_history = ti.select(mode == SETUP, 0, 1)
-    n = P.n_live[None]
-    size = ti.max(1, G.pair_block_size[None])
+    n = particles.n_live[None]
+    size = ti.max(1, grid.pair_block_size[None])
     # Blocks of slots whose rows run serially (kernels/pair_blocks.py).  Blocks of one slot
     # (pair_blocks = 0, GPUs): one iteration per slot, in the balanced order (kernels/schedule.py).
     # Else BLOCK_WORKERS workers claim blocks from a counter (load balance: the blocks' costs differ).
     # One call of particle_step: the kernel is compiled once, not once per scheme.
     # On GPU backends the loop runs to a constant end that covers both schemes (kernels/schedule.py).
     count = block_count(n, size)
-    G.next_block[None] = 0
-    for k in range(step_iterations(n, size, P.capacity)):
+    grid.next_block[None] = 0
+    for k in range(step_iterations(n, size, particles.capacity)):
         block = count  # (no block)
         if size == 1:
-            block = slot_of_iteration(k, n, P.capacity)  # ≥ n for the padding iterations
-        elif claims_blocks(k, P.capacity):
-            block = ti.atomic_add(G.next_block[None], 1)
+            block = slot_of_iteration(k, n, particles.capacity)  # ≥ n for the padding iterations
+        elif claims_blocks(k, particles.capacity):
+            block = ti.atomic_add(grid.next_block[None], 1)
         while block < count:
             for i in range(block * size, ti.min(block * size + size, n)):
-                particle_step(P, G, L, S, H, T, C, i, parity, step, mode, update_history, M, has_breakage, BM, BB)
+                particle_step(
+                    particles,
+                    grid,
+                    pair_list,
+                    walls,
+                    wall_history,
+                    contact_table,
+                    control,
+                    i,
+                    parity,
+                    step,
+                    mode,
+                    update_history,
+                    surfaces,
+                    has_breakage,
+                    breakage_parameters,
+                    breakage_state,
+                )
             block = count
             if size > 1:
-                block = ti.atomic_add(G.next_block[None], 1)
+                block = ti.atomic_add(grid.next_block[None], 1)
     if ti.static(has_rigid_bodies):
-        sum_wall_forces_on_bodies(P, S, H)
-    finish_bodies_kick(S, C, ti.select(mode != SETUP, 1, 0))
+        sum_wall_forces_on_bodies(particles, walls, wall_history)
+    finish_bodies_kick(walls, control, ti.select(mode != SETUP, 1, 0))
     advance = ti.select(mode == CONTINUE, 1, 0)
     if ti.static(has_breakage):
-        advance *= 1 - BB.action[None]
-    advance_bodies_to_half_step(S, C, advance)
+        advance *= 1 - breakage_state.action[None]
+    advance_bodies_to_half_step(walls, control, advance)

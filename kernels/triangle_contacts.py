@@ -11,7 +11,6 @@ with a body index per triangle so that an engine can move each mesh and sum
 the contact forces onto its body.
 """
 
-
 import numpy as np
 import taichi as ti
 
@@ -212,14 +211,18 @@ class TriangleMeshFields:
             e0 += mesh.edges.shape[0]
         self.num_triangles = t0
         self.triangle_offsets = np.cumsum([0] + [m.num_triangles for m in meshes])
-        host = dict(corners=np.concatenate(corners), normals=np.concatenate(normals),
-                    triangle_vertex=np.concatenate(tri_vertex).astype(np.int32),
-                    triangle_edge=np.concatenate(tri_edge).astype(np.int32),
-                    tolerance=np.concatenate(tolerance), body=np.concatenate(body).astype(np.int32),
-                    edge_offsets=np.concatenate(edge_off).astype(np.int32),
-                    edge_triangles=np.concatenate(edge_tris).astype(np.int32),
-                    vertex_offsets=np.concatenate(vert_off).astype(np.int32),
-                    vertex_triangles=np.concatenate(vert_tris).astype(np.int32))
+        host = dict(
+            corners=np.concatenate(corners),
+            normals=np.concatenate(normals),
+            triangle_vertex=np.concatenate(tri_vertex).astype(np.int32),
+            triangle_edge=np.concatenate(tri_edge).astype(np.int32),
+            tolerance=np.concatenate(tolerance),
+            body=np.concatenate(body).astype(np.int32),
+            edge_offsets=np.concatenate(edge_off).astype(np.int32),
+            edge_triangles=np.concatenate(edge_tris).astype(np.int32),
+            vertex_offsets=np.concatenate(vert_off).astype(np.int32),
+            vertex_triangles=np.concatenate(vert_tris).astype(np.int32),
+        )
         self.host = host = {name: padded(values) for name, values in host.items()}
         T = even(t0)
         # one FieldsBuilder tree (the engine's FieldGroup): fields created one by one
@@ -242,8 +245,15 @@ class TriangleMeshFields:
     @ti.func
     def contact(self, center, radius, t):
         """Sphere–triangle contact of triangle t: (overlap, normal, point, feature)."""
-        return sphere_triangle_contact(center, radius, self.corners[t, 0], self.corners[t, 1],
-                                       self.corners[t, 2], self.normals[t], self.tolerance[t])
+        return sphere_triangle_contact(
+            center,
+            radius,
+            self.corners[t, 0],
+            self.corners[t, 1],
+            self.corners[t, 2],
+            self.normals[t],
+            self.tolerance[t],
+        )
 
     @ti.func
     def global_feature(self, t, feature):

@@ -52,7 +52,7 @@ class WallContactHistory:
         g.scalar(self, "normal_force_prev", real, shape)
         g.scalar(self, "work", real, shape)
         g.vector(self, "tangential_force", real, shape)
-        g.vector(self, "force", real, shape)          # total force of wall w on particle i [N]
+        g.vector(self, "force", real, shape)  # total force of wall w on particle i [N]
         for name in self.vector_names:
             g.vector(self, "scratch_" + name, real, shape)
         for name in self.real_names:
@@ -69,155 +69,181 @@ class WallContactHistory:
 
 
 @ti.func
-def wall_contact_forces(P: ti.template(), S: ti.template(), H: ti.template(), T: ti.template(),
-                        C: ti.template(), i, parity, update_history, M: ti.template(), normal_sum_before):
+def wall_contact_forces(
+    particles: ti.template(),
+    walls: ti.template(),
+    wall_history: ti.template(),
+    contact_table: ti.template(),
+    control: ti.template(),
+    i,
+    parity,
+    update_history,
+    surfaces: ti.template(),
+    normal_sum_before,
+):
     """Force and torque of all walls on particle i; returns them with max δ/r, i's loading work and
     ``normal_sum_before`` + Σ max(F_n, 0) over the walls [N] (wall order: with the pairs' sum
     before, the terms of :func:`kernels.breakage.total_normal_force`, whose pair part may be summed in
     another order, see :mod:`pair_blocks`)."""
-    xi = P.x[parity, i]
-    vi = P.vh[parity, i]
-    wi = P.wh[parity, i]
-    ri = P.radius[i]
-    mi = P.mass[i]
-    mat_i = P.material[i]
+    xi = particles.x[parity, i]
+    vi = particles.vh[parity, i]
+    wi = particles.wh[parity, i]
+    ri = particles.radius[i]
+    mi = particles.mass[i]
+    mat_i = particles.material[i]
     force = ti.Vector([0.0, 0.0, 0.0])
     torque = ti.Vector([0.0, 0.0, 0.0])
     max_ratio = 0.0
     work_share = 0.0
     normal_sum = normal_sum_before
-    far = H.far[i]
-    for w in range(S.n_walls[None]):
+    far = wall_history.far[i]
+    for w in range(walls.n_walls[None]):
         if w < FAR_BITS and (far >> w) & 1 == 1:
             continue
-        b = S.wall_body[w]
+        b = walls.wall_body[w]
         overlap = 0.0
         distance = 0.0
         normal = ti.Vector([0.0, 0.0, 1.0])
         R_eff = ri
-        if S.wall_kind[w] == PLANE:
-            normal = S.plane_normal[w]
-            distance = (xi - S.plane_point[w] - S.displacement[b]).dot(normal)
+        if walls.wall_kind[w] == PLANE:
+            normal = walls.plane_normal[w]
+            distance = (xi - walls.plane_point[w] - walls.displacement[b]).dot(normal)
             overlap = ri - distance
-        elif S.wall_kind[w] == MESH:
+        elif walls.wall_kind[w] == MESH:
             # one contact slot of a triangle mesh (kernels/mesh_contacts.py), in the mesh's frame;
             # a mesh is two-sided, so no centre is "behind" it
-            overlap, normal = M.slot_contact(w, xi - S.displacement[b], ri)
+            overlap, normal = surfaces.slot_contact(w, xi - walls.displacement[b], ri)
             distance = ri
-        elif S.wall_kind[w] == SPHERE:
+        elif walls.wall_kind[w] == SPHERE:
             # an exact sphere surface (ball striker): Hertz R* = r R_s / (r + R_s)
-            overlap, normal, R_eff = M.sphere_contact(w, xi - S.displacement[b], ri)
+            overlap, normal, R_eff = surfaces.sphere_contact(w, xi - walls.displacement[b], ri)
             distance = ri
         # a centre behind the surface is not a contact of this surface
         if overlap > 0.0 and distance > 0.0:
-            mat_w = S.wall_material[w]
+            mat_w = walls.wall_material[w]
             c_i = ri - 0.5 * overlap
             # damping mass m* (Tsuji): m against a fixed or prescribed wall (M infinite); against
             # a rigid body of mass M free along the axes a_k (0/1), whose acceleration along the
             # normal per unit normal force is f / M with f = Σ a_k n_k², m* = m M / (M + f m):
             # the reduced mass m M / (m + M) when free along n, m when n is locked
             m_eff = mi
-            if S.body_kind[b] == RIGID:
-                M_b = S.body_mass[b]
-                mobility = (S.body_free_axes[b] * normal * normal).sum()
+            if walls.body_kind[b] == RIGID:
+                M_b = walls.body_mass[b]
+                mobility = (walls.body_free_axes[b] * normal * normal).sum()
                 m_eff = mi * M_b / (M_b + mobility * mi)
-            fn, ft, hist, tq, _ = contact_response(T, C, mat_i, mat_w, R_eff, m_eff, overlap, normal,
-                                                   vi - S.velocity_half[b], normal.cross(c_i * wi), wi, c_i,
-                                                   H.xi[w, i])
+            fn, ft, hist, tq, _ = contact_response(
+                contact_table,
+                control,
+                mat_i,
+                mat_w,
+                R_eff,
+                m_eff,
+                overlap,
+                normal,
+                vi - walls.velocity_half[b],
+                normal.cross(c_i * wi),
+                wi,
+                c_i,
+                wall_history.xi[w, i],
+            )
             wall_force = fn * normal + ft
-            H.force[w, i] = wall_force
+            wall_history.force[w, i] = wall_force
             force += wall_force
             torque += tq
             normal_sum += ti.max(fn, 0.0)
             max_ratio = ti.max(max_ratio, overlap / ri)
             if update_history == 1:
-                dW = loading_work_increment(overlap, H.delta_prev[w, i], fn, H.normal_force_prev[w, i])
-                H.work[w, i] = H.work[w, i] + dW  # (not +=: an atomic add)
-                work_share += T.energy_share[mat_i, mat_w] * dW
-                H.xi[w, i] = hist
-                H.delta_prev[w, i] = overlap
-                H.normal_force_prev[w, i] = fn
-                H.tangential_force[w, i] = ft
-        elif H.delta_prev[w, i] != 0.0 or update_history == 0:
+                dW = loading_work_increment(
+                    overlap, wall_history.delta_prev[w, i], fn, wall_history.normal_force_prev[w, i]
+                )
+                wall_history.work[w, i] = wall_history.work[w, i] + dW  # (not +=: an atomic add)
+                work_share += contact_table.energy_share[mat_i, mat_w] * dW
+                wall_history.xi[w, i] = hist
+                wall_history.delta_prev[w, i] = overlap
+                wall_history.normal_force_prev[w, i] = fn
+                wall_history.tangential_force[w, i] = ft
+        elif wall_history.delta_prev[w, i] != 0.0 or update_history == 0:
             # the contact ended in this step (only then is there anything to reset)
-            H.force[w, i] = ti.Vector([0.0, 0.0, 0.0])
+            wall_history.force[w, i] = ti.Vector([0.0, 0.0, 0.0])
             if update_history == 1:
-                H.xi[w, i] = ti.Vector([0.0, 0.0, 0.0])
-                H.delta_prev[w, i] = 0.0
-                H.normal_force_prev[w, i] = 0.0
-                H.work[w, i] = 0.0
-                H.tangential_force[w, i] = ti.Vector([0.0, 0.0, 0.0])
+                wall_history.xi[w, i] = ti.Vector([0.0, 0.0, 0.0])
+                wall_history.delta_prev[w, i] = 0.0
+                wall_history.normal_force_prev[w, i] = 0.0
+                wall_history.work[w, i] = 0.0
+                wall_history.tangential_force[w, i] = ti.Vector([0.0, 0.0, 0.0])
     return force, torque, max_ratio, work_share, normal_sum
 
 
 @ti.func
-def sum_wall_forces_on_bodies(P: ti.template(), S: ti.template(), H: ti.template()):
+def sum_wall_forces_on_bodies(particles: ti.template(), walls: ti.template(), wall_history: ti.template()):
     """Body force = −Σ (wall forces on particles), in a fixed order (deterministic)."""
-    n = P.n_live[None]
-    nw = S.n_walls[None]
-    for c, w in ti.ndrange(H.n_chunks, H.max_walls):
+    n = particles.n_live[None]
+    nw = walls.n_walls[None]
+    for c, w in ti.ndrange(wall_history.n_chunks, wall_history.max_walls):
         total = ti.Vector([0.0, 0.0, 0.0])
         if w < nw:
             for i in range(c * CHUNK, ti.min(n, (c + 1) * CHUNK)):
-                total -= H.force[w, i]
-        H.partial[w, c] = total
+                total -= wall_history.force[w, i]
+        wall_history.partial[w, c] = total
     ti.loop_config(serialize=True)
-    for b in range(S.n_bodies[None]):
+    for b in range(walls.n_bodies[None]):
         total = ti.Vector([0.0, 0.0, 0.0])
         for w in range(nw):
-            if S.wall_body[w] == b:
-                for c in range(H.n_chunks):
-                    total += H.partial[w, c]
-        S.force[b] = total
+            if walls.wall_body[w] == b:
+                for c in range(wall_history.n_chunks):
+                    total += wall_history.partial[w, c]
+        walls.force[b] = total
 
 
 @ti.kernel
-def sort_wall_history(H: ti.template(), S: ti.template(), G: ti.template(), n_before_sort: ti.i32):
-    """Apply the rebuild's permutation (``G.order``) to the per-(wall, particle) history."""
-    nw = S.n_walls[None]
-    for w, a in ti.ndrange(loop_end(nw, S.max_walls), loop_end(n_before_sort, H.capacity)):
+def sort_wall_history(wall_history: ti.template(), walls: ti.template(), grid: ti.template(), n_before_sort: ti.i32):
+    """Apply the rebuild's permutation (``grid.order``) to the per-(wall, particle) history."""
+    nw = walls.n_walls[None]
+    for w, a in ti.ndrange(loop_end(nw, walls.max_walls), loop_end(n_before_sort, wall_history.capacity)):
         if w < nw and a < n_before_sort:
-            old = G.order[a]
-            for f, tmp in ti.static(zip(H.sorted_fields, H.scratch_fields)):
+            old = grid.order[a]
+            for f, tmp in ti.static(zip(wall_history.sorted_fields, wall_history.scratch_fields)):
                 tmp[w, a] = f[w, old]
-    for w, a in ti.ndrange(loop_end(nw, S.max_walls), loop_end(n_before_sort, H.capacity)):
+    for w, a in ti.ndrange(loop_end(nw, walls.max_walls), loop_end(n_before_sort, wall_history.capacity)):
         if w < nw and a < n_before_sort:
-            for f, tmp in ti.static(zip(H.sorted_fields, H.scratch_fields)):
+            for f, tmp in ti.static(zip(wall_history.sorted_fields, wall_history.scratch_fields)):
                 f[w, a] = tmp[w, a]
 
 
 @ti.kernel
-def mark_far_walls(P: ti.template(), S: ti.template(), H: ti.template(), G: ti.template(), parity: ti.i32):
-    """Set ``H.far[i]`` at a rebuild: bit w for fixed planes w farther than r_i + skin [m] from x_i.
+def mark_far_walls(
+    particles: ti.template(), walls: ti.template(), wall_history: ti.template(), grid: ti.template(), parity: ti.i32
+):
+    """Set ``wall_history.far[i]`` at a rebuild: bit w for fixed planes w farther than r_i + skin [m] from x_i.
 
     The history of a marked (wall, particle) is zeroed (it is zero already
     unless a particle jumped by more than a skin in one step).
     """
-    nw = ti.min(S.n_walls[None], FAR_BITS)
-    n = P.n_live[None]
-    for i in range(loop_end(n, P.capacity)):
+    nw = ti.min(walls.n_walls[None], FAR_BITS)
+    n = particles.n_live[None]
+    for i in range(loop_end(n, particles.capacity)):
         if i < n:
-            xi = P.x[parity, i]
-            reach = P.radius[i] + G.skin[None]
+            xi = particles.x[parity, i]
+            reach = particles.radius[i] + grid.skin[None]
             far = 0
             for w in range(nw):
-                b = S.wall_body[w]
-                if S.wall_kind[w] == PLANE and S.body_kind[b] == FIXED:
-                    distance = (xi - S.plane_point[w] - S.displacement[b]).dot(S.plane_normal[w])
+                b = walls.wall_body[w]
+                if walls.wall_kind[w] == PLANE and walls.body_kind[b] == FIXED:
+                    distance = (xi - walls.plane_point[w] - walls.displacement[b]).dot(walls.plane_normal[w])
                     if distance > reach:
                         far |= 1 << w
-                    if distance > reach and (H.delta_prev[w, i] != 0.0 or H.force[w, i].any()):
+                    if distance > reach and (wall_history.delta_prev[w, i] != 0.0 or wall_history.force[w, i].any()):
                         # (a history is nonzero only while in contact: reading two values, not writing six)
-                        H.force[w, i] = ti.Vector([0.0, 0.0, 0.0])
-                        H.xi[w, i] = ti.Vector([0.0, 0.0, 0.0])
-                        H.tangential_force[w, i] = ti.Vector([0.0, 0.0, 0.0])
-                        H.delta_prev[w, i] = 0.0
-                        H.normal_force_prev[w, i] = 0.0
-                        H.work[w, i] = 0.0
-            H.far[i] = far
+                        wall_history.force[w, i] = ti.Vector([0.0, 0.0, 0.0])
+                        wall_history.xi[w, i] = ti.Vector([0.0, 0.0, 0.0])
+                        wall_history.tangential_force[w, i] = ti.Vector([0.0, 0.0, 0.0])
+                        wall_history.delta_prev[w, i] = 0.0
+                        wall_history.normal_force_prev[w, i] = 0.0
+                        wall_history.work[w, i] = 0.0
+            wall_history.far[i] = far
 
 
 @ti.kernel
-def sum_body_forces(P: ti.template(), S: ti.template(), H: ti.template()):
+def sum_body_forces(particles: ti.template(), walls: ti.template(), wall_history: ti.template()):
     """The force on every body from the last force evaluation (read-out)."""
-    sum_wall_forces_on_bodies(P, S, H)
+    sum_wall_forces_on_bodies(particles, walls, wall_history)

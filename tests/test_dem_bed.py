@@ -34,7 +34,7 @@ def _pour(ti_arch, n_side=10, layers=20):
 @pytest.mark.slow
 def test_poured_bed_comes_to_rest_inside_the_box_reproducibly(ti_arch):
     if ti_arch != "cpu":
-        pytest.skip("2 x 7600 steps of 2000 spheres: CPU only (lavapipe runs ~60 ms per step)")
+        pytest.skip("2 x 7600 steps of 2000 spheres: CPU only (CI time); the kernels are those of the other Vulkan tests")
     sim, kinetic = _pour(ti_arch)
     p = sim.particles()
     # at rest: the kinetic energy fell to < 0.1 % of its peak (the free-fall peak is ~1e-4 J)

@@ -28,7 +28,7 @@ def test_total_energy_drift_of_elastic_bouncing_below_0_1_percent(ti_arch):
     0.05 T_R gives ~45 steps per contact (at 0.1 T_R the drift is 0.13 %) at the impact speed of 0.63 m/s.
     """
     if ti_arch != "cpu":
-        pytest.skip("30000 steps: CPU only (lavapipe runs ~60 ms per step); the kernels are the same")
+        pytest.skip("30000 steps: CPU only (CI time); the kernels are those of the other Vulkan tests")
     sim = _bouncing_sphere(ti_arch, dt_safety=0.05)
     e0 = sim.energy()["total"]
     bounce_period = 2.0 * math.sqrt(2.0 * 0.02 / 9.81)

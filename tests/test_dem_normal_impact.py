@@ -4,9 +4,9 @@ C.Y. Chung, J.Y. Ooi, Granular Matter 13 (2011) 643–656 (parameters in
 docs/contact.md).  e = 1, μ = 0, no gravity.  Theory (Hertz,
 Johnson 1985 §11.4): δ_max = (15 m* v0² / (16 Y* √R*))^(2/5),
 F_max = 4/3 Y* √R* δ_max^(3/2), t_c = 2.9432 δ_max / v0 (v0 the approach
-speed).  The time step is t_c/400 on the CPU (t_c/200 on Vulkan): the peak
+speed).  The time step is t_c/400: the peak
 force and overlap are then sampled within (π/400)²/2 ≈ 3e-5 of their maxima
-and the duration, counted in whole steps, within 1/400 = 0.25 % (0.5 %); the
+and the duration, counted in whole steps, within 1/400 = 0.25 %; the
 1 % tolerance of the benchmark leaves room for the integration error of
 velocity Verlet.
 """
@@ -24,9 +24,6 @@ STEPS_PER_CONTACT = 400
 def _impact(ti_arch, material, R, speeds, wall):
     """Run one impact; returns (peak force, peak overlap, duration, Y*, R*, m*, v0)."""
     from breakdem.engine.simulation import Simulation
-
-    # off the CPU (lavapipe, ~60 ms a step) t_c/200: duration counted within 0.5 %, still inside 1 %
-    STEPS_PER_CONTACT = 400 if ti_arch == "cpu" else 200
 
     name, E, nu, rho = material
     m = 4.0 / 3.0 * math.pi * R ** 3 * rho
@@ -75,8 +72,6 @@ MG_ALLOY = ("Mg alloy", 4.0e10, 0.35, 1800.0)
     (MG_ALLOY, True, 0.10, 0.2),
 ])
 def test_hertz_peak_force_overlap_and_duration(ti_arch, material, wall, R, speed):
-    if ti_arch != "cpu" and material in (LIMESTONE, MG_ALLOY):
-        pytest.skip("one material per configuration off the CPU (lavapipe runs ~60 ms per step)")
     force, overlap, duration, Y, R_eff, m_eff, v0 = _impact(ti_arch, material, R, speed, wall)
     delta_max = hertz_peak_overlap(Y, R_eff, m_eff, v0)
     force_max = 4.0 / 3.0 * Y * math.sqrt(R_eff) * delta_max ** 1.5

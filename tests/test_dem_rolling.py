@@ -11,8 +11,6 @@ def test_rolling_sphere_decelerates_at_five_sevenths_mu_r_g(ti_arch):
     """A sphere rolling without slip on a plane under a constant rolling torque μ_r R |F_n| slows at
     a = (5/7) μ_r g (m a = −F, I α = F R − μ_r R m g, a = α R, I = 2/5 m R²).  The contact springs
     add a small oscillation; over 0.1 s the mean deceleration is within 2 %."""
-    if ti_arch != "cpu":
-        pytest.skip("6000 steps: CPU only (lavapipe ~60 ms per step); the law runs on Vulkan in test_contact_laws")
     from breakdem.engine.simulation import Simulation
 
     g, R, mu_r, v0 = 9.81, 0.01, 0.05, 0.5

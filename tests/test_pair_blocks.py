@@ -76,9 +76,6 @@ def _pair_history(sim):
 def test_block_evaluation_reproduces_the_full_list(ti_arch, pair_blocks):
     from breakdem.kernels.pair_blocks import ROLE_MASK
 
-    if ti_arch != "cpu" and pair_blocks != 16:
-        pytest.skip("one block count on a GPU backend (the same kernels; a minute each on lavapipe)")
-
     x, r, v, w = _scene()
     reference = _simulation(ti_arch, 0, x, r, v, w)
     blocks = _simulation(ti_arch, pair_blocks, x, r, v, w)

@@ -29,8 +29,6 @@ SPEED = 3.9
 
 @pytest.mark.parametrize("restitution", [0.3, 0.7])
 def test_sphere_on_free_plate_rebounds_with_e_in_the_centre_of_mass_frame(ti_arch, restitution):
-    if ti_arch != "cpu" and restitution != 0.3:
-        pytest.skip("one restitution on a GPU backend (the same kernels; a minute each on lavapipe)")
     m = 4.0 / 3.0 * math.pi * RADIUS ** 3 * DENSITY
     masses = (m, 4.0 * m)
     Y_eff = cl.effective_youngs_modulus(YOUNG, POISSON, math.inf, 0.25)
