@@ -1,7 +1,7 @@
 """Why the DEM batch product differs from Eq. 23: the contributions, numpy only.
 
-The case of ``tests/test_breakage_batch.py`` (and the old bound test in
-``tests/test_breakage_dem.py``): one size class of Pedra Sul granulite
+The case of ``tests/breakage/test_breakage_batch.py`` (and the old bound test in
+``tests/breakage/test_breakage_dem.py``): one size class of Pedra Sul granulite
 spheres (d = 10 mm, the class [d·2^¼, d·2^-¼] of a √2 series, so the
 class's representative size is d exactly), each absorbing eEk = 1.5 E50
 once; resolved fragments down to the sieve d·2^-2.25; at most 60 per

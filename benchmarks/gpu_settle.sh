@@ -31,9 +31,9 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv 2>&1 | tee 
 #    pair blocks, capacity and stability (the same tests CI runs on cpu and vulkan)
 #    (-v: a run cut off by its time limit still says which tests passed)
 BREAKDEM_TEST_ARCH=${ARCH:-cuda} timeout "${TEST_TIMEOUT:-180}" python3 -m pytest -v -p no:cacheprovider -m taichi \
-  tests/test_chung_ooi.py tests/test_pair_blocks.py tests/test_bench_settle.py tests/test_dem_energy.py \
-  tests/test_dem_normal_impact.py tests/test_engine_neighbors.py tests/test_engine_capacity.py \
-  tests/test_engine_stability.py 2>&1 | tee "$results/tests_${ARCH:-cuda}.log"
+  tests/contact/test_chung_ooi.py tests/engine/test_pair_blocks.py tests/benchmarks/test_bench_settle.py tests/engine/test_dem_energy.py \
+  tests/engine/test_dem_normal_impact.py tests/engine/test_engine_neighbors.py tests/engine/test_engine_capacity.py \
+  tests/engine/test_engine_stability.py 2>&1 | tee "$results/tests_${ARCH:-cuda}.log"
 
 # 2. the benchmark (compile time out of the timing, reported separately)
 timeout "${BENCH_TIMEOUT:-360}" python3 benchmarks/bench_settle.py --arch "${ARCH:-cuda}" --codes breakdem \

@@ -2,7 +2,7 @@
 
 The laws here are line-for-line copies of the numpy model
 (:mod:`breakdem.model`), which is the oracle they are tested against
-(``tests/test_breakage_kernel_laws.py``):
+(``tests/breakage/test_breakage_kernel_laws.py``):
 
 - :func:`fracture_energy_inverse_cdf` Eqs. 7-8 inverted (sampling at creation),
   with :func:`standard_normal_quantile` (Acklam's rational approximation,

@@ -4,7 +4,7 @@ The law is LIGGGHTS-PUBLIC 3.8.0 ``pair_style gran model hertz tangential
 history`` with its defaults (``benchmarks/settle/SPEC.md`` §2; ``docs/contact.md``).
 Each function has a numpy twin of the same name and argument order in
 :mod:`breakdem.contact.laws`, the oracle it is tested against
-(``tests/test_contact_laws.py``).  SI units: Pa, m, kg, N, s.
+(``tests/contact/test_contact_laws.py``).  SI units: Pa, m, kg, N, s.
 
 Particle–particle and particle–wall contacts call the same functions; a wall
 enters with infinite radius and mass (R* = r, m* = m of the particle) and its

@@ -5,7 +5,7 @@ invocation after 65 535 loop iterations in total, silently
 (``LP_MAX_TGSI_LOOP_ITERATIONS``, shared by all loops of the shader).  A
 serial loop over a buffer of the particle capacity therefore stops short
 there (a capacity ≥ 16 385 would lose every particle at the set-up;
-``tests/test_engine_capacity.py``).
+``tests/engine/test_engine_capacity.py``).
 On a real GPU a serial loop is also the slowest part of a rebuild.  So no
 kernel here loops serially over O(N) items: a scan is done in blocks, each
 invocation's trip count bounded by :data:`SCAN_BLOCK` or by the number of

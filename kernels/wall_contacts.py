@@ -5,7 +5,7 @@ The contact law is the pair law of :mod:`contact_response` with R* = r
 m* = m for walls of fixed and prescribed bodies, m M/(M + f m) for walls of a
 rigid body of mass M, f = Σ a_k n_k² its mobility along the contact normal
 (a_k = 1 on its free axes): m M/(m + M) when free along n, m when locked
-(``tests/test_rigid_body_damping.py``).
+(``tests/engine/test_rigid_body_damping.py``).
 
 The history arrays are indexed ``[w, i]`` (wall, particle slot) and follow
 the particles through the rebuild sort (:func:`sort_wall_history`).  The

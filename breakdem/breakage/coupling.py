@@ -77,7 +77,7 @@ Replacement (host, at the step where the particle broke)
     (default) the sizes are drawn per parent for the exact t10 by
     :func:`breakdem.breakage.progeny.unbiased_fragment_sizes` (stochastic
     rounding of the sphere counts with the parent's generator), so the mean
-    product of a batch is B itself (``tests/test_breakage_batch.py``, and
+    product of a batch is B itself (``tests/breakage/test_breakage_batch.py``, and
     ``benchmarks/analysis_batch_eq23.md`` for why the deterministic families
     are not); they are placed on the fly whatever ``families`` says.  With
     ``rounding = "floor"`` the deterministic whole-sphere families come from a
@@ -315,7 +315,7 @@ class DemBreakage:
         "unbiased" (the default of ``BreakageSettings.rounding``): sizes drawn per parent for the exact t10 with ``rng``
         (:func:`breakdem.breakage.progeny.unbiased_fragment_sizes`: the expected
         mass of a batch's progeny passing every sieve is B of Eqs. 16-18, so a
-        batch reproduces Eq. 23 with Eq. 21's t10, ``tests/test_breakage_batch.py``),
+        batch reproduces Eq. 23 with Eq. 21's t10, ``tests/breakage/test_breakage_batch.py``),
         placed here whatever ``families`` says (a table cannot hold them).
         "floor": the deterministic families (table or on the fly), each within
         one sphere of B but finer than B on average.

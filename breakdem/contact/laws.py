@@ -2,7 +2,7 @@
 
 Each law here has the same name and argument order as the ``@ti.func`` of
 the engine, and is the reference the kernel is tested against on random
-input (``tests/test_contact_laws.py``).  The pair-mixing helpers
+input (``tests/contact/test_contact_laws.py``).  The pair-mixing helpers
 (``effective_*``, ``damping_beta_*``, ``energy_share``) run on the host:
 they turn per-material constants into per-pair constants before a run.
 

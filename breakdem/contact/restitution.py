@@ -12,7 +12,7 @@ time δ0 / v0 (x = δ/δ0, τ = t v0/δ0, ' = d/dτ),
 because γ_n ∝ δ^(1/4) and √5 = 2 √(5/6) √(3/2).  Neither v0 nor Y*, R*,
 m* is left: the restitution e = −x'(end) depends on β alone, for every
 impact velocity and material (Tsuji, Tanaka & Ishida 1992 noted the
-velocity independence; ``tests/test_contact_laws.py`` checks it on the
+velocity independence; ``tests/contact/test_contact_laws.py`` checks it on the
 dimensional equation at several velocities).
 
 Two variants of the end of the contact (``clipped``):

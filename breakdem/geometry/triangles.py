@@ -3,7 +3,7 @@
 
 Each function here has the same name, arguments and arithmetic as the
 ``@ti.func`` of the kernel module and is the reference it is tested against
-on random input (``tests/test_triangle_contacts.py``).  Arguments are single
+on random input (``tests/geometry/test_triangle_contacts.py``).  Arguments are single
 3-vectors (numpy arrays of shape (3,)), lengths in metres.  No Taichi.
 
 Features of a triangle (a, b, c) are small integer codes:

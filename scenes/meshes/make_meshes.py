@@ -2,7 +2,7 @@
 
 Run from anywhere: ``python scenes/meshes/make_meshes.py [--out DIR]`` (default:
 this folder).  The shapes come from pyvista's geometric sources, triangulated,
-and are written with meshio; ``tests/test_mesh.py`` checks that this script
+and are written with meshio; ``tests/geometry/test_mesh.py`` checks that this script
 reproduces the committed files and that each one loads.
 
 - ``anvil_plate_80mm.stl``: flat square plate 80 mm x 80 mm in z = 0, centred

@@ -1,0 +1,72 @@
+"""Replacement mid-compression (``replace_at = "fracture"``, the default) stays stable.
+
+In fracture mode a particle is replaced at the step where its loading work
+reaches its fracture energy, inside a ``Simulation.step(n)`` run of fused
+steps that the breakage flag interrupts.  The fragments take the parent's
+velocity at that step (rigid motion, :mod:`breakdem.breakage.kinematics`),
+and the set-up after the replacement restarts velocity Verlet from every
+particle's full-step velocity (v_half := v).  Both need ``v`` of the step
+the run stopped at.  Before 052bd9d (the engine recomputes v, ω at the
+stop, ``kernels.integrate.finish_kicks``) the stop left ``v`` as it was at the
+set-up or last FINISH step (the pre-impact velocity, measured): every parent was replaced at
+its impact speed v0 and at every replacement every particle still in
+contact was set back to v0, so fragments drove into the plane at v0 until
+an overlap passed max_overlap_fraction (``SimulationUnstable`` in the
+800-sphere batch of ``tests/breakage/test_breakage_batch.py``, at step 57, and here
+at N = 25 at step 321 of 400: a generation-3 fragment, still at v0, δ/r > 0.1).
+
+Energy balance used as the check (one sphere, one contact with the plane,
+normal impact, no rotation): up to replacement all normal work is loading
+work, and the particle's share of it is e (Eq. 9), so the kinetic energy
+lost by replacement is W/e = eEk m / e:  ½ v0² − ½ v² = eEk / e per unit
+mass.  In the discrete step eEk is read at the check of the step whose end
+velocity is v; the two differ by at most one step's loading work, which at
+fracture is ≲ 6 % of W here (F ≈ 3 kN, v ≈ 18 m/s, dt = 0.3 µs against
+W/e ≈ 0.27 J); tolerance: the ratio (½ v0² − ½ v²)/(eEk/e) in [0.9, 1.1]
+(measured 1.019-1.055 for the 8 first-generation breaks at N = 9).
+"""
+
+import math
+
+import numpy as np
+import pytest
+from support.breakage_scenes import RADIUS, SHARE, cpu_only, granulite, impact_scene, median_energy, settings
+
+pytestmark = pytest.mark.taichi
+
+
+def _fracture_batch(count):
+    """``count`` spheres (d = 10 mm, b' = 0.3) each hitting a steel plane once at eEk = 1.5 E50,
+    replaced at fracture; the batch test's sizes (cut at the 6th sieve, up to 60 progeny)."""
+    material = granulite(b_prime=0.3)
+    d = 2 * RADIUS
+    e50 = median_energy(material, d)
+    sieves = d * 2.0 ** (0.25 - 0.5 * np.arange(9))
+    sim, breakage, ids = impact_scene(material, [1.5 * e50] * count,
+                                      settings(min_resolved_diameter=sieves[5], sieves=sieves,
+                                               max_progeny_per_parent=60, replace_at="fracture"))
+    return sim, breakage, ids, math.sqrt(2.0 * 1.5 * e50 / SHARE)
+
+
+def test_parent_is_replaced_with_its_velocity_at_fracture_not_its_impact_velocity(ti_arch):
+    sim, breakage, ids, v0 = _fracture_batch(9)
+    breakage.step(400)          # one run of fused steps: the breaks interrupt it mid-run
+    first = [e for e in breakage.event_log if e.generation == 0]
+    assert len(first) >= 5, len(first)
+    speed = np.array([np.linalg.norm(e.velocity) for e in first])
+    energy = np.array([e.energy for e in first])
+    ratio = (0.5 * v0 ** 2 - 0.5 * speed ** 2) / (energy / SHARE)
+    assert np.all((ratio > 0.9) & (ratio < 1.1)), (ratio, speed, v0)
+
+
+@cpu_only
+def test_fracture_mode_batch_runs_without_instability_and_progeny_break_again(ti_arch):
+    sim, breakage, ids, v0 = _fracture_batch(25)
+    breakage.step(400)          # raised SimulationUnstable (overlap > 0.1 r_min) before 052bd9d
+    table = breakage.event_table()
+    assert np.sum(table["generation"] == 0) >= 15
+    assert table["generation"].max() >= 2           # fragments broke again under the same load
+    # no energy source: nobody is replaced faster than the impact speed
+    speed = np.array([np.linalg.norm(e.velocity) for e in breakage.event_log])
+    assert speed.max() < v0, (speed.max(), v0)
+    assert abs(breakage.total_mass() - breakage.initial_mass) <= 1e-12 * breakage.initial_mass
