@@ -106,7 +106,7 @@ def main(argv=None):
     sim._rebuild()
     sim.step(1)
     P, G, L, S, H, T, C, M = sim.P, sim.G, sim.L, sim.S, sim.H, sim.T, sim.C, sim.M
-    parity, n = sim._parity, P.n_live[None]
+    parity, n = sim.state.parity, P.n_live[None]
     mode = this_step.CONTINUE if args.mode == "continue" else this_step.FINISH
     # a version may leave a reaction sum behind that the other would add to (their conventions
     # may differ): clear the flags and sums before every burst

@@ -57,7 +57,7 @@ def main(argv=None):
         times.setdefault(name, []).append(time.perf_counter() - start)
 
     for _ in range(args.rounds):
-        parity = sim._parity
+        parity = sim.state.parity
         timed("mirror_pair_history", sim._mirror_pair_history)
         timed("snapshot_history", nb.snapshot_history, P, G, L)
         timed("bin_particles_by_bucket", nb.bin_particles_by_bucket, P, G, parity)
@@ -86,8 +86,8 @@ def main(argv=None):
         for recorded in ((0, 1) if round_ % 2 else (1, 0)):
             ti.sync()
             start = time.perf_counter()
-            nb.count_neighbors(P, G, L, sim._parity)
-            nb.fill_neighbors(P, G, L, sim._parity, 0, recorded)
+            nb.count_neighbors(P, G, L, sim.state.parity)
+            nb.fill_neighbors(P, G, L, sim.state.parity, 0, recorded)
             ti.sync()
             results[recorded].append(time.perf_counter() - start)
     ratio = sorted(a / b for a, b in zip(results[0], results[1]))

@@ -83,7 +83,7 @@ elif pre:
     sim.step(pre)
 n = nside**3
 P, G, L, S, H, T, C, M = sim.P, sim.G, sim.L, sim.S, sim.H, sim.T, sim.C, sim.M
-p = sim._parity
+p = sim.state.parity
 rigid = sim._has_rigid_bodies()
 def full():
     ks.compute_forces_and_advance(P, G, L, S, H, T, C, p, 10**6, ks.FINISH, rigid, M, False, ks.NO_BREAKAGE, ks.NO_BREAKAGE)

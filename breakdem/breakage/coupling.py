@@ -207,10 +207,10 @@ class DemBreakage:
             E_inf, d0, phi, sigma, gamma, A, b_prime, k = values
             kappa = material.kappa or 0.0
             surface = material.require(*SURFACE_BREAKAGE_FIELDS) if kappa > 0.0 else None
-            ratio = stiffness_ratio(sim._materials[m].young_modulus, sim._materials[m].poisson_ratio,
+            ratio = stiffness_ratio(sim.setup.materials[m].young_modulus, sim.setup.materials[m].poisson_ratio,
                                     *settings.test_surface)
             M.breakable[m] = 1
-            M.density[m] = sim._materials[m].density
+            M.density[m] = sim.setup.materials[m].density
             M.E_inf[m], M.d0[m], M.phi[m] = E_inf, d0, phi
             M.test_energy_share[m] = float(energy_share(ratio))
             M.sigma[m], M.gamma[m], M.A[m], M.b_prime[m], M.k[m] = sigma, gamma, A, b_prime, k
@@ -295,8 +295,7 @@ class DemBreakage:
         that step's check."""
 
         sim = self.sim
-        if sim._dirty:
-            sim._set_up()
+        sim.set_up()
         if self.B is None:
             self._ensure_state()
         broken = evaluate_breakage(sim.P, sim.G, sim.L, sim.S, sim.H, self.M, self.B)
@@ -363,7 +362,7 @@ class DemBreakage:
         ids = P.id.to_numpy()[:n_slots][slots].astype(np.int64)
         order = np.argsort(ids, kind="stable")
         released = self._elastic_energy_of_contacts(slots)
-        x = P.x.to_numpy()[sim._parity, :n_slots]
+        x = P.x.to_numpy()[sim.state.parity, :n_slots]
         v, w = P.v.to_numpy()[:n_slots], P.w.to_numpy()[:n_slots]
         mass = P.mass.to_numpy()[:n_slots]
         material, generation = P.material.to_numpy()[:n_slots], P.generation.to_numpy()[:n_slots]
@@ -477,7 +476,7 @@ class DemBreakage:
 
         slots = np.asarray(slots, dtype=np.int64)
         out = np.zeros(len(slots))
-        if self.sim._dirty or not len(slots):
+        if self.sim.state.setup_pending or not len(slots):
             return out
         contacts, normal, tangential = contact_elastic_energies(self.sim)
         energy = normal + tangential
@@ -495,7 +494,7 @@ class DemBreakage:
         return math.fsum(e.elastic_energy_released for e in self.event_log)
 
     def _mass_equivalent_radius(self, mass, material):
-        density = np.array([m.density for m in self.sim._materials])[np.asarray(material)]
+        density = np.array([m.density for m in self.sim.setup.materials])[np.asarray(material)]
         return np.cbrt(3.0 * np.asarray(mass) / (4.0 * math.pi * density))
 
     def sizes(self):

@@ -46,6 +46,7 @@ from breakdem.engine.handles import (
     Wall,
     as_vec3,
 )
+from breakdem.engine.run_state import RunState, SceneSetup
 from breakdem.engine.state import load_state, save_state, set_body_state
 from breakdem.engine.surfaces import (
     add_mesh,
@@ -111,6 +112,12 @@ class _BodyInfo:
     reference: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
+def _forward_to_state(name, doc):
+    """A property of Simulation that reads and writes ``self.state.<name>``."""
+    return property(lambda self: getattr(self.state, name), lambda self, value: setattr(self.state, name, value),
+                    doc=doc)
+
+
 class Simulation:
     """A DEM simulation of spheres and wall bodies.
 
@@ -158,30 +165,21 @@ class Simulation:
         self._dt_safety = float(dt_safety)
         self.max_dt_fraction = float(max_dt_fraction)
         self._user_dt = None if dt is None else float(dt)
-        self._dt = self._user_dt
         self.skin = None if skin is None else float(skin)
         self.check_interval = int(check_interval)
         self.normal_force_clip = bool(normal_force_clip)
         self._list_per_particle = int(list_capacity_per_particle)
-        self.time = 0.0
-        self.step_count = 0
-        self.rebuild_count = 0
-        self._materials: list[_Material] = []
-        self._pairs: dict[tuple[int, int], tuple[float, float, float]] = {}
-        self._bodies: list[_BodyInfo] = []
-        self._wall_materials: list[int] = []
-        self._box_bounds: list[tuple[np.ndarray, np.ndarray]] = []
-        self._parity = 0
-        self._n_levels = 1
-        self._dirty = True
+        # the host-side state, declared in breakdem/engine/run_state.py: what changes during the run
+        # (saved and restored by breakdem/engine/state.py) and what the scene sets up
+        self.state = RunState(dt=self._user_dt)
+        self.setup = SceneSetup()
         # containers come from a pool so that a new simulation of the same sizes reuses the
         # compiled kernels (see kernels/field_group.py); they go back when this object dies
         self._held = []
-        self._mesh_surfaces = []   # (TriangleMesh, first wall, slots) per add_mesh (breakdem.engine.surfaces)
-        self._sphere_surfaces = []  # (wall, centre, radius) per add_sphere
-        self.M = None               # their kernel tables (kernels/mesh_contacts.MeshWalls), made at set-up
+        self._breakage_ref = None  # weak reference to the attached breakage hook (attach_breakage)
+        self.M = None  # the kernel tables of the mesh and sphere surfaces (kernels/mesh_contacts.MeshWalls), made at set-up
         weakref.finalize(self, _release_all, self._held)
-        self._retired = []  # objects other modules keep alive for the life of the simulation
+        self._retired = []  # objects kept alive for the life of the simulation (keep_alive)
 
         self.C = self._take(RunControl)
         self.T = self._take(ContactTable, MAX_MATERIALS)
@@ -239,7 +237,32 @@ class Simulation:
         self.L = new
         self._give(old)
 
-    def _grow_walls(self):
+    def resize_buffers(self, capacity, list_capacity, max_walls):
+        """Take containers of these sizes (particles, list slots, walls; from the container pool) in place
+        of the current ones, for a state of those sizes to be loaded into (``breakdem.engine.state``).
+        The walls only grow; the particle and list contents are not carried over (the load writes them)."""
+
+        while self.S.max_walls < max_walls:
+            self.grow_walls()
+        if capacity != self.capacity:
+            old = (self.P, self.G, self.H)
+            L = self.L
+            self._allocate_particle_buffers(int(capacity), None)
+            self._give(self.L)
+            self.L = L
+            for container in old:
+                self._give(container)
+        if list_capacity != self.L.list_capacity:
+            old = self.L
+            self.L = self._take(NeighborSlots, int(list_capacity))
+            self._give(old)
+
+    def keep_alive(self, obj):
+        """Keep ``obj`` (a container whose fields compiled kernels reference) for the life of the simulation."""
+        self._retired.append(obj)
+
+    def grow_walls(self):
+        """Double the wall capacity (walls and per-wall contact history), keeping their contents."""
         oS, oH = self.S, self.H
         S = self._take(WallSet, 2 * oS.max_walls, oS.max_bodies)
         for name in WallSet.names:
@@ -276,14 +299,14 @@ class Simulation:
 
     def mark_particles_changed(self):
         """Tell the engine a kernel inserted or removed particles: the next step starts with a set-up."""
-        self._dirty = True
+        self.state.setup_pending = True
 
     # ------------------------------------------------------------------
     # materials and contact parameters
     # ------------------------------------------------------------------
     def add_material(self, name, density, young_modulus, poisson_ratio):
         """Register a material [kg/m³, Pa, -]; returns its integer id (E = inf: a rigid wall)."""
-        if len(self._materials) >= MAX_MATERIALS:
+        if len(self.setup.materials) >= MAX_MATERIALS:
             raise ValueError(f"at most {MAX_MATERIALS} materials are supported")
         if not (density > 0.0 and math.isfinite(density)):
             raise ValueError(f"material {name!r}: density must be > 0 kg/m3, got {density!r}")
@@ -291,14 +314,14 @@ class Simulation:
             raise ValueError(f"material {name!r}: young_modulus must be > 0 Pa (inf: rigid), got {young_modulus!r}")
         if not (-1.0 < poisson_ratio < 0.5):
             raise ValueError(f"material {name!r}: poisson_ratio must lie in (-1, 0.5), got {poisson_ratio!r}")
-        self._materials.append(_Material(str(name), float(density), float(young_modulus), float(poisson_ratio)))
-        self._dirty = True
-        return len(self._materials) - 1
+        self.setup.materials.append(_Material(str(name), float(density), float(young_modulus), float(poisson_ratio)))
+        self.state.setup_pending = True
+        return len(self.setup.materials) - 1
 
     def set_contact(self, material_a, material_b, restitution, friction=0.0, rolling_friction=0.0):
         """Contact parameters of a material pair (symmetric): restitution e ∈ (0, 1], μ ≥ 0, μ_r ≥ 0."""
         for m in (material_a, material_b):
-            self._check_material(m)
+            self.check_material(m)
         if not (0.0 < restitution <= 1.0):
             raise ValueError(f"restitution must lie in (0, 1], got {restitution!r}")
         if not (friction >= 0.0):
@@ -306,24 +329,25 @@ class Simulation:
         if not (rolling_friction >= 0.0):
             raise ValueError(f"rolling_friction must be >= 0, got {rolling_friction!r}")
         value = (float(restitution), float(friction), float(rolling_friction))
-        self._pairs[(material_a, material_b)] = value
-        self._pairs[(material_b, material_a)] = value
-        self._dirty = True
+        self.setup.pairs[(material_a, material_b)] = value
+        self.setup.pairs[(material_b, material_a)] = value
+        self.state.setup_pending = True
 
-    def _check_material(self, m):
-        if not (isinstance(m, (int, np.integer)) and 0 <= m < len(self._materials)):
-            raise ValueError(f"material must be an id returned by add_material (0..{len(self._materials) - 1}), got {m!r}")
+    def check_material(self, m):
+        """Raise ``ValueError`` unless ``m`` is a material id returned by :meth:`add_material`."""
+        if not (isinstance(m, (int, np.integer)) and 0 <= m < len(self.setup.materials)):
+            raise ValueError(f"material must be an id returned by add_material (0..{len(self.setup.materials) - 1}), got {m!r}")
 
     def _write_contact_table(self, used_pairs):
         n = MAX_MATERIALS
         tables = {name: np.zeros((n, n)) for name in ("youngs_modulus_eff", "shear_modulus_eff", "damping_beta",
                                                       "friction", "rolling_friction", "energy_share")}
         for (a, b) in used_pairs:
-            if (a, b) not in self._pairs:
-                raise ValueError(f"no contact parameters for materials {self._materials[a].name!r} and "
-                                 f"{self._materials[b].name!r}: call sim.set_contact({a}, {b}, restitution=...)")
-            ma, mb = self._materials[a], self._materials[b]
-            e, mu, mu_r = self._pairs[(a, b)]
+            if (a, b) not in self.setup.pairs:
+                raise ValueError(f"no contact parameters for materials {self.setup.materials[a].name!r} and "
+                                 f"{self.setup.materials[b].name!r}: call sim.set_contact({a}, {b}, restitution=...)")
+            ma, mb = self.setup.materials[a], self.setup.materials[b]
+            e, mu, mu_r = self.setup.pairs[(a, b)]
             tables["youngs_modulus_eff"][a, b] = laws.effective_youngs_modulus(ma.young_modulus, ma.poisson_ratio,
                                                                                mb.young_modulus, mb.poisson_ratio)
             tables["shear_modulus_eff"][a, b] = laws.effective_shear_modulus(ma.young_modulus, ma.poisson_ratio,
@@ -338,7 +362,7 @@ class Simulation:
                                                              mb.young_modulus, mb.poisson_ratio)
         for name, values in tables.items():
             getattr(self.T, name).from_numpy(values)
-        self._host_tables = tables
+        self.setup.host_tables = tables
 
     # ------------------------------------------------------------------
     # particles
@@ -354,8 +378,8 @@ class Simulation:
             raise ValueError("radius must be finite and > 0 m for every particle")
         material = np.broadcast_to(np.asarray(material), (n_new,)).astype(np.int64)
         for m in np.unique(material):
-            self._check_material(int(m))
-        if any(math.isinf(self._materials[int(m)].young_modulus) for m in np.unique(material)):
+            self.check_material(int(m))
+        if any(math.isinf(self.setup.materials[int(m)].young_modulus) for m in np.unique(material)):
             raise ValueError("particles need a finite young_modulus (inf is for walls)")
         velocity = np.zeros((n_new, 3)) if velocity is None else np.asarray(velocity, float).reshape(n_new, 3)
         angular_velocity = (np.zeros((n_new, 3)) if angular_velocity is None
@@ -364,7 +388,7 @@ class Simulation:
         n = self.P.n_live[None]
         if n + n_new > self.capacity:
             self._grow_particles(n + n_new)
-        density = np.array([m.density for m in self._materials])[material]
+        density = np.array([m.density for m in self.setup.materials])[material]
         mass = 4.0 / 3.0 * math.pi * radius ** 3 * density
         first_id = self.P.next_id[None]
         ids = np.arange(first_id, first_id + n_new, dtype=np.int64)
@@ -391,7 +415,7 @@ class Simulation:
             f.from_numpy(a)
         P.n_live[None] = n + n_new
         P.next_id[None] = first_id + n_new
-        self._dirty = True
+        self.state.setup_pending = True
         return ids
 
     def remove_particles(self, ids):
@@ -405,7 +429,7 @@ class Simulation:
             raise ValueError(f"remove_particles: no live particle with id(s) {ids[~known][:10].tolist()}")
         alive[:n][np.isin(live_ids, ids)] = 0
         self.P.alive.from_numpy(alive)
-        self._dirty = True
+        self.state.setup_pending = True
 
     def add_sibling_overlaps(self, ids_a, ids_b, overlaps):
         """Register sibling pairs created overlapping: ids (P,) and (P,) of live particles, δ0 (P,) ≥ 0 [m].
@@ -440,10 +464,10 @@ class Simulation:
             known = np.isin(ids, live)
             if not np.all(known):
                 raise ValueError(f"add_sibling_overlaps: no live particle with id(s) {ids[~known][:10].tolist()}")
-        records = self.__dict__.setdefault("_sibling_records", {})
+        records = self.state.sibling_records
         for a, b, d0 in zip(ids_a.tolist(), ids_b.tolist(), overlaps.tolist()):
             records[(min(a, b), max(a, b))] = d0
-        if not self._dirty:
+        if not self.state.setup_pending:
             self._apply_sibling_overlaps()  # the list is current: no need to wait for a rebuild
 
     def shield_current_overlaps(self, ids):
@@ -466,26 +490,26 @@ class Simulation:
         known = np.isin(ids, live)
         if not np.all(known):
             raise ValueError(f"shield_current_overlaps: no live particle with id(s) {ids[~known][:10].tolist()}")
-        shielded = self.__dict__.setdefault("_shielded_ids", set())
+        shielded = self.state.shielded_ids
         shielded.update(int(k) for k in ids.tolist())
-        if not self._dirty:
+        if not self.state.setup_pending:
             self._apply_sibling_overlaps()
 
     def _apply_sibling_overlaps(self):
         """Write the pending sibling records into the list (called by ``_rebuild`` after the carry-over)."""
 
         self._apply_sibling_records()
-        shielded = self.__dict__.get("_shielded_ids")
+        shielded = self.state.shielded_ids
         if shielded:
             n = self.P.n_live[None]
             flagged = np.isin(self.P.id.to_numpy()[:n], np.array(sorted(shielded), dtype=np.int64))
             flagged &= self.P.alive.to_numpy()[:n] == 1
-            shield_current_overlaps(self.P, self.G, self.L, self._parity,
+            shield_current_overlaps(self.P, self.G, self.L, self.state.parity,
                                     np.ascontiguousarray(np.r_[flagged, False].astype(np.int32)))
             shielded.clear()
 
     def _apply_sibling_records(self):
-        records = self.__dict__.get("_sibling_records")
+        records = self.state.sibling_records
         if not records:
             return
         import taichi as ti
@@ -508,13 +532,13 @@ class Simulation:
         if row.size:
             set_initial_overlaps(self.L, self.G, row, partner, np.concatenate([values, values]).astype(real), found)
         applied = int(np.count_nonzero(found[:len(pairs)] & found[len(pairs):]))
-        self.sibling_overlaps_applied = getattr(self, "sibling_overlaps_applied", 0) + applied
-        self.sibling_overlaps_dropped = getattr(self, "sibling_overlaps_dropped", 0) + len(records) - applied
+        self.state.sibling_overlaps_applied = self.state.sibling_overlaps_applied + applied
+        self.state.sibling_overlaps_dropped = self.state.sibling_overlaps_dropped + len(records) - applied
         records.clear()
 
     def set_up(self):
         """Run the set-up the next step would run first (tables, dt, grid, list, first forces); idempotent."""
-        if self._dirty:
+        if self.state.setup_pending:
             self._set_up()
 
     def save_state(self):
@@ -535,18 +559,29 @@ class Simulation:
 
         set_body_state(self, handle, position, velocity)
 
+    # the run's changing scalars live in self.state (breakdem/engine/run_state.py)
+    time = _forward_to_state("time", "Simulated time [s].")
+    step_count = _forward_to_state("step_count", "Steps taken since the start.")
+    rebuild_count = _forward_to_state("rebuild_count", "Neighbour-list rebuilds so far.")
+    rayleigh_time = _forward_to_state("rayleigh_time", "The smallest Rayleigh time of the last set-up [s].")
+    skin_in_use = _forward_to_state("skin_in_use", "The Verlet skin of the neighbour grid [m].")
+    sibling_overlaps_applied = _forward_to_state("sibling_overlaps_applied",
+                                                 "Sibling δ0 records written into the list so far.")
+    sibling_overlaps_dropped = _forward_to_state("sibling_overlaps_dropped",
+                                                 "Sibling δ0 records dropped (the pair was not in the list).")
+
     @property
     def dt(self):
         """The time step [s] (a set-up runs first if particles or walls changed)."""
-        if self._dirty:
+        if self.state.setup_pending:
             self._set_up()
-        return self._dt
+        return self.state.dt
 
     @property
     def num_particles(self):
         """Number of live particles."""
         n = self.P.n_live[None]
-        if self._dirty:
+        if self.state.setup_pending:
             return int(np.count_nonzero(self.P.alive.to_numpy()[:n]))
         return int(n)
 
@@ -579,11 +614,12 @@ class Simulation:
         self.S.velocity_half[b] = velocity.tolist()
         self.S.displacement[b] = [0.0, 0.0, 0.0]
         self.S.n_bodies[None] = b + 1
-        self._bodies.append(_BodyInfo(kinematics, float(mass)))
-        self._dirty = True
+        self.setup.bodies.append(_BodyInfo(kinematics, float(mass)))
+        self.state.setup_pending = True
         return Body(b)
 
-    def _body_for(self, body, kinematics, velocity, mass, free_axes):
+    def body_for(self, body, kinematics, velocity, mass, free_axes):
+        """The body a new wall belongs to: ``body`` (a handle), or a new one with these kinematics."""
         if body is not None:
             return body if isinstance(body, Body) else body.body
         if kinematics is None:
@@ -599,27 +635,27 @@ class Simulation:
         (default: fixed, or prescribed if a non-zero ``velocity`` is given).
         """
 
-        self._check_material(material)
+        self.check_material(material)
         point = as_vec3(point, "point")
         normal = as_vec3(normal, "normal")
         length = np.linalg.norm(normal)
         if length == 0.0:
             raise ValueError("normal must be a non-zero vector")
         normal = normal / length
-        handle = self._body_for(body, kinematics, velocity, mass, free_axes)
+        handle = self.body_for(body, kinematics, velocity, mass, free_axes)
         w = self.S.n_walls[None]
         if w >= self.S.max_walls:
-            self._grow_walls()
+            self.grow_walls()
         self.S.wall_kind[w] = PLANE
         self.S.wall_body[w] = handle.index
         self.S.wall_material[w] = int(material)
         self.S.plane_point[w] = point.tolist()
         self.S.plane_normal[w] = normal.tolist()
         self.S.n_walls[None] = w + 1
-        self._wall_materials.append(int(material))
-        if not np.any(self._bodies[handle.index].reference):
-            self._bodies[handle.index].reference = point.copy()
-        self._dirty = True
+        self.setup.wall_materials.append(int(material))
+        if not np.any(self.setup.bodies[handle.index].reference):
+            self.setup.bodies[handle.index].reference = point.copy()
+        self.state.setup_pending = True
         return Wall(w, handle)
 
     def add_box(self, lower, upper, material, velocity=None, body=None, kinematics=None, mass=None,
@@ -628,15 +664,15 @@ class Simulation:
         lower, upper = as_vec3(lower, "lower"), as_vec3(upper, "upper")
         if not np.all(upper > lower):
             raise ValueError(f"add_box: upper {upper} must exceed lower {lower} on every axis")
-        handle = self._body_for(body, kinematics, velocity, mass, free_axes)
+        handle = self.body_for(body, kinematics, velocity, mass, free_axes)
         walls = []
         for axis in range(3):
             n = np.zeros(3)
             n[axis] = 1.0
             walls.append(self.add_plane(lower, n, material, body=handle))
             walls.append(self.add_plane(upper, -n, material, body=handle))
-        self._bodies[handle.index].reference = lower.copy()
-        self._box_bounds.append((lower, upper))
+        self.setup.bodies[handle.index].reference = lower.copy()
+        self.setup.box_bounds.append((lower, upper))
         return Box(tuple(walls), handle)
 
     def add_mesh(self, path_or_mesh, material, **kwargs):
@@ -657,9 +693,9 @@ class Simulation:
         b = handle.index if isinstance(handle, Body) else handle.body.index
         self._sum_body_forces()
         displacement = np.array(self.S.displacement[b].to_numpy())
-        return {"position": self._bodies[b].reference + displacement, "displacement": displacement,
+        return {"position": self.setup.bodies[b].reference + displacement, "displacement": displacement,
                 "velocity": np.array(self.S.velocity[b].to_numpy()), "force": np.array(self.S.force[b].to_numpy()),
-                "mass": self._bodies[b].mass, "kinematics": self._bodies[b].kind}
+                "mass": self.setup.bodies[b].mass, "kinematics": self.setup.bodies[b].kind}
 
     def _sum_body_forces(self):
         sum_body_forces(self.P, self.S, self.H)
@@ -671,7 +707,7 @@ class Simulation:
         n = self.P.n_live[None]
         alive = self.P.alive.to_numpy()[:n] == 1
         return (self.P.radius.to_numpy()[:n][alive], self.P.material.to_numpy()[:n][alive],
-                self.P.x.to_numpy()[self._parity, :n][alive])
+                self.P.x.to_numpy()[self.state.parity, :n][alive])
 
     def _set_up(self):
         radius, material, position = self._host_particles()
@@ -680,44 +716,44 @@ class Simulation:
         # pairs that can meet: particle materials among themselves (a lone particle needs no
         # self-contact) and with every wall material
         pairs = {(a, b) for a in used for b in used if a != b or counts[used.index(a)] > 1}
-        pairs |= {(a, w) for a in used for w in self._wall_materials} | {(w, a) for a in used for w in self._wall_materials}
+        pairs |= {(a, w) for a in used for w in self.setup.wall_materials} | {(w, a) for a in used for w in self.setup.wall_materials}
         self._write_contact_table(pairs)
         self._set_time_step(radius, material)
         if radius.size:
             self._configure_grid(radius, position)
-        integrate.set_half_step_velocities(self.P, self._parity)
+        integrate.set_half_step_velocities(self.P, self.state.parity)
         kb.set_half_step_velocities_of_bodies(self.S)
         self._rebuild()
         self.M = mesh_walls(self, float(radius.max()) if radius.size else 0.0)
         hook, BM, BB = self._breakage_tables()
-        step.compute_forces_and_advance(self.P, self.G, self.L, self.S, self.H, self.T, self.C, self._parity,
+        step.compute_forces_and_advance(self.P, self.G, self.L, self.S, self.H, self.T, self.C, self.state.parity,
                                         self.step_count, step.SETUP, self._has_rigid_bodies(), self.M,
                                         hook is not None, BM, BB)
-        self._dirty = False
+        self.state.setup_pending = False
 
     def _has_rigid_bodies(self):
-        return any(b.kind == "rigid" for b in self._bodies)
+        return any(b.kind == "rigid" for b in self.setup.bodies)
 
     def _set_time_step(self, radius, material):
         if radius.size == 0:
-            if self._dt is None:
+            if self.state.dt is None:
                 raise ValueError("dt is None and there are no particles to derive it from; add particles or give dt")
-            self.C.dt[None] = self._dt
+            self.C.dt[None] = self.state.dt
             return
         limit, what = math.inf, ""
         for m in np.unique(material):
-            mat = self._materials[int(m)]
+            mat = self.setup.materials[int(m)]
             r = radius[material == m].min()
             t = float(rayleigh_time(r, mat.density, mat.young_modulus, mat.poisson_ratio))
             if t < limit:
                 limit, what = t, f"the smallest particle of material {mat.name!r} (radius {r:.6g} m)"
         self.rayleigh_time = limit
         if self._user_dt is None:
-            self._dt = self._dt_safety * limit
+            self.state.dt = self._dt_safety * limit
         else:
             check_time_step(self._user_dt, limit, self.max_dt_fraction, what)
-            self._dt = self._user_dt
-        self.C.dt[None] = self._dt
+            self.state.dt = self._user_dt
+        self.C.dt[None] = self.state.dt
 
     def _configure_grid(self, radius, position):
         r_max, r_min = float(radius.max()), float(radius.min())
@@ -727,7 +763,7 @@ class Simulation:
         n_levels = int(min(MAX_LEVELS, max(1, math.floor(math.log2(r_max / r_min)) + 1)))
         reference = r_max * (1.0 + 1e-12)
         lower, upper = position.min(axis=0), position.max(axis=0)
-        for lo, up in self._box_bounds + ([self.domain] if self.domain is not None else []):
+        for lo, up in self.setup.box_bounds + ([self.domain] if self.domain is not None else []):
             lower, upper = np.minimum(lower, lo), np.maximum(upper, up)
         G = self.G
         budget, base = G.table_size, 0
@@ -753,14 +789,14 @@ class Simulation:
                 density = cell.shape[0] / max(occupied, 1)
                 G.brick_width[level] = brick_width(radius.size, self.pair_blocks, dims, density)
         G.n_levels[None] = n_levels
-        self._write_cell_order()
+        self.write_cell_order()
         G.reference_radius[None] = reference
         G.skin[None] = skin
         self.C.half_skin_squared[None] = (0.5 * skin) ** 2
-        self._n_levels = n_levels
+        self.state.n_levels = n_levels
         self.skin_in_use = skin
 
-    def _write_cell_order(self):
+    def write_cell_order(self):
         """``G.cell_rank`` from the grid's dense levels and their brick widths (:mod:`breakdem.engine.cell_order`)."""
 
         G = self.G
@@ -769,7 +805,7 @@ class Simulation:
         G.cell_rank.from_numpy(bucket_table(G.table_size, levels))
 
     def _rebuild(self):
-        P, G, parity = self.P, self.G, self._parity
+        P, G, parity = self.P, self.G, self.state.parity
         self._mirror_pair_history()  # both slots of every pair as the owner left them
         nb.snapshot_history(P, G, self.L)
         nb.bin_particles_by_bucket(P, G, parity)
@@ -782,7 +818,7 @@ class Simulation:
                 f"(backend {self.arch}); this is a defect of the backend or of breakdem, please report it")
         nb.sort_particles_by_bucket(P, G, parity)
         sort_wall_history(self.H, self.S, G, n_before)
-        multilevel = int(self._n_levels > 1)
+        multilevel = int(self.state.n_levels > 1)
         nb.count_neighbors(P, G, self.L, parity)
         counted_in = self.L  # (holds the count's finds, which the fill copies, unless the list is regrown)
         self._ensure_list_capacity(G.total_entries[None])
@@ -836,7 +872,7 @@ class Simulation:
         self._breakage_ref = None if hook is None else weakref.ref(hook)
 
     def _breakage_hook(self):
-        ref = self.__dict__.get("_breakage_ref")
+        ref = self._breakage_ref
         return None if ref is None else ref()
 
     def _breakage_tables(self):
@@ -849,26 +885,26 @@ class Simulation:
         """Up to ``n`` steps in one fused loop; returns how many were taken (fewer when the breakage
         check raised its flag: the state is then the synchronised one at the end of that step)."""
 
-        if self._dirty:
+        if self.state.setup_pending:
             self._set_up()
         hook = self._breakage_hook()
         if hook is not None:
             hook.before_steps()
-            if self._dirty:
+            if self.state.setup_pending:
                 self._set_up()
         hook, BM, BB = self._breakage_tables()
         breakage = hook is not None
         P, G, S, H, T, C = self.P, self.G, self.S, self.H, self.T, self.C
         rigid = self._has_rigid_bodies()
         first = self.step_count + 1
-        ks.begin_step(P, S, C, self._parity, first)
-        self._parity ^= 1
+        ks.begin_step(P, S, C, self.state.parity, first)
+        self.state.parity ^= 1
         done = n
         for k in range(n):
             if C.rebuild_needed[None]:
                 self._rebuild()
             last = k == n - 1
-            ks.compute_forces_and_advance(P, G, self.L, S, H, T, C, self._parity, first + k,
+            ks.compute_forces_and_advance(P, G, self.L, S, H, T, C, self.state.parity, first + k,
                                           ks.FINISH if last else ks.CONTINUE, rigid, self.M, breakage, BM, BB)
             if breakage and not last and BB.action[None]:
                 # stop after step first + k: x and the forces of that step are stored (the kernel
@@ -876,24 +912,24 @@ class Simulation:
                 # from them exactly as in the kernel; the kick and drift it did into the other
                 # parity slot are dropped and redone by the next begin_step
 
-                finish_kicks(P, C, self._parity)
+                finish_kicks(P, C, self.state.parity)
                 C.rebuild_needed[None] = 0
                 done = k + 1
                 break
             if not last:
-                self._parity ^= 1
+                self.state.parity ^= 1
             if (k + 1) % self.check_interval == 0 and not last:
                 self._raise_on_events(first + k)
         self.step_count += done
-        self.time += done * self._dt
+        self.time += done * self.state.dt
         self._raise_on_events(self.step_count)
         return done
 
     def run(self, duration):
         """Advance by ``duration`` seconds of simulated time (rounded to whole steps)."""
-        if self._dirty:
+        if self.state.setup_pending:
             self._set_up()
-        self.step(max(1, int(round(float(duration) / self._dt))))
+        self.step(max(1, int(round(float(duration) / self.state.dt))))
 
     def _mirror_pair_history(self):
         """The step updates a once-evaluated pair's history in its owner slot only: copy it into the
@@ -931,11 +967,11 @@ class Simulation:
             if np.any(hit):
                 step_at = int(steps[hit].min())
                 particle = int(ids[hit & (steps == step_at)].min())
-                t = self.time + (step_at - self.step_count) * self._dt if step_at <= step_now else self.time
+                t = self.time + (step_at - self.step_count) * self.state.dt if step_at <= step_now else self.time
                 self._clear_events()  # reported once; the state is left as it was for inspection
                 raise SimulationUnstable(
                     f"unstable run: {what} (particle id {particle}, first at step {step_at}, t = {t:.6g} s, "
-                    f"dt = {self._dt:.6g} s); {advice}")
+                    f"dt = {self.state.dt:.6g} s); {advice}")
         C.event_flag[None] = 0
 
     def _clear_events(self):

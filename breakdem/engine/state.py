@@ -21,9 +21,12 @@ Keys (``dict[str, np.ndarray]``):
   (P,) [m], ``"siblings.shielded"`` (K,) int64 ids: the sibling records and
   shield requests not yet written into the list (``add_sibling_overlaps``,
   ``shield_current_overlaps``);
-- ``"host"``: JSON (uint8 bytes) of the step loop's scalars (time,
-  step count, parity, dt, ...), the set-up flag, the capacities, the bodies'
-  host state (kind, mass, reference point) and the mesh broad-phase reach.
+- ``"host"``: JSON (uint8 bytes) of the run's scalars, every field of
+  :class:`breakdem.engine.run_state.RunState` under its ``saved_as`` key
+  (time, step count, parity, dt, the set-up flag, ...), the capacities, the
+  bodies' host state (kind, mass, reference point) and the mesh broad-phase
+  reach; the scene signature (:class:`~breakdem.engine.run_state.SceneSetup`)
+  is compared at load.
 
 The mesh and sphere surfaces themselves (``Simulation.M``) are geometry of
 the scene: they are re-made from the rebuilt scene with the saved reach.
@@ -32,13 +35,14 @@ the scene: they are re-made from the rebuilt scene with the saved reach.
 from __future__ import annotations
 
 import json
+from dataclasses import fields
 
 import numpy as np
 
 from breakdem.engine.handles import Body, as_vec3
+from breakdem.engine.run_state import RunState
 from breakdem.engine.surfaces import mesh_walls
 from breakdem.kernels.mesh_contacts import MeshWalls
-from breakdem.kernels.neighbors import NeighborSlots
 from breakdem.kernels.pair_blocks import SIBLING_FLAG
 
 CONTAINERS = ("P", "G", "L", "S", "H", "T", "C")
@@ -46,20 +50,20 @@ CONTAINERS = ("P", "G", "L", "S", "H", "T", "C")
 DERIVED = ("G.cell_rank",)  # the brick-order bucket table (breakdem/engine/cell_order.py)
 # fields added after format 3, with the value that reproduces what states saved before them did
 ADDED_LATER = {"G.brick_width": 2 ** 30}  # (≥ the grid: row-by-row cell order)
-HOST_SCALARS = ("time", "step_count", "rebuild_count", "_parity", "_dt", "rayleigh_time", "skin_in_use",
-                "_n_levels", "_dirty", "sibling_overlaps_applied", "sibling_overlaps_dropped")
+# the run's scalars: every field of RunState with a ``saved_as`` key (breakdem/engine/run_state.py)
+HOST_SCALARS = tuple(f for f in fields(RunState) if "saved_as" in f.metadata)
 FORMAT = 3  # 2: pending_surface_loss moved from the breakage state (per id) to the particles (per slot)
 #            3: pair roles and mirror slots (L.role, L.mirror, G.pair_blocks: kernels/pair_blocks.py)
 
 
 def _scene_signature(sim) -> dict:
     """What 'built the same way' means: compared at load, field by field."""
-    return {"materials": [[m.name, m.density, m.young_modulus, m.poisson_ratio] for m in sim._materials],
-            "pairs": sorted([list(k) + list(v) for k, v in sim._pairs.items()]),
-            "wall_materials": list(sim._wall_materials),
-            "bodies": [[b.kind, b.mass] for b in sim._bodies],
-            "meshes": len(getattr(sim, "_mesh_surfaces", [])),
-            "spheres": len(getattr(sim, "_sphere_surfaces", [])),
+    return {"materials": [[m.name, m.density, m.young_modulus, m.poisson_ratio] for m in sim.setup.materials],
+            "pairs": sorted([list(k) + list(v) for k, v in sim.setup.pairs.items()]),
+            "wall_materials": list(sim.setup.wall_materials),
+            "bodies": [[b.kind, b.mass] for b in sim.setup.bodies],
+            "meshes": len(sim.setup.mesh_surfaces),
+            "spheres": len(sim.setup.sphere_surfaces),
             "precision": sim.precision}
 
 
@@ -71,21 +75,18 @@ def save_state(sim) -> dict[str, np.ndarray]:
         for name in owner.group.names:
             if f"{container}.{name}" not in DERIVED:
                 arrays[f"{container}.{name}"] = getattr(owner, name).to_numpy()
-    for name, table in (getattr(sim, "_host_tables", None) or {}).items():
+    for name, table in (sim.setup.host_tables or {}).items():
         arrays[f"host_tables.{name}"] = np.asarray(table, dtype=float).copy()
-    records = sim.__dict__.get("_sibling_records") or {}
+    records = sim.state.sibling_records
     pairs = sorted(records)
     arrays["siblings.pairs"] = np.array(pairs, dtype=np.int64).reshape(-1, 2)
     arrays["siblings.initial_overlap"] = np.array([records[p] for p in pairs], dtype=float)
-    arrays["siblings.shielded"] = np.array(sorted(sim.__dict__.get("_shielded_ids") or ()), dtype=np.int64)
-    host = {name: getattr(sim, name, None) for name in HOST_SCALARS}
-    for name in ("sibling_overlaps_applied", "sibling_overlaps_dropped"):
-        host[name] = int(getattr(sim, name, 0))
-    host["_dirty"] = bool(sim._dirty)
+    arrays["siblings.shielded"] = np.array(sorted(sim.state.shielded_ids), dtype=np.int64)
+    host = {f.metadata["saved_as"]: getattr(sim.state, f.name) for f in HOST_SCALARS}
     host.update(format=FORMAT, capacity=int(sim.capacity), list_capacity=int(sim.L.list_capacity),
                 max_walls=int(sim.S.max_walls), max_bodies=int(sim.S.max_bodies),
                 bodies=[{"kind": b.kind, "mass": b.mass, "reference": [float(c) for c in b.reference]}
-                        for b in sim._bodies],
+                        for b in sim.setup.bodies],
                 mesh_reach=None if getattr(sim, "M", None) is None else float(sim.M.reach),
                 scene=_scene_signature(sim))
     arrays["host"] = np.frombuffer(json.dumps(host, default=_json_default).encode(), dtype=np.uint8).copy()
@@ -118,7 +119,12 @@ def load_state(sim, arrays, source="the state") -> None:
         if json.loads(json.dumps(mine.get(key), default=_json_default)) != value:
             raise ValueError(f"{source}: the simulation was built differently ({key}: saved {value!r}, "
                              f"this one {mine.get(key)!r}); build it like the saved one before load_state")
-    _match_capacities(sim, host, source)
+    if host["max_bodies"] != sim.S.max_bodies:
+        raise ValueError(f"{source}: S.max_bodies saved {host['max_bodies']}, this simulation {sim.S.max_bodies}")
+    if sim.S.max_walls > host["max_walls"]:
+        raise ValueError(f"{source}: S.max_walls saved {host['max_walls']}, this simulation {sim.S.max_walls} "
+                         f"(Simulation(max_walls=...) differs, or it has more walls)")
+    sim.resize_buffers(int(host["capacity"]), int(host["list_capacity"]), int(host["max_walls"]))
     for key, value in ADDED_LATER.items():
         if key not in arrays:
             group, _, name = key.partition(".")
@@ -151,51 +157,27 @@ def load_state(sim, arrays, source="the state") -> None:
                if f"{c}.{n}" not in arrays and f"{c}.{n}" not in DERIVED]
     if missing:
         raise ValueError(f"{source}: field(s) {', '.join(missing[:5])} missing from the saved state")
-    for name in HOST_SCALARS:
-        if host.get(name) is not None or hasattr(sim, name):
-            setattr(sim, name, host.get(name))
-    sim._dirty = bool(host["_dirty"])
-    for body, saved in zip(sim._bodies, host["bodies"]):
+    for f in HOST_SCALARS:
+        if f.metadata["saved_as"] in host:
+            setattr(sim.state, f.name, host[f.metadata["saved_as"]])
+    sim.state.setup_pending = bool(sim.state.setup_pending)
+    for body, saved in zip(sim.setup.bodies, host["bodies"]):
         body.reference = np.array(saved["reference"], dtype=float)
     tables = {k.split(".", 1)[1]: v.copy() for k, v in arrays.items() if k.startswith("host_tables.")}
     if tables:
-        sim._host_tables = tables
+        sim.setup.host_tables = tables
     pairs = np.asarray(arrays.get("siblings.pairs", np.zeros((0, 2), np.int64))).reshape(-1, 2)
     values = np.asarray(arrays.get("siblings.initial_overlap", np.zeros(0)))
-    sim.__dict__["_sibling_records"] = {(int(a), int(b)): float(v) for (a, b), v in zip(pairs.tolist(), values)}
-    sim.__dict__["_shielded_ids"] = {int(k) for k in np.asarray(arrays.get("siblings.shielded", [])).tolist()}
-    sim._write_cell_order()  # (DERIVED: from the loaded grid levels)
+    sim.state.sibling_records = {(int(a), int(b)): float(v) for (a, b), v in zip(pairs.tolist(), values)}
+    sim.state.shielded_ids = {int(k) for k in np.asarray(arrays.get("siblings.shielded", [])).tolist()}
+    sim.write_cell_order()  # (DERIVED: from the loaded grid levels)
     _restore_surface_tables(sim, host.get("mesh_reach"))
-
-
-def _match_capacities(sim, host, source):
-    """Give ``sim`` containers of the saved sizes (particles, list, walls), from the container pool."""
-
-    if host["max_bodies"] != sim.S.max_bodies:
-        raise ValueError(f"{source}: S.max_bodies saved {host['max_bodies']}, this simulation {sim.S.max_bodies}")
-    if sim.S.max_walls > host["max_walls"]:
-        raise ValueError(f"{source}: S.max_walls saved {host['max_walls']}, this simulation {sim.S.max_walls} "
-                         f"(Simulation(max_walls=...) differs, or it has more walls)")
-    while sim.S.max_walls < host["max_walls"]:
-        sim._grow_walls()
-    if host["capacity"] != sim.capacity:
-        old = (sim.P, sim.G, sim.H)
-        L = sim.L
-        sim._allocate_particle_buffers(int(host["capacity"]), None)
-        sim._give(sim.L)
-        sim.L = L
-        for container in old:
-            sim._give(container)
-    if host["list_capacity"] != sim.L.list_capacity:
-        old = sim.L
-        sim.L = sim._take(NeighborSlots, int(host["list_capacity"]))
-        sim._give(old)
 
 
 def _restore_surface_tables(sim, reach):
     """Mesh/sphere tables for the rebuilt scene, with the saved broad-phase reach (it orders the candidates)."""
 
-    surfaces = getattr(sim, "_mesh_surfaces", [])
+    surfaces = sim.setup.mesh_surfaces
     current = getattr(sim, "M", None)
     if reach is None:
         return   # saved before its first set-up: the loaded one makes them at its own
@@ -204,9 +186,9 @@ def _restore_surface_tables(sim, reach):
     elif current is None or current.reach != reach or current.num_meshes != len(surfaces):
 
         if current is not None:
-            sim._retired.append(current)   # kernels compiled for it keep its fields (breakdem.engine.surfaces)
+            sim.keep_alive(current)   # kernels compiled for it keep its fields (breakdem.engine.surfaces)
         meshes, first, slots = zip(*surfaces)
-        sim.M = MeshWalls(meshes, first, slots, reach=reach, spheres=getattr(sim, "_sphere_surfaces", []))
+        sim.M = MeshWalls(meshes, first, slots, reach=reach, spheres=sim.setup.sphere_surfaces)
 
 
 def set_body_state(sim, handle, position=None, velocity=None) -> None:
@@ -217,13 +199,13 @@ def set_body_state(sim, handle, position=None, velocity=None) -> None:
     """
 
     b = handle.index if isinstance(handle, Body) else handle.body.index
-    if not (0 <= b < len(sim._bodies)):
-        raise ValueError(f"set_body_state: no body {b} (the simulation has {len(sim._bodies)})")
+    if not (0 <= b < len(sim.setup.bodies)):
+        raise ValueError(f"set_body_state: no body {b} (the simulation has {len(sim.setup.bodies)})")
     if position is not None:
-        sim.S.displacement[b] = (as_vec3(position, "position") - sim._bodies[b].reference).tolist()
+        sim.S.displacement[b] = (as_vec3(position, "position") - sim.setup.bodies[b].reference).tolist()
     if velocity is not None:
         v = as_vec3(velocity, "velocity")
-        if sim._bodies[b].kind == "fixed" and np.any(v != 0.0):
+        if sim.setup.bodies[b].kind == "fixed" and np.any(v != 0.0):
             raise ValueError("set_body_state: a fixed body has zero velocity")
         sim.S.velocity[b] = v.tolist()
         sim.S.velocity_half[b] = v.tolist()

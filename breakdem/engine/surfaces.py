@@ -65,33 +65,33 @@ def add_mesh(sim, path_or_mesh, material, *, velocity=None, body=None, kinematic
     run with an error that names this setting.
     """
 
-    sim._check_material(material)
+    sim.check_material(material)
     mesh = as_mesh(path_or_mesh, scale=scale, translation=translation)
     slots = DEFAULT_CONTACTS_PER_PARTICLE if contacts_per_particle is None else int(contacts_per_particle)
     if not 1 <= slots <= 16:
         raise ValueError(f"contacts_per_particle must lie in [1, 16], got {contacts_per_particle!r}")
-    handle = sim._body_for(body, kinematics, velocity, mass, free_axes)
+    handle = sim.body_for(body, kinematics, velocity, mass, free_axes)
     displacement = np.asarray(sim.S.displacement[handle.index].to_numpy(), dtype=float)
     if np.any(displacement != 0.0):
         mesh = mesh.translated(-displacement)  # stored in the body frame (displacement zero)
     walls = [Wall(_new_wall(sim, MESH, handle, material), handle) for _ in range(slots)]
-    info = sim._bodies[handle.index]
+    info = sim.setup.bodies[handle.index]
     if not np.any(info.reference):
         lower, upper = mesh.bounds
         info.reference = 0.5 * (lower + upper)
-    surfaces = getattr(sim, "_mesh_surfaces", [])
+    surfaces = sim.setup.mesh_surfaces
     surfaces.append((mesh, walls[0].index, slots))
-    sim._mesh_surfaces = surfaces
+    sim.setup.mesh_surfaces = surfaces
     _retire(sim, getattr(sim, "M", None))
     sim.M = None  # rebuilt (with the new mesh) at the next set-up
-    sim._dirty = True
+    sim.state.setup_pending = True
     return MeshSurface(tuple(walls), handle, mesh)
 
 
 def _new_wall(sim, kind, handle, material):
     w = sim.S.n_walls[None]
     if w >= sim.S.max_walls:
-        sim._grow_walls()
+        sim.grow_walls()
     S = sim.S
     S.wall_kind[w] = kind
     S.wall_body[w] = handle.index
@@ -99,7 +99,7 @@ def _new_wall(sim, kind, handle, material):
     S.plane_point[w] = [0.0, 0.0, 0.0]
     S.plane_normal[w] = [0.0, 0.0, 0.0]
     S.n_walls[None] = w + 1
-    sim._wall_materials.append(int(material))
+    sim.setup.wall_materials.append(int(material))
     return w
 
 
@@ -112,31 +112,31 @@ def add_sphere(sim, center, radius, material, *, velocity=None, body=None, kinem
     ``position`` is the sphere centre plus its displacement.
     """
 
-    sim._check_material(material)
+    sim.check_material(material)
     center = np.asarray(center, dtype=float).reshape(-1)
     if center.shape != (3,) or not np.all(np.isfinite(center)):
         raise ValueError(f"add_sphere: center must be 3 finite numbers [m], got {center!r}")
     if not (np.isfinite(radius) and radius > 0.0):
         raise ValueError(f"add_sphere: radius must be a finite number > 0 m, got {radius!r}")
-    handle = sim._body_for(body, kinematics, velocity, mass, free_axes)
+    handle = sim.body_for(body, kinematics, velocity, mass, free_axes)
     displacement = np.asarray(sim.S.displacement[handle.index].to_numpy(), dtype=float)
     w = _new_wall(sim, SPHERE, handle, material)
-    info = sim._bodies[handle.index]
+    info = sim.setup.bodies[handle.index]
     if not np.any(info.reference):
         info.reference = center.copy()
-    spheres = getattr(sim, "_sphere_surfaces", [])
+    spheres = sim.setup.sphere_surfaces
     spheres.append((w, center - displacement, float(radius)))
-    sim._sphere_surfaces = spheres
+    sim.setup.sphere_surfaces = spheres
     _retire(sim, getattr(sim, "M", None))
     sim.M = None
-    sim._dirty = True
+    sim.state.setup_pending = True
     return Wall(w, handle)
 
 
 def wall_effective_radius(sim, wall, particle_radius):
     """R* [m] of contacts of particles (radius (N,)) with walls (index (N,)): r, or r R_s/(r + R_s) on spheres."""
     R = np.asarray(particle_radius, dtype=float).copy()
-    for w, _, R_s in getattr(sim, "_sphere_surfaces", []):
+    for w, _, R_s in sim.setup.sphere_surfaces:
         on = np.asarray(wall) == w
         R[on] = R[on] * R_s / (R[on] + R_s)
     return R
@@ -147,11 +147,11 @@ def mesh_walls(sim, reach):
 
     Re-made only when a surface was added or the largest radius grew (a new
     instance: compiled kernels keep the fields of the one they saw, so the
-    old one is kept alive in ``sim._retired``, never destroyed).
+    old one is kept alive by ``sim.keep_alive``, never destroyed).
     """
 
-    surfaces = getattr(sim, "_mesh_surfaces", [])
-    spheres = getattr(sim, "_sphere_surfaces", [])
+    surfaces = sim.setup.mesh_surfaces
+    spheres = sim.setup.sphere_surfaces
     current = getattr(sim, "M", None)
     if current is not None and current.num_meshes == len(surfaces) and current.num_spheres == len(spheres) \
             and (not surfaces or reach <= current.reach):
@@ -172,7 +172,7 @@ def mesh_walls(sim, reach):
 def _retire(sim, tables):
     """Keep replaced surface tables alive for the life of ``sim`` (kernels compiled for them remain)."""
     if tables is not None:
-        getattr(sim, "_retired", []).append(tables)
+        sim.keep_alive(tables)
 
 
 def check_mesh_overflow(sim):
@@ -200,6 +200,6 @@ def mesh_contact_geometry(sim, n):
     overlap = np.zeros((nw, n))
     normal = np.zeros((nw, n, 3))
 
-    mesh_slot_geometry(M, P, S, sim._parity, n, overlap, normal)
+    mesh_slot_geometry(M, P, S, sim.state.parity, n, overlap, normal)
     w_idx, p_idx = np.nonzero(overlap > 0.0)
     return w_idx, p_idx, overlap[w_idx, p_idx], normal[w_idx, p_idx]

@@ -30,7 +30,7 @@ def particle_arrays(sim):
     P = sim.P
     n, alive = _live(sim)
     out = {"id": P.id.to_numpy()[:n][alive].astype(np.int64),
-           "position": P.x.to_numpy()[sim._parity, :n][alive]}
+           "position": P.x.to_numpy()[sim.state.parity, :n][alive]}
     for key, name in (("velocity", "v"), ("angular_velocity", "w"), ("radius", "radius"), ("mass", "mass"),
                       ("material", "material"), ("force", "force"), ("torque", "torque"),
                       ("normal_work_loading", "normal_work_loading"), ("fracture_energy", "fracture_energy"),
@@ -63,13 +63,13 @@ def contact_arrays(sim):
     P, G, L, S = sim.P, sim.G, sim.L, sim.S
     n = P.n_live[None]
     mat = P.material.to_numpy()[:n]
-    share = sim._host_tables["energy_share"]
+    share = sim.setup.host_tables["energy_share"]
     # pairs: found and copied out on the device (kernels/contact_views.py), only the active slots travel
-    listed = min(n, int(G.built_n_live[None])) if sim._dirty else n   # rows the list has
+    listed = min(n, int(G.built_n_live[None])) if sim.state.setup_pending else n   # rows the list has
     start = G.row_start.to_numpy()[: listed + 1]
     overlap, row = np.zeros(int(start[-1])), np.zeros(int(start[-1]), np.int32)
     if len(overlap):
-        views.pair_overlaps(P, G, L, sim._parity, listed, overlap, row)
+        views.pair_overlaps(P, G, L, sim.state.parity, listed, overlap, row)
     slots = np.nonzero(overlap > 0.0)[0]
     i = row[slots]
     k = len(slots)
@@ -77,7 +77,7 @@ def contact_arrays(sim):
     normal_force, tangential_force, work = np.zeros(k), np.zeros((k, 3)), np.zeros(k)
     history, initial = np.zeros((k, 3)), np.zeros(k)
     if k:
-        views.gather_pair_slots(P, L, sim._parity, slots.astype(np.int32), i, j, normal, normal_force,
+        views.gather_pair_slots(P, L, sim.state.parity, slots.astype(np.int32), i, j, normal, normal_force,
                                 tangential_force, work, history, initial)
     parts = {"i": i, "j": j, "overlap": np.maximum(overlap[slots] - initial, 0.0), "normal": normal,
              "normal_force": normal_force, "tangential_force": tangential_force, "work": work,
@@ -88,7 +88,7 @@ def contact_arrays(sim):
     nw = S.n_walls[None]
     if nw and n:
         overlap_w = np.zeros((nw, n))
-        views.plane_overlaps(P, S, sim._parity, n, overlap_w)
+        views.plane_overlaps(P, S, sim.state.parity, n, overlap_w)
         w_idx, p_idx = np.nonzero(overlap_w > 0.0)
         normal_w = S.plane_normal.to_numpy()[:nw][w_idx]
         plane_parts = _wall_contact_parts(sim, w_idx, p_idx, overlap_w[w_idx, p_idx], normal_w, mat, share)
@@ -137,12 +137,12 @@ def energies(sim):
     inertia = P.inertia.to_numpy()[:n]
     v = P.v.to_numpy()[:n]
     w = P.w.to_numpy()[:n]
-    x = P.x.to_numpy()[sim._parity, :n]
+    x = P.x.to_numpy()[sim.state.parity, :n]
     out = {"kinetic_translational": float(np.sum((0.5 * m * np.sum(v * v, axis=1))[alive])),
            "kinetic_rotational": float(np.sum((0.5 * inertia * np.sum(w * w, axis=1))[alive])),
            "gravitational_potential": float(np.sum((-m * (x @ sim.gravity))[alive]))}
     elastic_n = elastic_t = 0.0
-    if not sim._dirty and n:
+    if not sim.state.setup_pending and n:
         _, normal, tangential = contact_elastic_energies(sim)
         elastic_n, elastic_t = float(np.sum(normal)), float(np.sum(tangential))
     out["elastic_normal"] = elastic_n
@@ -161,8 +161,8 @@ def contact_elastic_energies(sim):
     if not n or not len(c["i"]):
         empty = np.zeros(len(c["i"]))
         return c, empty, empty
-    Y = sim._host_tables["youngs_modulus_eff"]
-    Gs = sim._host_tables["shear_modulus_eff"]
+    Y = sim.setup.host_tables["youngs_modulus_eff"]
+    Gs = sim.setup.host_tables["shear_modulus_eff"]
     r = P.radius.to_numpy()[:n]
     mat = P.material.to_numpy()[:n]
     is_wall = c["j"] < 0

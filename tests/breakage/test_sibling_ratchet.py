@@ -57,7 +57,7 @@ def _put(sim, ids, positions):
     slot = {int(k): s for s, k in enumerate(P.id.to_numpy()[:n])}
     rows = [slot[int(k)] for k in ids]
     x = P.x.to_numpy()
-    x[sim._parity, rows] = positions
+    x[sim.state.parity, rows] = positions
     P.x.from_numpy(x)
     for name in ("v", "w", "force", "torque"):
         a = getattr(P, name).to_numpy()

@@ -101,7 +101,7 @@ def test_slots_follow_the_brick_order_and_blocks_evaluate_fewer_pairs_twice(ti_a
     n = sim.P.n_live[None]
     G = sim.G
     # (a) the slots are sorted by the brick-order rank of their cell at the build (one dense level)
-    assert sim._n_levels == 1 and G.linear[0] == 1
+    assert sim.state.n_levels == 1 and G.linear[0] == 1
     width = G.brick_width[0]
     assert 1 < width < max(G.dims[0][1], G.dims[0][2])  # (bricks, not rows)
     built = sim.P.x_build.to_numpy()[:n]

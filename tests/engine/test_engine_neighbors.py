@@ -223,9 +223,9 @@ def test_the_fill_copies_the_count_pass_finds_exactly(ti_arch, per_particle):
         sim.add_particles(x, r, m)
         sim.add_box((0, 0, 0), (box, box, box), m)
         sim.step(1)
-        P, G, L, parity = sim.P, sim.G, sim.L, sim._parity
+        P, G, L, parity = sim.P, sim.G, sim.L, sim.state.parity
         n = P.n_live[None]
-        multilevel = int(sim._n_levels > 1)
+        multilevel = int(sim.state.n_levels > 1)
         room = L.list_capacity // n
         lists = []
         for recorded in (1, 0):
