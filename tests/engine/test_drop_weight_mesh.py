@@ -67,8 +67,8 @@ def drop(ti_arch):
     # every contact starts at zero overlap, so the bookkeeping here starts from zero too
     ids = sim.add_particles(np.array([[x, 0.0, RADIUS] for x in columns]), RADIUS, rock)
 
-    Y = laws.effective_youngs_modulus(7.0e10, 0.25, 2.08e11, 0.3)
-    G_eff = laws.effective_shear_modulus(7.0e10, 0.25, 2.08e11, 0.3)
+    Y = laws.effective_youngs_modulus(7.0e10, 0.25, STEEL[2], STEEL[3])
+    G_eff = laws.effective_shear_modulus(7.0e10, 0.25, STEEL[2], STEEL[3])
     share = laws.energy_share(7.0e10, 0.25, STEEL[2], STEEL[3])  # the particle's share of a rock–steel contact
     previous = {}        # (particle id, wall) -> (overlap, normal force, damping force)
     host_work = {}       # (particle id, wall) -> ∫ F_n dδ over loading steps (trapezoid, F_n clipped >= 0)
