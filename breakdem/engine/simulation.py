@@ -112,6 +112,17 @@ class _BodyInfo:
     reference: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
+def _list_size(slots):
+    """Slots of a neighbour list with room for ``slots``: a power of two, at least 1024.
+
+    Every size is a compilation of the kernels that take the list (field shapes are compile-time
+    constants), so sizes come from a short ladder, as the particle capacity does: a regrowth
+    during a run recompiles at most once per doubling, and simulations of similar sizes share
+    the pooled lists and the compiled kernels.
+    """
+    return 1 << max(10, int(math.ceil(math.log2(max(1.0, float(slots))))))
+
+
 def _forward_to_state(name, doc):
     """A property of Simulation that reads and writes ``self.state.<name>``."""
     return property(lambda self: getattr(self.state, name), lambda self, value: setattr(self.state, name, value),
@@ -209,7 +220,7 @@ class Simulation:
         G = self._take(NeighborGrid, capacity, table, MAX_LEVELS)
         H = self._take(WallContactHistory, capacity, self.S.max_walls)
         if old is None:
-            L = self._take(NeighborSlots, max(1024, self._list_per_particle * capacity))
+            L = self._take(NeighborSlots, _list_size(self._list_per_particle * capacity))
         else:
             oP, oG, oL, oH = old
             copy_into(oP, P, oP.state_names)
@@ -232,7 +243,7 @@ class Simulation:
 
     def _grow_list(self, needed):
         old = self.L
-        new = self._take(NeighborSlots, int(needed * 1.3) + 1024)
+        new = self._take(NeighborSlots, _list_size(1.3 * needed))
         copy_into(old, new, NeighborSlots.old_names)
         self.L = new
         self._give(old)

@@ -78,7 +78,7 @@ def test_minimum_event_energy_skips_only_negligible_damage(ti_arch):
 
 @cpu_only
 @pytest.mark.parametrize("mode", ["end_of_loading", "fracture"])
-def test_proportion_broken_follows_eq7_through_dem_impacts(tiarch_under_test, mode):
+def test_proportion_broken_follows_eq7_through_dem_impacts(ti_arch, mode):
     material = granulite()
     e50 = median_energy(material)
     probabilities = np.array([0.1, 0.3, 0.5, 0.7, 0.9]) if mode == "end_of_loading" else np.array([0.3, 0.7])

@@ -6,7 +6,12 @@ import pytest
 EDGE, HEIGHT = 0.022, 0.06
 
 
-def _pour(ti_arch, n_side=10, layers=20):
+REPEATED_CHUNKS = 10  # the determinism check repeats the first 10 of the 50 chunks (1520 steps: the impact on the floor)
+
+
+def _pour(ti_arch, n_side=10, layers=20, chunks=50):
+    """Pour the bed for ``chunks`` × 5 ms; returns the simulation, the kinetic energy after each chunk and
+    the particles after REPEATED_CHUNKS chunks."""
     from breakdem.engine.simulation import Simulation
 
     rng = np.random.default_rng(7)
@@ -24,18 +29,21 @@ def _pour(ti_arch, n_side=10, layers=20):
     sim.add_particles(centres, radius, glass)
     sim.add_box((0.0, 0.0, 0.0), (EDGE, EDGE, HEIGHT), glass)
     kinetic = []
-    for _ in range(50):
+    early = None
+    for chunk in range(chunks):
         sim.run(0.005)
         kinetic.append(sim.energy()["kinetic_translational"])
-    return sim, np.array(kinetic)
+        if chunk + 1 == REPEATED_CHUNKS:
+            early = sim.particles()
+    return sim, np.array(kinetic), early
 
 
 @pytest.mark.taichi
 @pytest.mark.slow
 def test_poured_bed_comes_to_rest_inside_the_box_reproducibly(ti_arch):
     if ti_arch != "cpu":
-        pytest.skip("2 x 7600 steps of 2000 spheres: CPU only (CI time); the kernels are those of the other Vulkan tests")
-    sim, kinetic = _pour(ti_arch)
+        pytest.skip("7600 + 1520 steps of 2000 spheres: CPU only (CI time); the kernels are those of the other Vulkan tests")
+    sim, kinetic, early = _pour(ti_arch)
     p = sim.particles()
     # at rest: the kinetic energy fell to < 0.1 % of its peak (the free-fall peak is ~1e-4 J)
     assert kinetic[-1] < 1e-3 * kinetic.max()
@@ -48,13 +56,11 @@ def test_poured_bed_comes_to_rest_inside_the_box_reproducibly(ti_arch):
     height = np.max(x[:, 2] + p["radius"])
     solid = np.sum(4.0 / 3.0 * np.pi * p["radius"] ** 3) / (EDGE * EDGE * height)
     assert 0.45 < solid < 0.64, solid
-    # the same pour again: the same bed (bit for bit on the CPU: no float atomics, fixed sum orders)
-    sim2, kinetic2 = _pour(ti_arch)
-    p2 = sim2.particles()
-    order, order2 = np.argsort(p["id"]), np.argsort(p2["id"])
-    if ti_arch == "cpu":
-        for key in ("position", "velocity", "angular_velocity", "force", "normal_work_loading"):
-            np.testing.assert_array_equal(p[key][order], p2[key][order2])
-        np.testing.assert_array_equal(kinetic, kinetic2)
-    else:
-        np.testing.assert_allclose(p["position"][order], p2["position"][order2], rtol=0, atol=1e-9)
+    # the same pour again, through the impact on the floor and the first rebuilds: the same state bit for
+    # bit (no float atomics, fixed sum orders)
+    sim2, kinetic2, early2 = _pour(ti_arch, chunks=REPEATED_CHUNKS)
+    order, order2 = np.argsort(early["id"]), np.argsort(early2["id"])
+    assert np.abs(early["velocity"]).max() > 0.1   # still moving: the repeat is not of a bed at rest
+    for key in ("position", "velocity", "angular_velocity", "force", "normal_work_loading"):
+        np.testing.assert_array_equal(early[key][order], early2[key][order2])
+    np.testing.assert_array_equal(kinetic[:REPEATED_CHUNKS], kinetic2)
