@@ -2,8 +2,8 @@
 
 kernels/field_group.py pads every 32-bit field of odd length by one entry (a
 lavapipe workaround), so at an odd particle capacity ``P.material.to_numpy()``
-(i32) is one entry longer than ``P.mass.to_numpy()`` (f64), and at an odd list
-capacity ``L.role`` one longer than ``L.initial_overlap``.  Host code that
+(i32) is one entry longer than ``P.mass.to_numpy()`` (f64).  (List capacities
+are powers of two, never odd.)  Host code that
 combines whole copies of such fields fails with "operands could not be
 broadcast together"; ``DemBreakage._replace`` (at the first breakage) and
 ``breakdem.engine.state.load_state`` work on the slots in use.  The scene test runs
@@ -25,8 +25,6 @@ pytestmark = pytest.mark.taichi
 
 PRECISION = os.environ.get("BREAKDEM_TEST_PRECISION", "f64")
 CAPACITY = 9          # odd: one sphere and room for its (at most 8) fragments, so the buffers never grow
-# odd too: max(1024, 115 × 9) = 1035 list slots (Simulation's list_capacity_per_particle)
-LIST_PER_PARTICLE = 115
 
 
 def one_sphere_onto_a_plate(arch, material):
@@ -38,7 +36,7 @@ def one_sphere_onto_a_plate(arch, material):
 
     gc.collect()    # containers of earlier simulations go back to the pool: compiled kernels are reused
     sim = Simulation(arch=arch, precision=PRECISION, gravity=(0, 0, 0), capacity=CAPACITY, dt_safety=0.1,
-                     seed=11, list_capacity_per_particle=LIST_PER_PARTICLE)
+                     seed=11)
     m = sim.add_material("granulite", material.density, YOUNG, POISSON)
     steel = sim.add_material("steel", 7800.0, STEEL_YOUNG_MODULUS, STEEL_POISSON_RATIO)
     sim.set_contact(m, steel, restitution=0.5)
@@ -56,7 +54,6 @@ def test_a_particle_breaks_at_an_odd_capacity_and_its_state_round_trips(ti_arch)
     sim, breakage = one_sphere_onto_a_plate(ti_arch, material)
     # the premise: 32-bit fields carry a padding entry at this capacity
     assert sim.capacity % 2 == 1 and sim.P.material.to_numpy().shape == (sim.capacity + 1,)
-    assert sim.L.list_capacity % 2 == 1
     for _ in range(400):
         breakage.step(1)
         if breakage.event_log:
