@@ -210,10 +210,11 @@ def test_the_fill_copies_the_count_pass_finds_exactly(ti_arch, per_particle):
     cells = np.stack(np.meshgrid(*[np.arange(5)] * 3, indexing="ij"), axis=-1).reshape(-1, 1, 3)
     basis = np.array([[0, 0, 0], [0, 0.5, 0.5], [0.5, 0, 0.5], [0.5, 0.5, 0]])
     fcc = ((cells + basis).reshape(-1, 3) + 0.5) * a
-    grid = (np.arange(5) + 0.5) * 4.5 * radius
+    # 216 of them: 716 spheres with 8 per particle get 8192 list slots (a power of two), 11 of room per row
+    grid = (np.arange(6) + 0.5) * 4.5 * radius
     apart = np.stack(np.meshgrid(grid, grid, grid, indexing="ij"), axis=-1).reshape(-1, 3) + [6 * a, 0, 0]
     lattice = np.concatenate([fcc, apart])
-    box_edge = 6 * a + 5 * 4.5 * radius
+    box_edge = 6 * a + 6 * 4.5 * radius
     polydisperse = random_polydisperse_packing(400, 0.02, 4.0e-4, 4.0e-3, seed=21)
     for x, r, box in ((lattice, np.full(len(lattice), radius), box_edge), (*polydisperse, 0.02)):
         sim = Simulation(arch=ti_arch, capacity=len(x), gravity=(0.0, 0.0, 0.0),
