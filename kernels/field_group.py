@@ -8,6 +8,8 @@ axis of every field is its *last* index axis (shape ``(..., capacity)``), so
 :func:`copy_into` can copy any group into a larger one with numpy.
 """
 
+import math
+
 import numpy as np
 import taichi as ti
 
@@ -73,8 +75,7 @@ class FieldGroup:
         self.zero()  # do not rely on fresh SNode trees being zeroed
 
     def zero(self):
-        for f in self.fields:
-            f.fill(0)
+        _fill_fields(tuple(self.fields), 0.0)
 
     def destroy(self):
         if self._tree is not None:
@@ -82,29 +83,200 @@ class FieldGroup:
             self._tree = None
 
 
+# ---------------------------------------------------------------------------
+# packed host access
+# ---------------------------------------------------------------------------
+def _components(field):
+    if isinstance(field, ti.MatrixField):
+        if field.m != 1:
+            raise TypeError("packed access handles scalar and vector fields only")
+        return field.n
+    return 1
+
+
+_LAYOUTS = {}
+
+
+def _layout(fields):
+    """Where each field goes in the packed array, cached per tuple of fields: ``(by_shape, length)``,
+    ``by_shape`` a tuple of ``(shape, members)`` with ``members`` the ``(field index, offset,
+    components)`` of the fields of that index shape (one loop per shape visits them all)."""
+    cached = _LAYOUTS.get(fields)
+    if cached is None:
+        by_shape, offset = {}, 0
+        for j, f in enumerate(fields):
+            n, shape = _components(f), tuple(f.shape)
+            by_shape.setdefault(shape, []).append((j, offset, n))
+            offset += math.prod(shape) * n
+        cached = _LAYOUTS[fields] = (tuple((shape, tuple(m)) for shape, m in by_shape.items()), offset)
+    return cached
+
+
+@ti.func
+def _linear_index(I, shape: ti.template()):
+    index = 0
+    for d in ti.static(range(len(shape))):
+        index = index * shape[d] + I[d]
+    return index
+
+
+@ti.func
+def _load(f: ti.template(), I, c: ti.template(), n: ti.template()):
+    """Component c of entry I of field f (I: an index vector; ignored for a 0-d field) as f64."""
+    value = ti.cast(0, ti.f64)
+    if ti.static(len(f.shape) == 0 and n > 1):
+        value = ti.cast(f[None][c], ti.f64)
+    elif ti.static(len(f.shape) == 0):
+        value = ti.cast(f[None], ti.f64)
+    elif ti.static(n > 1):
+        value = ti.cast(f[I][c], ti.f64)
+    else:
+        value = ti.cast(f[I], ti.f64)
+    return value
+
+
+@ti.func
+def _store(f: ti.template(), I, c: ti.template(), n: ti.template(), value):
+    if ti.static(len(f.shape) == 0 and n > 1):
+        f[None][c] = ti.cast(value, f.dtype)
+    elif ti.static(len(f.shape) == 0):
+        f[None] = ti.cast(value, f.dtype)
+    elif ti.static(n > 1):
+        f[I][c] = ti.cast(value, f.dtype)
+    else:
+        f[I] = ti.cast(value, f.dtype)
+
+
+@ti.kernel
+def _pack_fields(fields: ti.template(), packed: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+    for g in ti.static(range(len(_layout(fields)[0]))):
+        shape, members = ti.static(_layout(fields)[0][g])
+        if ti.static(len(shape) == 0):
+            for m in ti.static(members):
+                for c in ti.static(range(m[2])):
+                    packed[m[1] + c] = _load(fields[m[0]], 0, c, m[2])
+        else:
+            for I in ti.grouped(ti.ndrange(*shape)):
+                entry = _linear_index(I, shape)
+                for m in ti.static(members):
+                    for c in ti.static(range(m[2])):
+                        packed[m[1] + entry * m[2] + c] = _load(fields[m[0]], I, c, m[2])
+
+
+@ti.kernel
+def _unpack_fields(fields: ti.template(), packed: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+    for g in ti.static(range(len(_layout(fields)[0]))):
+        shape, members = ti.static(_layout(fields)[0][g])
+        if ti.static(len(shape) == 0):
+            for m in ti.static(members):
+                for c in ti.static(range(m[2])):
+                    _store(fields[m[0]], 0, c, m[2], packed[m[1] + c])
+        else:
+            for I in ti.grouped(ti.ndrange(*shape)):
+                entry = _linear_index(I, shape)
+                for m in ti.static(members):
+                    for c in ti.static(range(m[2])):
+                        _store(fields[m[0]], I, c, m[2], packed[m[1] + entry * m[2] + c])
+
+
+@ti.kernel
+def _fill_fields(fields: ti.template(), value: ti.f64):
+    for j in ti.static(range(len(fields))):
+        n, shape = ti.static(_components(fields[j]), tuple(fields[j].shape))
+        if ti.static(len(shape) == 0):
+            for c in ti.static(range(n)):
+                _store(fields[j], 0, c, n, value)
+        else:
+            for I in ti.grouped(fields[j]):
+                for c in ti.static(range(n)):
+                    _store(fields[j], I, c, n, value)
+
+
+def _numpy_type(field):
+    return ti.lang.util.to_numpy_type(field.dtype)
+
+
+def array_shape(field):
+    """The shape of ``field`` as a numpy array (:func:`read`): its index shape, then its components."""
+    n = _components(field)
+    return tuple(field.shape) + ((n,) if n > 1 else ())
+
+
+def array_dtype(field):
+    """The numpy dtype of ``field``'s entries."""
+    return np.dtype(_numpy_type(field))
+
+
+def read(owner, *names):
+    """Fields ``names`` of container ``owner`` as numpy arrays (shapes and dtypes as
+    ``Field.to_numpy()`` gives them), copied in one kernel launch: a dict name -> array."""
+    if not names:
+        return {}
+    fields = tuple(getattr(owner, name) for name in names)
+    by_shape, length = _layout(fields)
+    packed = np.empty(length, dtype=np.float64)
+    _pack_fields(fields, packed)
+    out = {}
+    for shape, members in by_shape:
+        for j, offset, n in members:
+            values = packed[offset : offset + math.prod(shape) * n].reshape(array_shape(fields[j]))
+            out[names[j]] = values.astype(_numpy_type(fields[j]))
+    return out
+
+
+def read_one(owner, name):
+    """One field of ``owner`` as a numpy array (:func:`read`)."""
+    return read(owner, name)[name]
+
+
+def write(owner, values):
+    """Write whole fields of container ``owner`` from numpy arrays (``values``: name -> array of the
+    field's shape, as :func:`read` gives it) in one kernel launch."""
+    names = tuple(values)
+    if not names:
+        return
+    fields = tuple(getattr(owner, name) for name in names)
+    by_shape, length = _layout(fields)
+    packed = np.empty(length, dtype=np.float64)
+    for _, members in by_shape:
+        for j, offset, _ in members:
+            expected = array_shape(fields[j])
+            a = np.asarray(values[names[j]])
+            if a.shape != expected:
+                raise ValueError(f"field {names[j]!r}: expected shape {expected}, got {a.shape}")
+            packed[offset : offset + a.size] = a.reshape(-1)
+    _unpack_fields(fields, packed)
+
+
+def fill(owner, value, *names):
+    """Set every entry of fields ``names`` of ``owner`` to ``value`` (one kernel launch)."""
+    if not names:
+        return
+    _fill_fields(tuple(getattr(owner, name) for name in names), float(value))
+
+
 def copy_into(old, new, names, count=None):
-    """Copy fields ``names`` of group owner ``old`` into the larger ``new`` (numpy, host side).
+    """Copy fields ``names`` of group owner ``old`` into the larger ``new`` (host side, packed).
 
     Only the first ``count`` entries along the capacity axis are copied
     (all if None); the rest of ``new`` keeps its initial values.
     """
+    names = tuple(names)
+    sources, targets = read(old, *names), read(new, *names)
     for name in names:
         src = getattr(old, name)
-        dst = getattr(new, name)
+        a, b = sources[name], targets[name]
         if src.shape == ():
-            dst[None] = src[None]
+            b[...] = a
             continue
-        a = src.to_numpy()
-        b = dst.to_numpy()
         axis = len(src.shape) - 1
         n = src.shape[axis] if count is None else min(count, src.shape[axis])
         index = [slice(None)] * b.ndim
         index[axis] = slice(0, n)
         other = [slice(0, s) for s in src.shape[:-1]]
         index[:axis] = other
-        src_index = list(index)
-        b[tuple(index)] = a[tuple(src_index)]
-        dst.from_numpy(np.ascontiguousarray(b))
+        b[tuple(index)] = a[tuple(index)]
+    write(new, targets)
 
 
 # ---------------------------------------------------------------------------

@@ -34,7 +34,7 @@ normal stiffness 2 Y* √(R* δ) would be 26 % too high at a given overlap.
 import numpy as np
 import taichi as ti
 
-from .field_group import FieldGroup, real_type
+from .field_group import FieldGroup, real_type, write
 from .schedule import loop_end
 from .triangle_contacts import TriangleMeshFields, even, padded
 
@@ -84,8 +84,7 @@ class MeshWalls:
         for name in ("n_meshes", "n_spheres", "overflow"):
             g.scalar(self, name, ti.i32, ())
         g.finalize()
-        for name, values in host.items():
-            getattr(self, name).from_numpy(values)
+        write(self, host)
         self.n_meshes[None] = self.num_meshes
         self.n_spheres[None] = self.num_spheres
         self.overflow[None] = 0

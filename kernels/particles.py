@@ -23,7 +23,7 @@ Kernels that insert fragments take a slot with :func:`allocate_particle_slot`.
 
 import taichi as ti
 
-from .field_group import FieldGroup, real_type
+from .field_group import FieldGroup, fill, real_type
 
 # per-particle fields that follow a particle when the rebuild sorts slots
 # overlap/nonfinite/outside_step: first step of a stability event (NO_EVENT = none)
@@ -89,9 +89,8 @@ class ParticleState:
         self.sorted_parity_pairs = tuple((getattr(self, n), getattr(self, "scratch_" + n)) for n in PARITY_FIELDS)
 
     def initialise(self):
-        self.parent_id.fill(-1)
-        for name in ("overlap_step", "nonfinite_step", "outside_step"):
-            getattr(self, name).fill(2147483647)
+        fill(self, -1, "parent_id")
+        fill(self, 2147483647, "overlap_step", "nonfinite_step", "outside_step")
 
     # names copied when the capacity grows (everything but the scratch)
     @property

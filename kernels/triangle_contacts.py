@@ -14,7 +14,7 @@ the contact forces onto its body.
 import numpy as np
 import taichi as ti
 
-from .field_group import FieldGroup, real_type
+from .field_group import FieldGroup, real_type, write
 
 FACE = 0
 VERTEX_A, VERTEX_B, VERTEX_C = 1, 2, 3
@@ -239,8 +239,7 @@ class TriangleMeshFields:
         for name in ("edge_offsets", "edge_triangles", "vertex_offsets", "vertex_triangles"):
             g.scalar(self, name, ti.i32, host[name].size)
         g.finalize()
-        for name, values in host.items():
-            getattr(self, name).from_numpy(values)
+        write(self, host)
 
     @ti.func
     def contact(self, center, radius, t):

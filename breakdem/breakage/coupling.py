@@ -136,7 +136,7 @@ from breakdem.kernels.breakage import (
     prepare_breakage,
     settle_actions,
 )
-from breakdem.kernels.field_group import acquire, copy_into, release
+from breakdem.kernels.field_group import acquire, copy_into, fill, read, read_one, release, write
 from breakdem.materials import DEM_BREAKAGE_FIELDS, SURFACE_BREAKAGE_FIELDS
 from breakdem.model.damage import DAMAGE_TOLERANCE, damage
 from breakdem.model.fracture_energy import (
@@ -352,23 +352,25 @@ class DemBreakage:
 
     def _replace(self, count):
         sim, B, P = self.sim, self.B, self.sim.P
-        slots = B.broken_slot.to_numpy()[:count]
-        energy = B.broken_energy.to_numpy()[:count]
-        fracture = B.broken_fracture_energy.to_numpy()[:count]
-        t10 = B.broken_t10.to_numpy()[:count]
+        broken = read(B, "broken_slot", "broken_energy", "broken_fracture_energy", "broken_t10")
+        slots = broken["broken_slot"][:count]
+        energy = broken["broken_energy"][:count]
+        fracture = broken["broken_fracture_energy"][:count]
+        t10 = broken["broken_t10"][:count]
         # host copies of the occupied slots only: past them a 32-bit field of odd capacity has one
         # padding entry that a 64-bit one lacks (kernels/field_group.py), so whole copies differ in length
         n_slots = int(P.n_live[None])
-        ids = P.id.to_numpy()[:n_slots][slots].astype(np.int64)
+        parts = read(P, "id", "x", "v", "w", "mass", "material", "generation", "parent_id", "max_overlap_ratio")
+        ids = parts["id"][:n_slots][slots].astype(np.int64)
         order = np.argsort(ids, kind="stable")
         released = self._elastic_energy_of_contacts(slots)
-        x = P.x.to_numpy()[sim.state.parity, :n_slots]
-        v, w = P.v.to_numpy()[:n_slots], P.w.to_numpy()[:n_slots]
-        mass = P.mass.to_numpy()[:n_slots]
-        material, generation = P.material.to_numpy()[:n_slots], P.generation.to_numpy()[:n_slots]
-        own_parent = P.parent_id.to_numpy()[:n_slots]
+        x = parts["x"][sim.state.parity, :n_slots]
+        v, w = parts["v"][:n_slots], parts["w"][:n_slots]
+        mass = parts["mass"][:n_slots]
+        material, generation = parts["material"][:n_slots], parts["generation"][:n_slots]
+        own_parent = parts["parent_id"][:n_slots]
         radius = self._mass_equivalent_radius(mass, material)
-        ratio = P.max_overlap_ratio.to_numpy()[:n_slots]
+        ratio = parts["max_overlap_ratio"][:n_slots]
         live = sim.num_particles
         cap_total = self.settings.max_particles
         new = {k: [] for k in ("position", "radius", "mass", "velocity", "angular_velocity", "material",
@@ -412,14 +414,13 @@ class DemBreakage:
                                         arrays["angular_velocity"].reshape(-1, 3))
             P = sim.P   # add_particles may have grown the buffers
             sl = slice(first_slot, first_slot + total)
-            for name, value in (("mass", arrays["mass"]),
-                                ("inertia", 0.4 * arrays["mass"] * arrays["radius"] ** 2),
-                                ("generation", arrays["generation"]), ("parent_id", arrays["parent_id"]),
-                                ("family", arrays["parent_id"])):
-                f = getattr(P, name)
-                a = f.to_numpy()
-                a[sl] = value
-                f.from_numpy(a)
+            values = {"mass": arrays["mass"], "inertia": 0.4 * arrays["mass"] * arrays["radius"] ** 2,
+                      "generation": arrays["generation"], "parent_id": arrays["parent_id"],
+                      "family": arrays["parent_id"]}
+            fields = read(P, *values)
+            for name, value in values.items():
+                fields[name][sl] = value
+            write(P, fields)
         start = 0
         for family, pid, i, k, kin in families:
             n = family.count
@@ -463,12 +464,12 @@ class DemBreakage:
             return
 
         if ids is None:
-            self.B.in_event.fill(NO_EVENT)
+            fill(self.B, NO_EVENT, "in_event")
             return
-        state = self.B.in_event.to_numpy()
+        state = read_one(self.B, "in_event")
         ids = np.asarray(ids, dtype=np.int64).ravel()
         state[ids[(ids >= 0) & (ids < self.B.id_capacity)]] = NO_EVENT   # (not len: it may hold a padding entry)
-        self.B.in_event.from_numpy(state)
+        write(self.B, {"in_event": state})
 
     def _elastic_energy_of_contacts(self, slots):
         """Elastic energy [J] stored in the contacts of each particle slot in ``slots`` (normal and
@@ -505,17 +506,16 @@ class DemBreakage:
     def last_events(self, ids):
         """Per particle id: (events evaluated, eEk [J/kg] and E before it [J/kg] of the last one)."""
         ids = np.asarray(ids, dtype=np.int64)
-        B = self.B
-        return (B.event_count.to_numpy()[ids], B.last_event_energy.to_numpy()[ids],
-                B.last_event_fracture_energy.to_numpy()[ids])
+        last = read(self.B, "event_count", "last_event_energy", "last_event_fracture_energy")
+        return (last["event_count"][ids], last["last_event_energy"][ids], last["last_event_fracture_energy"][ids])
 
     def surface_mass_lost(self):
         """{material id: mass [kg] lost by surface breakage (Eq. 15) so far}."""
         if self.B is None:
             return {m: 0.0 for m in self.models}
         n = int(self.sim.P.next_id[None])
-        lost = self.B.surface_mass_lost.to_numpy()[:n]
-        material = self.B.material_of_id.to_numpy()[:n]
+        arrays = read(self.B, "surface_mass_lost", "material_of_id")
+        lost, material = arrays["surface_mass_lost"][:n], arrays["material_of_id"][:n]
         return {m: math.fsum(lost[material == m]) for m in self.models}
 
     def total_mass(self):

@@ -32,7 +32,7 @@ import numpy as np
 
 from breakdem.breakage.events import BreakageEvent
 from breakdem.kernels.breakage import BreakageState
-from breakdem.kernels.field_group import acquire, release
+from breakdem.kernels.field_group import acquire, array_shape, read, release, write
 
 FORMAT = 2  # 2: pending_surface_loss moved from the breakage state (per id) to the particles (per slot)
 HOST_VALUES = ("fines_body_mass", "initial_mass")
@@ -59,8 +59,7 @@ def save_state(breakage) -> dict[str, np.ndarray]:
               "fines.sieves": np.array(breakage.fines.sieves, dtype=np.float64),
               "fines.masses": np.array(breakage.fines.masses, dtype=np.float64)}
     if breakage.B is not None:
-        for name in breakage.B.group.names:
-            arrays[f"B.{name}"] = getattr(breakage.B, name).to_numpy()
+        arrays.update((f"B.{name}", a) for name, a in read(breakage.B, *breakage.B.group.names).items())
     return arrays
 
 
@@ -98,16 +97,15 @@ def load_state(breakage, arrays, source="checkpoint") -> None:
             breakage._held.remove(breakage.B)
         breakage._held.append(new)
         breakage.B = new
+    values = {}
     for name in breakage.B.group.names:
         key = f"B.{name}"
         if key not in arrays:
             raise ValueError(f"{source}: breakage state lacks {key}")
         field = getattr(breakage.B, name)
         value = np.asarray(arrays[key])
-        if tuple(field.shape) != value.shape:
+        if array_shape(field) != value.shape:
             raise ValueError(f"{source}: {key} has shape {value.shape}, the breakage state "
-                             f"{tuple(field.shape)}")
-        if field.shape == ():
-            field[None] = value.item()
-        else:
-            field.from_numpy(value)
+                             f"{array_shape(field)}")
+        values[name] = value
+    write(breakage.B, values)

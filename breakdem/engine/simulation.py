@@ -61,7 +61,7 @@ from breakdem.kernels import neighbors as nb
 from breakdem.kernels import step as ks
 from breakdem.kernels.bodies import KINEMATICS, PLANE, RIGID, WallSet
 from breakdem.kernels.contact_table import ContactTable
-from breakdem.kernels.field_group import acquire, clear_pool, copy_into, real_type, release
+from breakdem.kernels.field_group import acquire, clear_pool, copy_into, fill, read, read_one, real_type, release, write
 from breakdem.kernels.integrate import finish_kicks
 from breakdem.kernels.neighbors import (
     NeighborGrid,
@@ -276,19 +276,20 @@ class Simulation:
         """Double the wall capacity (walls and per-wall contact history), keeping their contents."""
         oS, oH = self.S, self.H
         S = self._take(WallSet, 2 * oS.max_walls, oS.max_bodies)
+        old, new = read(oS, *WallSet.names), read(S, *WallSet.names)
         for name in WallSet.names:
-            a, b = getattr(oS, name).to_numpy(), getattr(S, name).to_numpy()
-            b[: a.shape[0]] = a
-            getattr(S, name).from_numpy(b)
+            new[name][: old[name].shape[0]] = old[name]
+        write(S, new)
         S.n_walls[None], S.n_bodies[None] = oS.n_walls[None], oS.n_bodies[None]
         H = self._take(WallContactHistory, self.capacity, S.max_walls)
-        for name in ("xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force"):
-            a, b = getattr(oH, name).to_numpy(), getattr(H, name).to_numpy()
+        names = ("xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force")
+        old, new = read(oH, *names), read(H, *names)
+        for name in names:
             # (walls × particles) without padding: in f32 an odd-sized old field has one more
             # particle column than the new, even-sized one (kernels/field_group.py)
             walls, particles = oH.max_walls, oH.capacity
-            b[:walls, :particles] = a[:walls, :particles]
-            getattr(H, name).from_numpy(b)
+            new[name][:walls, :particles] = old[name][:walls, :particles]
+        write(H, new)
         self._give(oS)
         self._give(oH)
         self.S, self.H = S, H
@@ -371,8 +372,7 @@ class Simulation:
             tables["rolling_friction"][a, b] = mu_r
             tables["energy_share"][a, b] = laws.energy_share(ma.young_modulus, ma.poisson_ratio,
                                                              mb.young_modulus, mb.poisson_ratio)
-        for name, values in tables.items():
-            getattr(self.T, name).from_numpy(values)
+        write(self.T, tables)
         self.setup.host_tables = tables
 
     # ------------------------------------------------------------------
@@ -409,21 +409,17 @@ class Simulation:
                   "torque": 0.0, "normal_work_loading": 0.0, "fracture_energy": 0.0, "damage": 0.0,
                   "pending_surface_loss": 0.0, "generation": 0, "parent_id": -1, "family": 0, "x_build": position,
                   "overlap_step": NO_EVENT, "nonfinite_step": NO_EVENT, "outside_step": NO_EVENT}
+        slotted = {"x": position, "vh": velocity, "wh": angular_velocity}  # (parity slot, particle)
+        arrays = read(P, *values, *slotted)
         for name, value in values.items():
-            f = getattr(P, name)
-            a = f.to_numpy()
-            a[n:n + n_new] = value
-            f.from_numpy(a)
-        for name in ("x", "vh", "wh"):
-            f = getattr(P, name)
-            a = f.to_numpy()
-            a[:, n:n + n_new] = {"x": position, "vh": velocity, "wh": angular_velocity}[name]
-            f.from_numpy(a)
-        for name in ("xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force"):
-            f = getattr(self.H, name)
-            a = f.to_numpy()
+            arrays[name][n:n + n_new] = value
+        for name, value in slotted.items():
+            arrays[name][:, n:n + n_new] = value
+        write(P, arrays)
+        history = read(self.H, "xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force")
+        for a in history.values():
             a[:, n:n + n_new] = 0.0
-            f.from_numpy(a)
+        write(self.H, history)
         P.n_live[None] = n + n_new
         P.next_id[None] = first_id + n_new
         self.state.setup_pending = True
@@ -433,14 +429,19 @@ class Simulation:
         """Remove the particles with these ids (they vanish at the next set-up; ids are never reused)."""
         ids = np.asarray(ids, dtype=np.int64).reshape(-1)
         n = self.P.n_live[None]
-        live_ids = self.P.id.to_numpy()[:n]
-        alive = self.P.alive.to_numpy()
+        arrays = read(self.P, "id", "alive")
+        live_ids, alive = arrays["id"][:n], arrays["alive"]
         known = np.isin(ids, live_ids[alive[:n] == 1])
         if not np.all(known):
             raise ValueError(f"remove_particles: no live particle with id(s) {ids[~known][:10].tolist()}")
         alive[:n][np.isin(live_ids, ids)] = 0
-        self.P.alive.from_numpy(alive)
+        write(self.P, {"alive": alive})
         self.state.setup_pending = True
+
+    def _live_ids(self):
+        n = self.P.n_live[None]
+        arrays = read(self.P, "id", "alive")
+        return arrays["id"][:n][arrays["alive"][:n] == 1]
 
     def add_sibling_overlaps(self, ids_a, ids_b, overlaps):
         """Register sibling pairs created overlapping: ids (P,) and (P,) of live particles, δ0 (P,) ≥ 0 [m].
@@ -469,8 +470,7 @@ class Simulation:
         if np.any(ids_a == ids_b):
             raise ValueError(f"add_sibling_overlaps: a pair of a particle with itself "
                              f"(id {int(ids_a[ids_a == ids_b][0])})")
-        n = self.P.n_live[None]
-        live = self.P.id.to_numpy()[:n][self.P.alive.to_numpy()[:n] == 1]
+        live = self._live_ids()
         for ids in (ids_a, ids_b):
             known = np.isin(ids, live)
             if not np.all(known):
@@ -496,8 +496,7 @@ class Simulation:
         ids = np.asarray(ids).reshape(-1)
         if ids.size and not np.issubdtype(ids.dtype, np.integer):
             raise ValueError(f"shield_current_overlaps: ids must be integer particle ids, got {ids.dtype}")
-        n = self.P.n_live[None]
-        live = self.P.id.to_numpy()[:n][self.P.alive.to_numpy()[:n] == 1]
+        live = self._live_ids()
         known = np.isin(ids, live)
         if not np.all(known):
             raise ValueError(f"shield_current_overlaps: no live particle with id(s) {ids[~known][:10].tolist()}")
@@ -513,8 +512,9 @@ class Simulation:
         shielded = self.state.shielded_ids
         if shielded:
             n = self.P.n_live[None]
-            flagged = np.isin(self.P.id.to_numpy()[:n], np.array(sorted(shielded), dtype=np.int64))
-            flagged &= self.P.alive.to_numpy()[:n] == 1
+            arrays = read(self.P, "id", "alive")
+            flagged = np.isin(arrays["id"][:n], np.array(sorted(shielded), dtype=np.int64))
+            flagged &= arrays["alive"][:n] == 1
             shield_current_overlaps(self.P, self.G, self.L, self.state.parity,
                                     np.ascontiguousarray(np.r_[flagged, False].astype(np.int32)))
             shielded.clear()
@@ -528,8 +528,9 @@ class Simulation:
         pairs = np.array(sorted(records), dtype=np.int64).reshape(-1, 2)
         values = np.array([records[tuple(p)] for p in pairs.tolist()])
         n = self.P.n_live[None]
-        ids = self.P.id.to_numpy()[:n].astype(np.int64)
-        alive = self.P.alive.to_numpy()[:n] == 1
+        arrays = read(self.P, "id", "alive")
+        ids = arrays["id"][:n].astype(np.int64)
+        alive = arrays["alive"][:n] == 1
         order = np.argsort(ids, kind="stable")
         where = np.searchsorted(ids[order], pairs)
         where = np.minimum(where, max(n - 1, 0))
@@ -593,7 +594,7 @@ class Simulation:
         """Number of live particles."""
         n = self.P.n_live[None]
         if self.state.setup_pending:
-            return int(np.count_nonzero(self.P.alive.to_numpy()[:n]))
+            return int(np.count_nonzero(read_one(self.P, "alive")[:n]))
         return int(n)
 
     # ------------------------------------------------------------------
@@ -716,9 +717,10 @@ class Simulation:
     # ------------------------------------------------------------------
     def _host_particles(self):
         n = self.P.n_live[None]
-        alive = self.P.alive.to_numpy()[:n] == 1
-        return (self.P.radius.to_numpy()[:n][alive], self.P.material.to_numpy()[:n][alive],
-                self.P.x.to_numpy()[self.state.parity, :n][alive])
+        arrays = read(self.P, "alive", "radius", "material", "x")
+        alive = arrays["alive"][:n] == 1
+        return (arrays["radius"][:n][alive], arrays["material"][:n][alive],
+                arrays["x"][self.state.parity, :n][alive])
 
     def _set_up(self):
         radius, material, position = self._host_particles()
@@ -811,9 +813,10 @@ class Simulation:
         """``G.cell_rank`` from the grid's dense levels and their brick widths (:mod:`breakdem.engine.cell_order`)."""
 
         G = self.G
-        dims, base, linear, width = G.dims.to_numpy(), G.base.to_numpy(), G.linear.to_numpy(), G.brick_width.to_numpy()
+        grid = read(G, "dims", "base", "linear", "brick_width")
+        dims, base, linear, width = grid["dims"], grid["base"], grid["linear"], grid["brick_width"]
         levels = [(int(base[k]), dims[k], int(width[k])) for k in range(G.n_levels[None]) if linear[k] == 1]
-        G.cell_rank.from_numpy(bucket_table(G.table_size, levels))
+        write(G, {"cell_rank": bucket_table(G.table_size, levels)})
 
     def _rebuild(self):
         P, G, parity = self.P, self.G, self.state.parity
@@ -971,9 +974,10 @@ class Simulation:
         if not C.event_flag[None]:
             return
         n = self.P.n_live[None]
-        ids = self.P.id.to_numpy()[:n]
+        arrays = read(self.P, "id", *(event + "_step" for event, _, _ in checks))
+        ids = arrays["id"][:n]
         for event, what, advice in checks:
-            steps = getattr(self.P, event + "_step").to_numpy()[:n]
+            steps = arrays[event + "_step"][:n]
             hit = steps != NO_EVENT
             if np.any(hit):
                 step_at = int(steps[hit].min())
@@ -986,8 +990,7 @@ class Simulation:
         C.event_flag[None] = 0
 
     def _clear_events(self):
-        for event in EVENTS:
-            getattr(self.P, event + "_step").fill(NO_EVENT)
+        fill(self.P, NO_EVENT, *(event + "_step" for event in EVENTS))
         self.C.event_flag[None] = 0
 
     # ------------------------------------------------------------------
@@ -1013,13 +1016,14 @@ class Simulation:
         hook = self._breakage_hook()
         if hook is not None:
             hook.close_events(ids)
-        a = self.P.normal_work_loading.to_numpy()
+        arrays = read(self.P, "normal_work_loading", "id")
+        a = arrays["normal_work_loading"]
         if ids is None:
             a[:] = 0.0
         else:
             n = self.P.n_live[None]
-            a[:n][np.isin(self.P.id.to_numpy()[:n], np.asarray(ids))] = 0.0
-        self.P.normal_work_loading.from_numpy(a)
+            a[:n][np.isin(arrays["id"][:n], np.asarray(ids))] = 0.0
+        write(self.P, {"normal_work_loading": a})
 
     def contacts(self):
         """Active contacts (overlap > 0), pairs once: see :func:`breakdem.engine.views.contact_arrays`."""

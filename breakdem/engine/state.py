@@ -42,6 +42,7 @@ import numpy as np
 from breakdem.engine.handles import Body, as_vec3
 from breakdem.engine.run_state import RunState
 from breakdem.engine.surfaces import mesh_walls
+from breakdem.kernels.field_group import array_dtype, array_shape, read, write
 from breakdem.kernels.mesh_contacts import MeshWalls
 from breakdem.kernels.pair_blocks import SIBLING_FLAG
 
@@ -72,9 +73,8 @@ def save_state(sim) -> dict[str, np.ndarray]:
     arrays = {}
     for container in CONTAINERS:
         owner = getattr(sim, container)
-        for name in owner.group.names:
-            if f"{container}.{name}" not in DERIVED:
-                arrays[f"{container}.{name}"] = getattr(owner, name).to_numpy()
+        names = [name for name in owner.group.names if f"{container}.{name}" not in DERIVED]
+        arrays.update((f"{container}.{name}", a) for name, a in read(owner, *names).items())
     for name, table in (sim.setup.host_tables or {}).items():
         arrays[f"host_tables.{name}"] = np.asarray(table, dtype=float).copy()
     records = sim.state.sibling_records
@@ -129,7 +129,8 @@ def load_state(sim, arrays, source="the state") -> None:
         if key not in arrays:
             group, _, name = key.partition(".")
             field = getattr(getattr(sim, group), name)
-            arrays[key] = np.full(field.shape, value, dtype=field.to_numpy().dtype)
+            arrays[key] = np.full(array_shape(field), value, dtype=array_dtype(field))
+    loaded = {container: {} for container in CONTAINERS}
     for key, value in arrays.items():
         group, _, name = key.partition(".")
         if group not in CONTAINERS or key in DERIVED:
@@ -138,7 +139,7 @@ def load_state(sim, arrays, source="the state") -> None:
         if name not in owner.group.names:
             raise ValueError(f"{source}: field {key} is not a field of this engine's {group} container")
         field = getattr(owner, name)
-        expected = field.to_numpy().shape
+        expected = array_shape(field)
         if tuple(value.shape) != tuple(expected):
             raise ValueError(f"{source}: field {key} has shape {tuple(value.shape)}, this simulation's "
                              f"{tuple(expected)}: it was saved from a simulation of other sizes")
@@ -152,7 +153,9 @@ def load_state(sim, arrays, source="the state") -> None:
             sibling = np.zeros(len(value), dtype=bool)
             sibling[:slots] = np.asarray(arrays["L.initial_overlap"])[:slots] != 0.0
             value = np.where(sibling, value | SIBLING_FLAG, value)
-        field.from_numpy(np.array(value, order="C"))   # (ascontiguousarray makes 0-d arrays 1-d)
+        loaded[group][name] = value
+    for group, values in loaded.items():
+        write(getattr(sim, group), values)
     missing = [f"{c}.{n}" for c in CONTAINERS for n in getattr(sim, c).group.names
                if f"{c}.{n}" not in arrays and f"{c}.{n}" not in DERIVED]
     if missing:

@@ -16,27 +16,31 @@ from breakdem.engine.surfaces import (
 )
 from breakdem.kernels import contact_views as views
 from breakdem.kernels.contact_views import gather_wall_slots
+from breakdem.kernels.field_group import read, read_one
+
+# Simulation.particles() keys and the particle fields they come from
+PARTICLE_KEYS = (("velocity", "v"), ("angular_velocity", "w"), ("radius", "radius"), ("mass", "mass"),
+                 ("material", "material"), ("force", "force"), ("torque", "torque"),
+                 ("normal_work_loading", "normal_work_loading"), ("fracture_energy", "fracture_energy"),
+                 ("damage", "damage"), ("generation", "generation"), ("parent_id", "parent_id"),
+                 ("family", "family"))
 
 
-def _live(sim):
-    P = sim.P
-    n = P.n_live[None]
-    alive = P.alive.to_numpy()[:n] == 1
-    return n, alive
+def _live(sim, *names):
+    """``(n, alive, arrays)``: the slots in use, which of them are live, and the particle fields
+    ``names`` (copied in one transfer, :func:`breakdem.kernels.field_group.read`)."""
+    n = sim.P.n_live[None]
+    arrays = read(sim.P, "alive", *names)
+    return n, arrays["alive"][:n] == 1, arrays
 
 
 def particle_arrays(sim):
-    """Live particles (see ``Simulation.particles``)."""
-    P = sim.P
-    n, alive = _live(sim)
-    out = {"id": P.id.to_numpy()[:n][alive].astype(np.int64),
-           "position": P.x.to_numpy()[sim.state.parity, :n][alive]}
-    for key, name in (("velocity", "v"), ("angular_velocity", "w"), ("radius", "radius"), ("mass", "mass"),
-                      ("material", "material"), ("force", "force"), ("torque", "torque"),
-                      ("normal_work_loading", "normal_work_loading"), ("fracture_energy", "fracture_energy"),
-                      ("damage", "damage"), ("generation", "generation"), ("parent_id", "parent_id"),
-                      ("family", "family")):
-        out[key] = getattr(P, name).to_numpy()[:n][alive]
+    """Live particles (see ``Simulation.particles``), copied from the device in one transfer."""
+    n, alive, arrays = _live(sim, "id", "x", *(name for _, name in PARTICLE_KEYS))
+    out = {"id": arrays["id"][:n][alive].astype(np.int64),
+           "position": arrays["x"][sim.state.parity, :n][alive]}
+    for key, name in PARTICLE_KEYS:
+        out[key] = arrays[name][:n][alive]
     return out
 
 
@@ -62,11 +66,12 @@ def contact_arrays(sim):
 
     P, G, L, S = sim.P, sim.G, sim.L, sim.S
     n = P.n_live[None]
-    mat = P.material.to_numpy()[:n]
+    particles = read(P, "material", "alive")
+    mat = particles["material"][:n]
     share = sim.setup.host_tables["energy_share"]
     # pairs: found and copied out on the device (kernels/contact_views.py), only the active slots travel
     listed = min(n, int(G.built_n_live[None])) if sim.state.setup_pending else n   # rows the list has
-    start = G.row_start.to_numpy()[: listed + 1]
+    start = read_one(G, "row_start")[: listed + 1]
     overlap, row = np.zeros(int(start[-1])), np.zeros(int(start[-1]), np.int32)
     if len(overlap):
         views.pair_overlaps(P, G, L, sim.state.parity, listed, overlap, row)
@@ -90,7 +95,7 @@ def contact_arrays(sim):
         overlap_w = np.zeros((nw, n))
         views.plane_overlaps(P, S, sim.state.parity, n, overlap_w)
         w_idx, p_idx = np.nonzero(overlap_w > 0.0)
-        normal_w = S.plane_normal.to_numpy()[:nw][w_idx]
+        normal_w = read_one(S, "plane_normal")[:nw][w_idx]
         plane_parts = _wall_contact_parts(sim, w_idx, p_idx, overlap_w[w_idx, p_idx], normal_w, mat, share)
         parts = _append(parts, plane_parts)
     mesh = mesh_contact_geometry(sim, n)
@@ -99,7 +104,7 @@ def contact_arrays(sim):
     parts["initial_overlap"] = np.concatenate([initial, np.zeros(len(parts["i"]) - len(initial))])
     parts["i"] = parts["i"].astype(np.int64)
     parts["j"] = parts["j"].astype(np.int64)
-    alive = P.alive.to_numpy()[:n] == 1
+    alive = particles["alive"][:n] == 1
     if not np.all(alive):   # only between a removal and the set-up: index into the live particles
         index = np.cumsum(alive) - 1
         on = alive[parts["i"]] & ((parts["j"] < 0) | alive[np.maximum(parts["j"], 0)])
@@ -118,7 +123,7 @@ def _wall_contact_parts(sim, wall, particle, overlap, normal, mat, share):
     normal_force, tangential_force, work, history = np.zeros(m), np.zeros((m, 3)), np.zeros(m), np.zeros((m, 3))
     if m:
         gather_wall_slots(sim.H, wall, particle, normal_force, tangential_force, work, history)
-    wmat = sim.S.wall_material.to_numpy()
+    wmat = read_one(sim.S, "wall_material")
     return {"i": particle, "j": -1 - wall, "overlap": overlap, "normal": normal, "normal_force": normal_force,
             "tangential_force": tangential_force, "work": work, "tangential_history": history,
             "normal_work_loading_i": share[mat[particle], wmat[wall]] * work,
@@ -131,13 +136,10 @@ def _append(parts, more):
 
 def energies(sim):
     """Kinetic, gravitational and elastic energies [J] of the current state."""
-    P = sim.P
-    n, alive = _live(sim)
-    m = P.mass.to_numpy()[:n]
-    inertia = P.inertia.to_numpy()[:n]
-    v = P.v.to_numpy()[:n]
-    w = P.w.to_numpy()[:n]
-    x = P.x.to_numpy()[sim.state.parity, :n]
+    n, alive, arrays = _live(sim, "mass", "inertia", "v", "w", "x")
+    m, inertia = arrays["mass"][:n], arrays["inertia"][:n]
+    v, w = arrays["v"][:n], arrays["w"][:n]
+    x = arrays["x"][sim.state.parity, :n]
     out = {"kinetic_translational": float(np.sum((0.5 * m * np.sum(v * v, axis=1))[alive])),
            "kinetic_rotational": float(np.sum((0.5 * inertia * np.sum(w * w, axis=1))[alive])),
            "gravitational_potential": float(np.sum((-m * (x @ sim.gravity))[alive]))}
@@ -155,18 +157,16 @@ def contact_elastic_energies(sim):
     """``(contacts, normal, tangential)``: :func:`contact_arrays` and the elastic energy [J] each
     contact stores, normal 8/15 Y* √R* δ_eff^(5/2) and tangential ½ k_t |ξ|² (a synchronised
     state: not while a set-up is pending)."""
-    P = sim.P
-    n, _ = _live(sim)
+    n, _, arrays = _live(sim, "radius", "material")
     c = contact_arrays(sim)
     if not n or not len(c["i"]):
         empty = np.zeros(len(c["i"]))
         return c, empty, empty
     Y = sim.setup.host_tables["youngs_modulus_eff"]
     Gs = sim.setup.host_tables["shear_modulus_eff"]
-    r = P.radius.to_numpy()[:n]
-    mat = P.material.to_numpy()[:n]
+    r, mat = arrays["radius"][:n], arrays["material"][:n]
     is_wall = c["j"] < 0
-    wmat = sim.S.wall_material.to_numpy()[:sim.S.n_walls[None]]
+    wmat = read_one(sim.S, "wall_material")[:sim.S.n_walls[None]]
     wall_index = np.where(is_wall, -1 - c["j"], 0)
     # a scene without walls has an empty wall table: nothing to look up
     wall_material = wmat[wall_index] if len(wmat) else np.zeros_like(wall_index)

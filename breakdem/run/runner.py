@@ -391,6 +391,8 @@ class Runner:
             st.next_snapshot, st.next_table = snap_dt, table_dt
             st.next_checkpoint = ckpt_dt
             self.checkpoint()       # the start state: a run stopped or failed early resumes from it
+        wall_interval = self.scene.output.checkpoint_wall_interval
+        last_checkpoint_wall = wallclock.monotonic()
         bar = _Progress(progress, self.end_time)
         reason = None
         interrupted = False
@@ -427,12 +429,16 @@ class Runner:
                 interrupt.requested = True
             if interrupt.requested and reason is None:
                 interrupted, reason = True, "interrupted"
-            if sim.time >= st.next_checkpoint - half or interrupted:
+            # wall-clock checkpoints come at the end of a chunk the schedule made anyway, so they do
+            # not change the chunks: a run steps the same with or without them
+            wall_due = wall_interval > 0 and wallclock.monotonic() - last_checkpoint_wall >= wall_interval
+            if sim.time >= st.next_checkpoint - half or interrupted or (wall_due and reason is None):
                 # the schedule moves on before it is saved: a run resumed from this checkpoint
                 # steps in the same chunks as the uninterrupted run (sim.time sums the chunks)
                 while st.next_checkpoint <= sim.time + half:
                     st.next_checkpoint += ckpt_dt
                 self.checkpoint()
+                last_checkpoint_wall = wallclock.monotonic()
             bar.update(sim, st.events)
         self.snapshot()
         if not interrupted:

@@ -199,6 +199,7 @@ class Output:
     snapshot_interval: float
     table_interval: float
     checkpoint_interval: float
+    checkpoint_wall_interval: float
     sieves: tuple[float, ...] | None
     vtk: bool
 

@@ -422,8 +422,11 @@ OUTPUT = TableSpec(
         Key("table_interval_s", FLOAT, "time between rows of the striker table and checks of the "
             "stop conditions (0: every snapshot); energies and the size distribution are written "
             "with every snapshot", unit="s", default=0.0, minimum=0.0),
-        Key("checkpoint_interval_s", FLOAT, "time between checkpoints for --resume (0: none)",
-            unit="s", default=0.0, minimum=0.0),
+        Key("checkpoint_interval_s", FLOAT, "simulated time between checkpoints for --resume (0: none; "
+            "checkpoint_wall_interval_s applies either way)", unit="s", default=0.0, minimum=0.0),
+        Key("checkpoint_wall_interval_s", FLOAT, "wall-clock time between checkpoints for --resume, "
+            "checked after every chunk of steps (0: none); a checkpoint is also written at the start "
+            "and at an interruption", unit="s", default=60.0, minimum=0.0),
         Key("sieves_mm", FLOAT_LIST, "sieve series of the product size distribution table, coarsest "
             "first; when not set, a root-2 series from the largest particle down", unit="mm",
             to_si=1e-3, minimum=0.0, exclusive_minimum=True),

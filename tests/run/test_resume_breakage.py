@@ -31,7 +31,8 @@ OVERRIDES = ["simulation.precision=\"f64\"", "breakage.enabled=true", "materials
              "breakage.min_resolved_size_mm=1.5", "breakage.max_progeny_per_parent=8",
              "geometry[0].impact_energy_J_kg=300.0", "particles[0].count=4",
              "particles[0].region_upper_m=[0.02, 0.02, 0.012]", "stop.duration_s=6e-4",
-             "output.snapshot_interval_s=5e-5", "output.checkpoint_interval_s=1e-4"]
+             "output.snapshot_interval_s=5e-5", "output.checkpoint_interval_s=1e-4",
+             "output.checkpoint_wall_interval_s=0"]
 
 
 def _events(directory):

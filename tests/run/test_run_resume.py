@@ -25,7 +25,8 @@ SCENE = ROOT / "scenes" / "drop_weight_single.toml"
 PRECISION = os.environ.get("BREAKDEM_TEST_PRECISION", "f64")
 # 30 snapshots (a kill often lands in a write) and a checkpoint every 1e-4 s (0.6 ms in all)
 OVERRIDES = [f'simulation.precision="{PRECISION}"', "output.snapshot_interval_s=2e-5",
-             "output.checkpoint_interval_s=1e-4"]
+             "output.checkpoint_interval_s=1e-4",
+             "output.checkpoint_wall_interval_s=0"]
 CLI = "import sys; from breakdem.cli import main; sys.exit(main(sys.argv[1:]))"
 # files that hold when and how a run was made, not what it computed
 BOOKKEEPING = {"run.json", "status.json", ".lock", "checkpoints/runner.json"}
@@ -50,14 +51,15 @@ def _files(directory):
     return {p.relative_to(directory).as_posix(): p for p in sorted(directory.rglob("*")) if p.is_file()}
 
 
-def assert_same_run(a, b):
+def assert_same_run(a, b, checkpoints=True):
     """Every output file byte for byte, and the last checkpoint array for array (npz archives
-    carry their write time, so they are compared by content)."""
+    carry their write time, so they are compared by content); ``checkpoints=False``: every file
+    but the checkpoints (runs that checkpointed at other moments)."""
     files_a, files_b = _files(a), _files(b)
     assert sorted(files_a) == sorted(files_b)
     assert not [name for name in files_a if ".tmp" in name]
     for name in files_a:
-        if name in BOOKKEEPING:
+        if name in BOOKKEEPING or (not checkpoints and name.startswith("checkpoints/")):
             continue
         if name.endswith(".npz"):
             arrays_a, arrays_b = checkpoint.read(files_a[name]), checkpoint.read(files_b[name])
@@ -66,8 +68,11 @@ def assert_same_run(a, b):
                 np.testing.assert_array_equal(arrays_a[key], arrays_b[key], err_msg=f"{name}: {key}")
         else:
             assert files_a[name].read_bytes() == files_b[name].read_bytes(), name
-    scene_a = json.loads((pathlib.Path(a) / "run.json").read_text())["scene"]
-    assert scene_a == json.loads((pathlib.Path(b) / "run.json").read_text())["scene"]
+    scene_a, scene_b = (json.loads((pathlib.Path(d) / "run.json").read_text())["scene"] for d in (a, b))
+    if not checkpoints:
+        for scene in (scene_a, scene_b):
+            scene["output"].pop("checkpoint_wall_interval_s", None)
+    assert scene_a == scene_b
 
 
 def test_resuming_a_complete_run_changes_nothing(whole, capsys):
@@ -107,6 +112,33 @@ def test_a_run_stopped_after_a_periodic_checkpoint_resumes_bit_identical(whole, 
     resumed = runner.resume_run(tmp_path, progress=False)
     assert not resumed.interrupted and read_status(tmp_path)["state"] == "complete"
     assert_same_run(whole, tmp_path)
+
+
+def test_wall_clock_checkpoints_leave_the_run_unchanged_and_resume_bit_identical(whole, tmp_path, monkeypatch):
+    """Checkpoints by the wall clock (here after every chunk of steps) come at the end of chunks the
+    schedule makes anyway: the run's files are the uninterrupted run's, and a run killed right after
+    one of them (not a periodic one) resumes to the same files."""
+    from breakdem.run import runner
+
+    saved = runner.Runner.checkpoint
+    times = []
+
+    def checkpoint_then_die(self):
+        saved(self)
+        times.append(self.sim.time)
+        if len(times) == 4:
+            raise _Killed
+
+    monkeypatch.setattr(runner.Runner, "checkpoint", checkpoint_then_die)
+    overrides = OVERRIDES[:-1] + ["output.checkpoint_wall_interval_s=1e-9"]
+    with pytest.raises(_Killed):
+        runner.run_scene(SCENE, out=tmp_path, small=True, progress=False, overrides=overrides)
+    monkeypatch.setattr(runner.Runner, "checkpoint", saved)
+    # the start's, then one after every chunk (chunks end at the snapshot times, 2e-5 s apart)
+    assert times[0] == 0.0 and 0.0 < times[1] < times[2] < times[3] < 1e-4
+    resumed = runner.resume_run(tmp_path, progress=False)
+    assert not resumed.interrupted and read_status(tmp_path)["state"] == "complete"
+    assert_same_run(whole, tmp_path, checkpoints=False)
 
 
 def test_a_failed_run_says_why_keeps_its_checkpoint_and_resumes_once_the_cause_is_gone(
