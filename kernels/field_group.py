@@ -9,6 +9,7 @@ axis of every field is its *last* index axis (shape ``(..., capacity)``), so
 """
 
 import math
+import warnings
 
 import numpy as np
 import taichi as ti
@@ -70,12 +71,14 @@ class FieldGroup:
         return field
 
     def finalize(self):
+        # a new SNode tree starts zeroed (Taichi zero-fills the memory of every tree it creates:
+        # tests/engine/test_field_group.py checks it on each backend, memory of destroyed trees
+        # reused); a pooled group is zeroed when it is taken again (acquire)
         if self._builder is not None:
             self._tree = self._builder.finalize()
-        self.zero()  # do not rely on fresh SNode trees being zeroed
 
     def zero(self):
-        _fill_fields(tuple(self.fields), 0.0)
+        _launch(_fill_fields, tuple(self.fields), 0.0)
 
     def destroy(self):
         if self._tree is not None:
@@ -192,6 +195,14 @@ def _fill_fields(fields: ti.template(), value: ti.f64):
                     _store(fields[j], I, c, n, value)
 
 
+def _launch(kernel, *args):
+    # the kernels unroll one statement per field (a container has up to ~60), and Taichi warns
+    # past 32 unrolled iterations: one such kernel per set of fields is what packing is for
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="You are unrolling more than", category=SyntaxWarning)
+        kernel(*args)
+
+
 def _numpy_type(field):
     return ti.lang.util.to_numpy_type(field.dtype)
 
@@ -215,7 +226,7 @@ def read(owner, *names):
     fields = tuple(getattr(owner, name) for name in names)
     by_shape, length = _layout(fields)
     packed = np.empty(length, dtype=np.float64)
-    _pack_fields(fields, packed)
+    _launch(_pack_fields, fields, packed)
     out = {}
     for shape, members in by_shape:
         for j, offset, n in members:
@@ -245,14 +256,14 @@ def write(owner, values):
             if a.shape != expected:
                 raise ValueError(f"field {names[j]!r}: expected shape {expected}, got {a.shape}")
             packed[offset : offset + a.size] = a.reshape(-1)
-    _unpack_fields(fields, packed)
+    _launch(_unpack_fields, fields, packed)
 
 
 def fill(owner, value, *names):
     """Set every entry of fields ``names`` of ``owner`` to ``value`` (one kernel launch)."""
     if not names:
         return
-    _fill_fields(tuple(getattr(owner, name) for name in names), float(value))
+    _launch(_fill_fields, tuple(getattr(owner, name) for name in names), float(value))
 
 
 def copy_into(old, new, names, count=None):

@@ -31,6 +31,9 @@ class RunControl:
         g.vector(self, "domain_lower", real, ())
         g.vector(self, "domain_upper", real, ())
         g.scalar(self, "event_flag", ti.i32, ())  # 1: some particle recorded an event
+        # what kernels/step.advance_serially reports: steps done, parity slot of the next step
+        g.scalar(self, "steps_taken", ti.i32, ())
+        g.scalar(self, "parity_now", ti.i32, ())
         g.finalize()
 
 

@@ -137,8 +137,8 @@ def particle_step(
             kick_and_drift_from(particles, control, i, parity, step + 1, v, w, force, torque)
 
 
-@ti.kernel
-def compute_forces_and_advance(
+@ti.func
+def forces_and_advance(
     particles: ti.template(),
     grid: ti.template(),
     pair_list: ti.template(),
@@ -146,29 +146,17 @@ def compute_forces_and_advance(
     wall_history: ti.template(),
     contact_table: ti.template(),
     control: ti.template(),
-    parity: ti.i32,
-    step: ti.i32,
-    mode: ti.i32,
+    parity,
+    step,
+    mode,
     has_rigid_bodies: ti.template(),
     surfaces: ti.template(),
     has_breakage: ti.template(),
     breakage_parameters: ti.template(),
     breakage_state: ti.template(),
 ):
-    """Contact forces at parity slot ``parity`` of step ``step``, then the kicks ``mode`` asks for.
-
-    ``has_breakage``: check every particle's stressing event after its forces
-    (:func:`kernels.breakage.check_in_step`, parameters ``breakage_parameters``, state
-    ``breakage_state``); then force and torque are stored in every mode, and the bodies
-    are not advanced when the check raised ``breakage_state.action``, so the host can stop
-    at this step (``Simulation._advance``: it recomputes v, ω with
-    :func:`kernels.integrate.finish_kicks`).
-
-    Reads every container; writes the particles' loading work, slot 1 − ``parity`` (CONTINUE)
-    and, where the mode stores them (module docstring), force, torque, v, ω; the pair and wall
-    histories (``pair_list``, ``wall_history``); the bodies' forces and velocities (``walls``);
-    the event flags (``control``) and, with breakage, ``breakage_state``.
-    """
+    """The work of :func:`compute_forces_and_advance`: called at a kernel's top level its loops run
+    in parallel; inside :func:`advance_serially`'s step loop they run on one thread."""
     update_history = ti.select(mode == SETUP, 0, 1)
     n = particles.n_live[None]
     size = ti.max(1, grid.pair_block_size[None])
@@ -215,3 +203,128 @@ def compute_forces_and_advance(
     if ti.static(has_breakage):
         advance *= 1 - breakage_state.action[None]
     advance_bodies_to_half_step(walls, control, advance)
+
+
+@ti.kernel
+def compute_forces_and_advance(
+    particles: ti.template(),
+    grid: ti.template(),
+    pair_list: ti.template(),
+    walls: ti.template(),
+    wall_history: ti.template(),
+    contact_table: ti.template(),
+    control: ti.template(),
+    parity: ti.i32,
+    step: ti.i32,
+    mode: ti.i32,
+    has_rigid_bodies: ti.template(),
+    surfaces: ti.template(),
+    has_breakage: ti.template(),
+    breakage_parameters: ti.template(),
+    breakage_state: ti.template(),
+):
+    """Contact forces at parity slot ``parity`` of step ``step``, then the kicks ``mode`` asks for.
+
+    ``has_breakage``: check every particle's stressing event after its forces
+    (:func:`kernels.breakage.check_in_step`, parameters ``breakage_parameters``, state
+    ``breakage_state``); then force and torque are stored in every mode, and the bodies
+    are not advanced when the check raised ``breakage_state.action``, so the host can stop
+    at this step (``Simulation._advance``: it recomputes v, ω with
+    :func:`kernels.integrate.finish_kicks`).
+
+    Reads every container; writes the particles' loading work, slot 1 − ``parity`` (CONTINUE)
+    and, where the mode stores them (module docstring), force, torque, v, ω; the pair and wall
+    histories (``pair_list``, ``wall_history``); the bodies' forces and velocities (``walls``);
+    the event flags (``control``) and, with breakage, ``breakage_state``.
+    """
+    forces_and_advance(
+        particles,
+        grid,
+        pair_list,
+        walls,
+        wall_history,
+        contact_table,
+        control,
+        parity,
+        step,
+        mode,
+        has_rigid_bodies,
+        surfaces,
+        has_breakage,
+        breakage_parameters,
+        breakage_state,
+    )
+
+
+@ti.kernel
+def advance_serially(
+    particles: ti.template(),
+    grid: ti.template(),
+    pair_list: ti.template(),
+    walls: ti.template(),
+    wall_history: ti.template(),
+    contact_table: ti.template(),
+    control: ti.template(),
+    parity: ti.i32,
+    first_step: ti.i32,
+    remaining: ti.i32,
+    limit: ti.i32,
+    has_rigid_bodies: ti.template(),
+    surfaces: ti.template(),
+    has_breakage: ti.template(),
+    breakage_parameters: ti.template(),
+    breakage_state: ti.template(),
+):
+    """Up to ``limit`` of the ``remaining`` steps of a ``Simulation.step`` call in one launch, on one
+    thread: for small systems, where a launch of :func:`compute_forces_and_advance` per step costs
+    more than the step itself.
+
+    Step ``first_step + k`` is :func:`forces_and_advance` at the parity slot the host loop would
+    use, in mode CONTINUE, FINISH for the last of ``remaining``: the same arithmetic on the same
+    numbers as one launch per step (the loops' bodies are independent per particle, and the sums
+    over particles run in a fixed order either way).  The launch ends early where the host loop
+    does something between two launches: after a step that raised the rebuild flag (the host
+    rebuilds the list) or, with breakage, ``breakage_state.action`` (the host stops there).
+    Writes ``control.steps_taken`` (steps done) and ``control.parity_now`` (the parity slot the
+    next step reads).
+    """
+    ti.loop_config(serialize=True)
+    for _ in range(1):
+        k = 0
+        p = parity
+        going = 1
+        while going == 1:
+            last = k == remaining - 1
+            mode = CONTINUE
+            if last:
+                mode = FINISH
+            forces_and_advance(
+                particles,
+                grid,
+                pair_list,
+                walls,
+                wall_history,
+                contact_table,
+                control,
+                p,
+                first_step + k,
+                mode,
+                has_rigid_bodies,
+                surfaces,
+                has_breakage,
+                breakage_parameters,
+                breakage_state,
+            )
+            k += 1
+            stop = last
+            if ti.static(has_breakage):
+                if not last and breakage_state.action[None] != 0:
+                    stop = True
+            if not stop:
+                p ^= 1
+                if control.rebuild_needed[None] != 0 or k == limit:
+                    stop = True
+            if stop:
+                going = 0
+        control.steps_taken[None] = k
+        control.parity_now[None] = p

@@ -112,6 +112,11 @@ class _BodyInfo:
     reference: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
+# On the CPU, up to this many particles a step's work costs less than a kernel launch (measured:
+# benchmarks/results_small_scenes.md): the steps then run several per launch on one thread.
+SERIAL_MAX_PARTICLES = 64
+
+
 def _list_size(slots):
     """Slots of a neighbour list with room for ``slots``: a power of two, at least 1024.
 
@@ -148,13 +153,16 @@ class Simulation:
     pairs are evaluated once (:mod:`kernels.pair_blocks`; default 16 on
     ``cpu``, 0 elsewhere: every pair evaluated from both sides, all
     particles in parallel; results depend on K in the last digits only,
-    never on the thread count).
+    never on the thread count), ``serial_max_particles`` on the CPU, up to
+    this many particles the steps of a ``step(n)`` call run several per
+    launch on one thread (:func:`kernels.step.advance_serially`; the same
+    results as one launch per step, bit for bit; 0: never).
     """
 
     def __init__(self, arch="cpu", precision="f64", gravity=(0.0, 0.0, -9.81), capacity=1000, dt=None,
                  dt_safety=0.2, seed=0, *, skin=None, max_overlap_fraction=0.1, max_dt_fraction=0.3,
                  domain=None, normal_force_clip=False, check_interval=1000, list_capacity_per_particle=16,
-                 max_walls=8, pair_blocks=None):
+                 max_walls=8, pair_blocks=None, serial_max_particles=SERIAL_MAX_PARTICLES):
         self._ti = backend.init(arch, precision)
 
         cpu_wait.policy()  # (a bad BREAKDEM_CPU_WAIT is refused here, before any step)
@@ -178,6 +186,10 @@ class Simulation:
         self._user_dt = None if dt is None else float(dt)
         self.skin = None if skin is None else float(skin)
         self.check_interval = int(check_interval)
+        if isinstance(serial_max_particles, bool) or not isinstance(serial_max_particles, (int, np.integer)) \
+                or serial_max_particles < 0:
+            raise ValueError(f"serial_max_particles must be an integer >= 0, got {serial_max_particles!r}")
+        self.serial_max_particles = int(serial_max_particles)
         self.normal_force_clip = bool(normal_force_clip)
         self._list_per_particle = int(list_capacity_per_particle)
         # the host-side state, declared in breakdem/engine/run_state.py: what changes during the run
@@ -914,30 +926,51 @@ class Simulation:
         ks.begin_step(P, S, C, self.state.parity, first)
         self.state.parity ^= 1
         done = n
-        for k in range(n):
+        serial = self._steps_serially()
+        k = 0
+        while k < n:
             if C.rebuild_needed[None]:
                 self._rebuild()
-            last = k == n - 1
-            ks.compute_forces_and_advance(P, G, self.L, S, H, T, C, self.state.parity, first + k,
-                                          ks.FINISH if last else ks.CONTINUE, rigid, self.M, breakage, BM, BB)
-            if breakage and not last and BB.action[None]:
-                # stop after step first + k: x and the forces of that step are stored (the kernel
+            if serial:
+                # the steps up to the next event check in one launch; it stops early where the
+                # loop below would do something between two launches (kernels/step.py)
+                limit = self.check_interval - k % self.check_interval
+                ks.advance_serially(P, G, self.L, S, H, T, C, self.state.parity, first + k, n - k, limit,
+                                    rigid, self.M, breakage, BM, BB)
+                k += C.steps_taken[None]
+                self.state.parity = C.parity_now[None]
+                last = k == n
+                acted = breakage and not last and BB.action[None]
+            else:
+                last = k == n - 1
+                ks.compute_forces_and_advance(P, G, self.L, S, H, T, C, self.state.parity, first + k,
+                                              ks.FINISH if last else ks.CONTINUE, rigid, self.M, breakage, BM, BB)
+                k += 1
+                acted = breakage and not last and BB.action[None]
+                if not last and not acted:
+                    self.state.parity ^= 1
+            if acted:
+                # stop after step first + k − 1: x and the forces of that step are stored (the kernel
                 # stores forces when breakage is on, and held the bodies back), v and ω follow
                 # from them exactly as in the kernel; the kick and drift it did into the other
                 # parity slot are dropped and redone by the next begin_step
 
                 finish_kicks(P, C, self.state.parity)
                 C.rebuild_needed[None] = 0
-                done = k + 1
+                done = k
                 break
-            if not last:
-                self.state.parity ^= 1
-            if (k + 1) % self.check_interval == 0 and not last:
-                self._raise_on_events(first + k)
+            if k % self.check_interval == 0 and not last:
+                self._raise_on_events(first + k - 1)
         self.step_count += done
         self.time += done * self.state.dt
         self._raise_on_events(self.step_count)
         return done
+
+    def _steps_serially(self):
+        """Whether the steps run as :func:`kernels.step.advance_serially` (several per launch, one
+        thread) rather than one parallel launch each: on the CPU, up to SERIAL_MAX_PARTICLES
+        particles (``serial_max_particles``), where a launch costs more than the step's work."""
+        return self.arch == "cpu" and self.P.n_live[None] <= self.serial_max_particles
 
     def run(self, duration):
         """Advance by ``duration`` seconds of simulated time (rounded to whole steps)."""

@@ -49,6 +49,8 @@ from breakdem.kernels.pair_blocks import SIBLING_FLAG
 CONTAINERS = ("P", "G", "L", "S", "H", "T", "C")
 # lookup tables that are functions of the saved grid configuration: not saved, rebuilt at load
 DERIVED = ("G.cell_rank",)  # the brick-order bucket table (breakdem/engine/cell_order.py)
+# what a kernel reports to the host right after it runs, read at once: not state
+SCRATCH = ("C.steps_taken", "C.parity_now")
 # fields added after format 3, with the value that reproduces what states saved before them did
 ADDED_LATER = {"G.brick_width": 2 ** 30}  # (≥ the grid: row-by-row cell order)
 # the run's scalars: every field of RunState with a ``saved_as`` key (breakdem/engine/run_state.py)
@@ -73,7 +75,7 @@ def save_state(sim) -> dict[str, np.ndarray]:
     arrays = {}
     for container in CONTAINERS:
         owner = getattr(sim, container)
-        names = [name for name in owner.group.names if f"{container}.{name}" not in DERIVED]
+        names = [name for name in owner.group.names if f"{container}.{name}" not in DERIVED + SCRATCH]
         arrays.update((f"{container}.{name}", a) for name, a in read(owner, *names).items())
     for name, table in (sim.setup.host_tables or {}).items():
         arrays[f"host_tables.{name}"] = np.asarray(table, dtype=float).copy()
@@ -133,7 +135,7 @@ def load_state(sim, arrays, source="the state") -> None:
     loaded = {container: {} for container in CONTAINERS}
     for key, value in arrays.items():
         group, _, name = key.partition(".")
-        if group not in CONTAINERS or key in DERIVED:
+        if group not in CONTAINERS or key in DERIVED + SCRATCH:
             continue
         owner = getattr(sim, group)
         if name not in owner.group.names:
@@ -157,7 +159,7 @@ def load_state(sim, arrays, source="the state") -> None:
     for group, values in loaded.items():
         write(getattr(sim, group), values)
     missing = [f"{c}.{n}" for c in CONTAINERS for n in getattr(sim, c).group.names
-               if f"{c}.{n}" not in arrays and f"{c}.{n}" not in DERIVED]
+               if f"{c}.{n}" not in arrays and f"{c}.{n}" not in DERIVED + SCRATCH]
     if missing:
         raise ValueError(f"{source}: field(s) {', '.join(missing[:5])} missing from the saved state")
     for f in HOST_SCALARS:
