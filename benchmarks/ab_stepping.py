@@ -1,21 +1,28 @@
-"""Side-by-side A/B of the parallel loops' end on GPU backends (kernels/schedule.py).
+"""Side-by-side A/B of two ways of stepping the same small scene.
 
-``constant``: every loop over the first n slots of a container runs to the
-container's capacity, a compile-time constant (the engine's setting);
-``runtime``: the loops run to n, which Taichi launches as a grid-stride loop
+``--compare loop-end`` (GPU backends, kernels/schedule.py): ``constant``,
+every loop over the first n slots of a container runs to the container's
+capacity, a compile-time constant (the engine's setting), against
+``runtime``, the loops run to n, which Taichi launches as a grid-stride loop
 of 65 536 threads (``MAX_CONSTANT_END = 0``).  On the CPU both variants are
 the same code (the CPU backend always uses the run-time end).
+
+``--compare serial`` (CPU): ``serial``, the steps of a ``step(n)`` call run
+several per launch on one thread (kernels/step.advance_serially, whatever
+the particle count), against ``parallel``, one launch of the parallel step
+kernel per step (``serial_max_particles = 0``).
 
 Two worker processes, one per variant, build the same small scene (a lattice
 of ``--particles`` spheres settling on a plane; 2 particles is a collision
 pair), compile and warm up, then step in alternating bursts, the order
 swapped every round, so that noise lasting longer than a round hits both.
 Prints each variant's median time per step, their ratio, and whether both
-ended in the same state (positions, bit for bit: the loop end must not
+ended in the same state (positions, bit for bit: neither choice may
 change results).
 
-    python benchmarks/ab_loop_end.py --arch vulkan --particles 2 --rounds 6 --burst 100
-    python benchmarks/ab_loop_end.py --arch vulkan --particles 1000 --rounds 6 --burst 20
+    python benchmarks/ab_stepping.py --compare loop-end --arch vulkan --particles 2 --rounds 6 --burst 100
+    python benchmarks/ab_stepping.py --compare loop-end --arch vulkan --particles 1000 --rounds 6 --burst 20
+    python benchmarks/ab_stepping.py --compare serial --arch cpu --particles 64 --rounds 6 --burst 500
 """
 import argparse
 import hashlib
@@ -51,6 +58,9 @@ def build(arch, particles):
     return sim
 
 
+VARIANTS = {"loop-end": ("constant", "runtime"), "serial": ("serial", "parallel")}
+
+
 def worker(args):
     from breakdem.kernels import schedule
 
@@ -60,6 +70,10 @@ def worker(args):
         schedule.MAX_CONSTANT_END = 0
     backend.init(args.arch, "f64")
     sim = build(args.arch, args.particles)
+    if args.variant == "serial":
+        sim.serial_max_particles = max(sim.capacity, args.particles)
+    elif args.variant == "parallel":
+        sim.serial_max_particles = 0
     sim.step(1)   # set-up and compilation, untimed
     sim.step(20)
     print("ready", flush=True)
@@ -80,18 +94,20 @@ def worker(args):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--compare", choices=tuple(VARIANTS), default="loop-end")
     parser.add_argument("--arch", default="vulkan")
     parser.add_argument("--particles", type=int, default=2)
     parser.add_argument("--rounds", type=int, default=6)
     parser.add_argument("--burst", type=int, default=100, help="steps per variant and round")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
-    parser.add_argument("--variant", choices=("constant", "runtime"), default="constant", help=argparse.SUPPRESS)
+    parser.add_argument("--variant", choices=sum(VARIANTS.values(), ()), default="constant", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
         return worker(args)
 
+    first, second = VARIANTS[args.compare]
     workers = {}
-    for variant in ("constant", "runtime"):
+    for variant in (first, second):
         workers[variant] = subprocess.Popen(
             [sys.executable, __file__, "--worker", "--variant", variant, "--arch", args.arch,
              "--particles", str(args.particles)],
@@ -101,7 +117,7 @@ def main(argv=None):
             pass
     per_step = {variant: [] for variant in workers}
     for round_ in range(args.rounds):
-        order = ("constant", "runtime") if round_ % 2 == 0 else ("runtime", "constant")
+        order = (first, second) if round_ % 2 == 0 else (second, first)
         for variant in order:
             proc = workers[variant]
             proc.stdin.write(f"burst {args.burst}\n")
@@ -115,10 +131,10 @@ def main(argv=None):
         proc.wait()
     medians = {variant: statistics.median(times) for variant, times in per_step.items()}
     result = {
-        "arch": args.arch, "particles": args.particles, "rounds": args.rounds, "burst": args.burst,
-        "ms_per_step": {variant: round(1e3 * m, 4) for variant, m in medians.items()},
-        "runtime_over_constant": round(medians["runtime"] / medians["constant"], 3),
-        "same_final_state": states["constant"] == states["runtime"],
+        "compare": args.compare, "arch": args.arch, "particles": args.particles, "rounds": args.rounds,
+        "burst": args.burst, "ms_per_step": {variant: round(1e3 * m, 4) for variant, m in medians.items()},
+        f"{second}_over_{first}": round(medians[second] / medians[first], 3),
+        "same_final_state": states[first] == states[second],
     }
     print(json.dumps(result, indent=1))
 
