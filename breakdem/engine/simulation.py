@@ -112,9 +112,10 @@ class _BodyInfo:
     reference: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
-# On the CPU, up to this many particles a step's work costs less than a kernel launch (measured:
-# benchmarks/results_small_scenes.md): the steps then run several per launch on one thread.
-SERIAL_MAX_PARTICLES = 64
+# On the CPU, up to this many particles the steps run several per launch on one thread: a launch
+# of the parallel step costs more than what a second core saves (benchmarks/results_small_scenes.md:
+# ×3 or more up to 2048 particles; above, the parallel path until the dense phase is measured).
+SERIAL_MAX_PARTICLES = 2048
 
 
 def _list_size(slots):
