@@ -96,6 +96,25 @@ def _ctrl_c_held():
         raise KeyboardInterrupt
 
 
+def _log_to_stderr(quiet: bool) -> None:
+    """breakdem's log (scene warnings, capacity growth) as ``breakdem: ...`` lines on stderr:
+    from INFO, or from WARNING with --quiet."""
+    import logging
+
+    class Stderr(logging.StreamHandler):
+        """Writes to the sys.stderr of the moment (it may be replaced after the handler is made)."""
+
+        stream = property(lambda self: sys.stderr, lambda self, value: None)
+
+    logger = logging.getLogger("breakdem")
+    if not any(getattr(h, "_breakdem_cli", False) for h in logger.handlers):
+        handler = Stderr()
+        handler.setFormatter(logging.Formatter("breakdem: %(message)s"))
+        handler._breakdem_cli = True
+        logger.addHandler(handler)
+    logger.setLevel(logging.WARNING if quiet else logging.INFO)
+
+
 def run_command(args) -> int:
     from breakdem.scene import SceneError, load_scene
 
@@ -110,6 +129,7 @@ def run_command(args) -> int:
             print(f"breakdem run: --resume DIR continues the run as it was set up (run.json); "
                   f"{', '.join(given)} cannot change it: start a new run instead", file=sys.stderr)
             return EXIT_SCENE_ERROR
+    _log_to_stderr(quiet=args.quiet)
     from breakdem.engine import cpu_wait
     try:
         cpu_wait.set_policy(args.cpu_wait)   # (None: BREAKDEM_CPU_WAIT's, checked here before anything runs)

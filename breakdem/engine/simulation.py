@@ -28,6 +28,7 @@ same time.
 
 from __future__ import annotations
 
+import logging
 import math
 import weakref
 from dataclasses import dataclass, field
@@ -111,6 +112,9 @@ class _BodyInfo:
     mass: float
     reference: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
+
+# capacity growth is reported here: every new size compiles the kernels again (seconds)
+_log = logging.getLogger("breakdem.engine")
 
 # On the CPU, up to this many particles the steps run several per launch on one thread: a launch
 # of the parallel step costs more than what a second core saves (benchmarks/results_small_scenes.md:
@@ -252,11 +256,16 @@ class Simulation:
     def _grow_particles(self, needed):
         # powers of two: few distinct sizes, so pooled containers (compiled kernels) get reused
         new_capacity = 1 << int(math.ceil(math.log2(max(2 * self.capacity, int(needed)))))
+        _log.warning("particle capacity %d -> %d (%d particles): the kernels compile again for the new "
+                     "size; a capacity given up front (Simulation(capacity=...), or a scene's "
+                     "breakage.max_particles) avoids it", self.capacity, new_capacity, int(needed))
         self._allocate_particle_buffers(new_capacity, (self.P, self.G, self.L, self.H))
 
     def _grow_list(self, needed):
         old = self.L
         new = self._take(NeighborSlots, _list_size(1.3 * needed))
+        _log.info("neighbour-list capacity %d -> %d slots (%d needed): the kernels compile again for the "
+                  "new size", old.list_capacity, new.list_capacity, int(needed))
         copy_into(old, new, NeighborSlots.old_names)
         self.L = new
         self._give(old)
@@ -289,6 +298,7 @@ class Simulation:
         """Double the wall capacity (walls and per-wall contact history), keeping their contents."""
         oS, oH = self.S, self.H
         S = self._take(WallSet, 2 * oS.max_walls, oS.max_bodies)
+        _log.info("wall capacity %d -> %d", oS.max_walls, S.max_walls)
         old, new = read(oS, *WallSet.names), read(S, *WallSet.names)
         for name in WallSet.names:
             new[name][: old[name].shape[0]] = old[name]

@@ -3,6 +3,12 @@
 ``os.replace`` is atomic on POSIX and Windows when source and target are in
 the same folder, so a reader (ParaView polling a ``.pvd``) or an
 interrupted run sees either the old file or the new one, never half of one.
+
+Durability against a crash of the machine (not of the process: what a
+process wrote is the system's once the call returns) needs an ``fsync``,
+which costs milliseconds per file.  ``durable=False`` leaves it out; such a
+file is made durable later with :func:`make_durable` (a run does that for
+everything it wrote before each checkpoint: the state a resume goes back to).
 """
 
 from __future__ import annotations
@@ -53,9 +59,26 @@ def _fsync_file(path: pathlib.Path) -> None:
         os.fsync(handle.fileno())
 
 
+def make_durable(paths) -> None:
+    """fsync the files ``paths`` (those that exist) and the folders that hold them (their renames)."""
+    folders = set()
+    for path in sorted(set(map(pathlib.Path, paths))):
+        if path.is_file():
+            _fsync_file(path)
+            folders.add(path.parent)
+    for folder in sorted(folders):
+        with contextlib.suppress(OSError):   # (not every platform opens a folder for fsync)
+            descriptor = os.open(folder, os.O_RDONLY)
+            try:
+                os.fsync(descriptor)
+            finally:
+                os.close(descriptor)
+
+
 @contextlib.contextmanager
-def atomic_path(path):
-    """Yield a temporary path to write ``path`` through; renamed onto ``path`` on success.
+def atomic_path(path, durable=True):
+    """Yield a temporary path to write ``path`` through; renamed onto ``path`` on success
+    (fsynced first unless ``durable`` is False: module docstring).
 
     On an exception the temporary file is removed and ``path`` is untouched.
     """
@@ -64,7 +87,8 @@ def atomic_path(path):
     tmp = temporary_name(path)
     try:
         yield tmp
-        _fsync_file(tmp)
+        if durable:
+            _fsync_file(tmp)
         os.chmod(tmp, file_mode())
         os.replace(tmp, path)
     except BaseException:
@@ -73,9 +97,9 @@ def atomic_path(path):
         raise
 
 
-def write_text_atomic(path, text: str) -> None:
-    """Write ``text`` (UTF-8) to ``path`` atomically."""
-    with atomic_path(path) as tmp:
+def write_text_atomic(path, text: str, durable=True) -> None:
+    """Write ``text`` (UTF-8) to ``path`` atomically (:func:`atomic_path`)."""
+    with atomic_path(path, durable) as tmp:
         tmp.write_text(text, encoding="utf-8")
 
 

@@ -9,15 +9,21 @@ from __future__ import annotations
 
 import pathlib
 import xml.etree.ElementTree as ET
+from xml.sax.saxutils import quoteattr
 
 from breakdem.output.atomic import write_text_atomic
 
 
 class PvdCollection:
-    """The ``.pvd`` file of one series; file names inside it are relative to its folder."""
+    """The ``.pvd`` file of one series; file names inside it are relative to its folder.
 
-    def __init__(self, path):
+    ``durable=False``: rewrites are not fsynced (:mod:`breakdem.output.atomic`; the run makes
+    them durable before each checkpoint).
+    """
+
+    def __init__(self, path, durable=True):
         self.path = pathlib.Path(path)
+        self.durable = durable
         self.entries: list[tuple[float, str]] = []   # (time_s, relative file name)
         if self.path.is_file():
             self.entries = read_pvd(self.path)
@@ -34,14 +40,19 @@ class PvdCollection:
         self.write()
 
     def write(self) -> None:
-        root = ET.Element("VTKFile", type="Collection", version="0.1", byte_order="LittleEndian")
-        collection = ET.SubElement(root, "Collection")
-        for time, name in self.entries:
-            # repr() of a float round-trips exactly: times are read back as written
-            ET.SubElement(collection, "DataSet", timestep=repr(time), group="", part="0", file=name)
-        ET.indent(root)
-        write_text_atomic(self.path, '<?xml version="1.0"?>\n' + ET.tostring(root, encoding="unicode")
-                          + "\n")
+        # the text ElementTree would write (indented, self-closing DataSet elements), formatted
+        # directly: the collection is rewritten after every snapshot
+        # repr() of a float round-trips exactly: times are read back as written
+        lines = ['<?xml version="1.0"?>', '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">']
+        if self.entries:
+            lines.append("  <Collection>")
+            lines.extend(f'    <DataSet timestep={quoteattr(repr(time))} group="" part="0" file={quoteattr(name)} />'
+                         for time, name in self.entries)
+            lines.append("  </Collection>")
+        else:
+            lines.append("  <Collection />")
+        lines.append("</VTKFile>")
+        write_text_atomic(self.path, "\n".join(lines) + "\n", self.durable)
 
 
 def read_pvd(path) -> list[tuple[float, str]]:

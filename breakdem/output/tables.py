@@ -39,16 +39,18 @@ STRIKER_COLUMNS = ("time_s", "position_z_m", "velocity_z_m_s", "force_z_N")
 
 
 class CsvTable:
-    """A CSV file with a fixed header, appended in whole lines."""
+    """A CSV file with a fixed header, appended in whole lines (each append fsynced unless
+    ``durable`` is False: :mod:`breakdem.output.atomic`)."""
 
-    def __init__(self, path, columns):
+    def __init__(self, path, columns, durable=True):
         self.path = pathlib.Path(path)
         self.columns = tuple(columns)
+        self.durable = durable
 
     @classmethod
-    def open(cls, path, columns, resume_time: float | None = None) -> "CsvTable":
+    def open(cls, path, columns, resume_time: float | None = None, durable=True) -> "CsvTable":
         """Create the table, or reopen it: drop a cut-off last line and, when resuming, later rows."""
-        table = cls(path, columns)
+        table = cls(path, columns, durable)
         if not table.path.is_file() or resume_time is None:
             table.path.parent.mkdir(parents=True, exist_ok=True)
             table._write_all([])
@@ -69,7 +71,7 @@ class CsvTable:
         writer = csv.writer(buffer, lineterminator="\n")
         writer.writerow(self.columns)
         writer.writerows(rows)
-        write_text_atomic(self.path, buffer.getvalue())
+        write_text_atomic(self.path, buffer.getvalue(), self.durable)
 
     def append(self, rows) -> None:
         """Append rows (sequences in column order, or dicts by column name)."""
@@ -91,7 +93,8 @@ class CsvTable:
         with open(self.path, "a", encoding="utf-8") as handle:
             handle.write(text)
             handle.flush()
-            os.fsync(handle.fileno())
+            if self.durable:
+                os.fsync(handle.fileno())
 
 
 def read_header(path) -> tuple[str, ...]:

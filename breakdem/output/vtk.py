@@ -140,9 +140,10 @@ def surfaces_mesh(surfaces: list[Surface]) -> meshio.Mesh:
     return meshio.Mesh(np.concatenate(points), cells, cell_data={"body": body})
 
 
-def write_vtu(path, mesh: meshio.Mesh) -> None:
-    """Write ``mesh`` as XML ``.vtu`` (zlib-compressed binary) atomically."""
-    with atomic_path(path) as tmp:
+def write_vtu(path, mesh: meshio.Mesh, durable=True) -> None:
+    """Write ``mesh`` as XML ``.vtu`` (zlib-compressed binary) atomically (``durable``:
+    :func:`breakdem.output.atomic.atomic_path`)."""
+    with atomic_path(path, durable) as tmp:
         meshio.write(tmp, mesh, file_format="vtu", binary=True, compression="zlib")
 
 

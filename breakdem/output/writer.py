@@ -12,6 +12,11 @@ Layout of ``DIR``::
 :class:`RunOutput` takes plain numpy data (the dicts of
 ``Simulation.particles()`` and surfaces from :mod:`breakdem.output.vtk`),
 so it is tested without Taichi.
+
+Snapshots, tables and ``.pvd`` files are written atomically but not fsynced
+one by one (milliseconds each); :meth:`RunOutput.make_durable` fsyncs what
+was written since its last call, and the runner calls it before every
+checkpoint and at the end (:mod:`breakdem.output.atomic`).
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ from __future__ import annotations
 import pathlib
 
 from breakdem.output import tables, vtk
+from breakdem.output.atomic import make_durable
 from breakdem.output.pvd import PvdCollection
 from breakdem.output.run_info import write_run_json
 
@@ -50,6 +56,7 @@ class RunOutput:
         self.sieves_m = tuple(sieves_m)
         self._series: dict[str, PvdCollection] = {}
         self._tables: dict[str, tables.CsvTable] = {}
+        self._not_durable: set[pathlib.Path] = set()   # written since the last make_durable
         if resume_time is None:
             for stale in self.directory.glob("*.pvd"):
                 stale.unlink()   # a fresh run in a used folder starts new series
@@ -73,7 +80,8 @@ class RunOutput:
     # -- VTK -----------------------------------------------------------------
     def _collection(self, series: str) -> PvdCollection:
         if series not in self._series:
-            collection = PvdCollection(self.directory / f"{series}.pvd")
+            collection = PvdCollection(self.directory / f"{series}.pvd", durable=False)
+            self._not_durable.add(collection.path)
             if self.resume_time is not None:
                 collection.truncate_after(self.snapshot_resume_time)
             self._series[series] = collection
@@ -82,7 +90,8 @@ class RunOutput:
     def _write_series(self, series: str, time: float, mesh) -> pathlib.Path:
         collection = self._collection(series)
         path = self.directory / series / f"{series}_{len(collection.entries):06d}.vtu"
-        vtk.write_vtu(path, mesh)
+        vtk.write_vtu(path, mesh, durable=False)
+        self._not_durable.add(path)
         collection.add(time, path)
         return path
 
@@ -101,7 +110,8 @@ class RunOutput:
         if name not in self._tables:
             cut = self.snapshot_resume_time if name in SNAPSHOT_TABLES else self.resume_time
             self._tables[name] = tables.CsvTable.open(self.directory / f"{name}.csv", columns,
-                                                      resume_time=cut)
+                                                      resume_time=cut, durable=False)
+        self._not_durable.add(self._tables[name].path)
         return self._tables[name]
 
     def record_striker(self, time: float, position_z: float, velocity_z: float, force_z: float) -> None:
@@ -134,6 +144,12 @@ class RunOutput:
     def record_events(self, rows) -> None:
         """Append breakage events (dicts with the keys of tables.EVENT_COLUMNS)."""
         self._table("breakage_events", tables.EVENT_COLUMNS).append(rows)
+
+    def make_durable(self) -> None:
+        """fsync every file written since the last call (the tables and ``.pvd`` files always
+        count: they are appended to and rewritten), and the folders of their renames."""
+        make_durable(self._not_durable)
+        self._not_durable = {t.path for t in self._tables.values()} | {c.path for c in self._series.values()}
 
     def ensure_tables(self) -> None:
         """Create the event log even when no event happened (an empty log is a result too)."""

@@ -275,6 +275,7 @@ class Runner:
         """Engine, breakage and loop state in one file (atomic), and a readable copy of the loop's."""
 
         directory = self.output.directory
+        self.output.make_durable()   # what the checkpoint's moment has written, before the checkpoint
         record = {"loop": asdict(self.state), "time": self.sim.time, "step_count": self.sim.step_count,
                   "striker_launched": self.built.striker_handle is not None}
         checkpoint.save(directory / CHECKPOINT, self.sim, breakage=self.built.breakage, record=record)
@@ -443,6 +444,7 @@ class Runner:
         self.snapshot()
         if not interrupted:
             self.table_row()
+        self.output.make_durable()
         bar.update(sim, st.events, final=True)
         return RunResult(self.output.directory, sim.time, sim.step_count, reason, interrupted,
                          st.impacts_done)

@@ -52,3 +52,32 @@ def test_blocked_scan_equals_the_serial_sum(ti_arch, length):
     result = values.to_numpy()
     assert result[0] == -5
     np.testing.assert_array_equal(result[1:], np.cumsum(counts))
+
+
+def test_the_particle_capacity_grows_by_doubling_and_says_so(ti_arch, caplog):
+    """Particles added in batches past the capacity: each growth at least doubles it (a power of
+    two), so reaching N from capacity c takes at most log2(N/c) rebuilds of the buffers, each
+    reported in the log (a new size compiles the kernels again)."""
+    import logging
+    import math
+
+    from breakdem.engine.simulation import Simulation
+
+    sim = Simulation(arch=ti_arch, capacity=4, gravity=(0.0, 0.0, 0.0))
+    m = sim.add_material("g", 2700.0, 7.0e10, 0.25)
+    sim.set_contact(m, m, restitution=0.5)
+    capacities, total = [sim.capacity], 0
+    with caplog.at_level(logging.WARNING, logger="breakdem.engine"):
+        for batch in (3, 10, 1, 40, 2):
+            position = np.c_[(total + np.arange(batch)) * 0.003, np.zeros(batch), np.zeros(batch)]
+            sim.add_particles(position, 0.001, m)
+            total += batch
+            if sim.capacity != capacities[-1]:
+                capacities.append(sim.capacity)
+    assert total == 56 and sim.capacity >= total
+    growths = [r for r in caplog.records if "particle capacity" in r.getMessage()]
+    assert len(growths) == len(capacities) - 1 <= math.ceil(math.log2(total / 4))
+    assert all(b >= 2 * a and b & (b - 1) == 0 for a, b in zip(capacities, capacities[1:]))
+    assert [f"{a} -> {b}" in r.getMessage() for r, a, b in zip(growths, capacities, capacities[1:])] == \
+        [True] * len(growths)
+    assert sim.num_particles == total   # (every particle carried over; no step: each size would compile it)

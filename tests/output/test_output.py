@@ -2,6 +2,7 @@
 writes, CSV tables that survive interruption, run.json.  No Taichi."""
 
 import json
+import pathlib
 
 import meshio
 import numpy as np
@@ -220,3 +221,34 @@ def test_scene_walls_are_drawn_where_the_bodies_are(tmp_path):
     np.testing.assert_allclose(sorted(map(tuple, corners)), sorted(map(tuple, points + [0, 0, 0.03])),
                                atol=1e-9)                     # STL stores float32
     assert built.surfaces()["striker"] == []
+
+
+def test_snapshots_and_tables_are_fsynced_at_make_durable_not_one_by_one(tmp_path, monkeypatch):
+    """A run's writes skip the per-file fsync (milliseconds each); make_durable, which the runner
+    calls before each checkpoint, fsyncs every file written since and the folders of the renames."""
+    import os
+
+    synced = []
+    real_fsync = os.fsync
+
+    def recording_fsync(descriptor):
+        synced.append(pathlib.Path(os.readlink(f"/proc/self/fd/{descriptor}")))
+        real_fsync(descriptor)
+
+    monkeypatch.setattr(os, "fsync", recording_fsync)
+    tmp_path = tmp_path.resolve()
+    out = RunOutput(tmp_path, sieves_m=(0.02, 0.01))
+    for k, t in enumerate([0.0, 0.5]):
+        out.snapshot(t, _particles(3, t=t))
+        out.record_mass(t, 1.0)
+    assert synced == []
+    out.make_durable()
+    written = {tmp_path / "particles.pvd", tmp_path / "mass.csv", tmp_path / "particles" / "particles_000000.vtu",
+               tmp_path / "particles" / "particles_000001.vtu"}
+    assert {p.resolve() for p in synced} == written | {tmp_path, tmp_path / "particles"}
+    synced.clear()
+    out.snapshot(1.0, _particles(3, t=1.0))
+    out.make_durable()   # the new snapshot, the rewritten .pvd and the appended table (not the old snapshots)
+    assert {p.resolve() for p in synced} == {tmp_path / "particles.pvd", tmp_path / "mass.csv",
+                                             tmp_path / "particles" / "particles_000002.vtu", tmp_path,
+                                             tmp_path / "particles"}
