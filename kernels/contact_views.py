@@ -56,6 +56,7 @@ def gather_pair_slots(
     particles: ti.template(),
     pair_list: ti.template(),
     parity: ti.i32,
+    count: ti.i32,
     slot: ti.types.ndarray(),
     row: ti.types.ndarray(),
     partner: ti.types.ndarray(),
@@ -66,13 +67,13 @@ def gather_pair_slots(
     xi: ti.types.ndarray(),
     initial_overlap: ti.types.ndarray(),
 ):
-    """Copy the state of the list slots ``slot[k]`` (of row ``row[k]``) into the k-th output entries.
+    """Copy the state of the list slots ``slot[k]`` (of row ``row[k]``), k < ``count``, into the k-th
+    output entries.
 
     ``partner`` (index j), ``normal`` (unit, from j to i; (k, 3)), ``normal_force`` [N]
     (signed), ``tangential_force`` [N] on i (k, 3), ``work`` [J] (normal loading work),
     ``xi`` tangential history ξ [m] (k, 3), ``initial_overlap`` sibling δ0 [m].
     """
-    count = slot.shape[0]
     for k in range(loop_end(count, pair_list.list_capacity)):
         if k < count:
             s, i = slot[k], row[k]

@@ -223,6 +223,9 @@ class DemBreakage:
             self.models[m] = model
         self.initial_mass = self.total_mass()
         self._prepared = None
+        # the per-id state from the start, so the engine's first set-up already compiles its step
+        # kernels with the breakage tables (the ones every later step uses)
+        self._ensure_state()
         sim.attach_breakage(self)   # the engine checks breakage inside every step from now on
 
     # ------------------------------------------------------------------

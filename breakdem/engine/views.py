@@ -72,18 +72,25 @@ def contact_arrays(sim):
     # pairs: found and copied out on the device (kernels/contact_views.py), only the active slots travel
     listed = min(n, int(G.built_n_live[None])) if sim.state.setup_pending else n   # rows the list has
     start = read_one(G, "row_start")[: listed + 1]
-    overlap, row = np.zeros(int(start[-1])), np.zeros(int(start[-1]), np.int32)
-    if len(overlap):
-        views.pair_overlaps(P, G, L, sim.state.parity, listed, overlap, row)
+    # both kernels run even with nothing to copy (arrays of at least one entry), so that their
+    # first use, at the first contact of a run, is not a compilation in the middle of it
+    total = int(start[-1])
+    overlap, row = np.zeros(max(total, 1)), np.zeros(max(total, 1), np.int32)
+    views.pair_overlaps(P, G, L, sim.state.parity, listed, overlap, row)
+    overlap, row = overlap[:total], row[:total]
     slots = np.nonzero(overlap > 0.0)[0]
-    i = row[slots]
     k = len(slots)
-    j, normal = np.zeros(k, np.int32), np.zeros((k, 3))
-    normal_force, tangential_force, work = np.zeros(k), np.zeros((k, 3)), np.zeros(k)
-    history, initial = np.zeros((k, 3)), np.zeros(k)
-    if k:
-        views.gather_pair_slots(P, L, sim.state.parity, slots.astype(np.int32), i, j, normal, normal_force,
-                                tangential_force, work, history, initial)
+    room = max(k, 1)
+    i, j, normal = np.zeros(room, np.int32), np.zeros(room, np.int32), np.zeros((room, 3))
+    normal_force, tangential_force, work = np.zeros(room), np.zeros((room, 3)), np.zeros(room)
+    history, initial = np.zeros((room, 3)), np.zeros(room)
+    i[:k] = row[slots]
+    slot = np.zeros(room, np.int32)
+    slot[:k] = slots
+    views.gather_pair_slots(P, L, sim.state.parity, k, slot, i, j, normal, normal_force, tangential_force, work,
+                            history, initial)
+    i, j, normal, normal_force, tangential_force, work, history, initial = (
+        a[:k] for a in (i, j, normal, normal_force, tangential_force, work, history, initial))
     parts = {"i": i, "j": j, "overlap": np.maximum(overlap[slots] - initial, 0.0), "normal": normal,
              "normal_force": normal_force, "tangential_force": tangential_force, "work": work,
              "tangential_history": history,
