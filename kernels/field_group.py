@@ -218,20 +218,36 @@ def array_dtype(field):
     return np.dtype(_numpy_type(field))
 
 
+def _packed_layout(owner):
+    """``(fields, {name: (offset, field)}, length)`` of the whole group of container ``owner``
+    (cached on the group: its fields never change)."""
+    group = owner.group
+    cached = getattr(group, "_packed", None)
+    if cached is None:
+        fields = tuple(group.fields)
+        by_shape, length = _layout(fields)
+        where = {group.names[j]: (offset, fields[j]) for _, members in by_shape for j, offset, _ in members}
+        cached = group._packed = (fields, where, length)
+    return cached
+
+
 def read(owner, *names):
     """Fields ``names`` of container ``owner`` as numpy arrays (shapes and dtypes as
-    ``Field.to_numpy()`` gives them), copied in one kernel launch: a dict name -> array."""
+    ``Field.to_numpy()`` gives them): a dict name -> array.
+
+    One kernel launch copies the container's whole group, whatever is asked for, so that each
+    container compiles one such kernel (reading a few fields of a small container costs no more
+    than reading them all; at 64 000 particles a snapshot's copy stays a small part of a step's)."""
     if not names:
         return {}
-    fields = tuple(getattr(owner, name) for name in names)
-    by_shape, length = _layout(fields)
+    fields, where, length = _packed_layout(owner)
     packed = np.empty(length, dtype=np.float64)
     _launch(_pack_fields, fields, packed)
     out = {}
-    for shape, members in by_shape:
-        for j, offset, n in members:
-            values = packed[offset : offset + math.prod(shape) * n].reshape(array_shape(fields[j]))
-            out[names[j]] = values.astype(_numpy_type(fields[j]))
+    for name in names:
+        offset, field = where[name]
+        shape = array_shape(field)
+        out[name] = packed[offset : offset + math.prod(shape)].reshape(shape).astype(_numpy_type(field))
     return out
 
 
@@ -242,20 +258,22 @@ def read_one(owner, name):
 
 def write(owner, values):
     """Write whole fields of container ``owner`` from numpy arrays (``values``: name -> array of the
-    field's shape, as :func:`read` gives it) in one kernel launch."""
-    names = tuple(values)
-    if not names:
+    field's shape, as :func:`read` gives it); the others keep their values.  One kernel launch
+    writes the whole group (after one that reads it, unless ``values`` has every field)."""
+    if not values:
         return
-    fields = tuple(getattr(owner, name) for name in names)
-    by_shape, length = _layout(fields)
+    fields, where, length = _packed_layout(owner)
+    for name, value in values.items():
+        expected = array_shape(where[name][1])
+        if np.shape(value) != expected:
+            raise ValueError(f"field {name!r}: expected shape {expected}, got {np.shape(value)}")
     packed = np.empty(length, dtype=np.float64)
-    for _, members in by_shape:
-        for j, offset, _ in members:
-            expected = array_shape(fields[j])
-            a = np.asarray(values[names[j]])
-            if a.shape != expected:
-                raise ValueError(f"field {names[j]!r}: expected shape {expected}, got {a.shape}")
-            packed[offset : offset + a.size] = a.reshape(-1)
+    if len(values) < len(where):
+        _launch(_pack_fields, fields, packed)
+    for name, value in values.items():
+        offset = where[name][0]
+        a = np.asarray(value)
+        packed[offset : offset + a.size] = a.reshape(-1)
     _launch(_unpack_fields, fields, packed)
 
 

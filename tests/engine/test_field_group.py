@@ -85,18 +85,19 @@ def test_a_wrong_shape_is_refused_with_the_field_named(ti_arch):
         write(box, {"position": np.zeros((4, 3))})
 
 
-def test_a_set_of_fields_compiles_once(ti_arch):
+def test_a_container_compiles_one_read_and_one_write_kernel_whatever_is_moved(ti_arch):
     import taichi as ti
 
     from breakdem.kernels import field_group
 
     box = _container(ti, 4)
     field_group.read(box, "index", "position")
-    kernel = field_group._pack_fields._primal
-    compiled = len(kernel.compiled_kernels)
-    for _ in range(3):
-        field_group.read(box, "index", "position")
-    assert len(kernel.compiled_kernels) == compiled
+    field_group.write(box, {"count": 3})
+    counts = [len(k._primal.compiled_kernels) for k in (field_group._pack_fields, field_group._unpack_fields)]
+    for names in (("index",), ("weight", "seed"), tuple(box.group.names)):
+        field_group.read(box, *names)
+        field_group.write(box, {name: field_group.read_one(box, name) for name in names})
+    assert [len(k._primal.compiled_kernels) for k in (field_group._pack_fields, field_group._unpack_fields)] == counts
 
 
 def test_a_new_container_starts_zeroed_where_a_destroyed_one_held_values(ti_arch):
