@@ -151,35 +151,36 @@ def _store(f: ti.template(), I, c: ti.template(), n: ti.template(), value):
 
 
 @ti.kernel
-def _pack_fields(fields: ti.template(), packed: ti.types.ndarray(dtype=ti.f64, ndim=1)):
-    for g in ti.static(range(len(_layout(fields)[0]))):
-        shape, members = ti.static(_layout(fields)[0][g])
+def _pack_fields(group: ti.template(), packed: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+    # ``group``: a FieldGroup (keyed by identity: no per-field work to find the compiled kernel)
+    for g in ti.static(range(len(_layout(group.field_tuple)[0]))):
+        shape, members = ti.static(_layout(group.field_tuple)[0][g])
         if ti.static(len(shape) == 0):
             for m in ti.static(members):
                 for c in ti.static(range(m[2])):
-                    packed[m[1] + c] = _load(fields[m[0]], 0, c, m[2])
+                    packed[m[1] + c] = _load(group.field_tuple[m[0]], 0, c, m[2])
         else:
             for I in ti.grouped(ti.ndrange(*shape)):
                 entry = _linear_index(I, shape)
                 for m in ti.static(members):
                     for c in ti.static(range(m[2])):
-                        packed[m[1] + entry * m[2] + c] = _load(fields[m[0]], I, c, m[2])
+                        packed[m[1] + entry * m[2] + c] = _load(group.field_tuple[m[0]], I, c, m[2])
 
 
 @ti.kernel
-def _unpack_fields(fields: ti.template(), packed: ti.types.ndarray(dtype=ti.f64, ndim=1)):
-    for g in ti.static(range(len(_layout(fields)[0]))):
-        shape, members = ti.static(_layout(fields)[0][g])
+def _unpack_fields(group: ti.template(), packed: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+    for g in ti.static(range(len(_layout(group.field_tuple)[0]))):
+        shape, members = ti.static(_layout(group.field_tuple)[0][g])
         if ti.static(len(shape) == 0):
             for m in ti.static(members):
                 for c in ti.static(range(m[2])):
-                    _store(fields[m[0]], 0, c, m[2], packed[m[1] + c])
+                    _store(group.field_tuple[m[0]], 0, c, m[2], packed[m[1] + c])
         else:
             for I in ti.grouped(ti.ndrange(*shape)):
                 entry = _linear_index(I, shape)
                 for m in ti.static(members):
                     for c in ti.static(range(m[2])):
-                        _store(fields[m[0]], I, c, m[2], packed[m[1] + entry * m[2] + c])
+                        _store(group.field_tuple[m[0]], I, c, m[2], packed[m[1] + entry * m[2] + c])
 
 
 @ti.kernel
@@ -219,15 +220,15 @@ def array_dtype(field):
 
 
 def _packed_layout(owner):
-    """``(fields, {name: (offset, field)}, length)`` of the whole group of container ``owner``
-    (cached on the group: its fields never change)."""
+    """``(group, {name: (offset, field)}, length)`` of the whole group of container ``owner``
+    (cached on the group: its fields never change; ``group.field_tuple`` is what the kernels read)."""
     group = owner.group
     cached = getattr(group, "_packed", None)
     if cached is None:
-        fields = tuple(group.fields)
+        group.field_tuple = fields = tuple(group.fields)
         by_shape, length = _layout(fields)
         where = {group.names[j]: (offset, fields[j]) for _, members in by_shape for j, offset, _ in members}
-        cached = group._packed = (fields, where, length)
+        cached = group._packed = (group, where, length)
     return cached
 
 
@@ -240,9 +241,9 @@ def read(owner, *names):
     than reading them all; at 64 000 particles a snapshot's copy stays a small part of a step's)."""
     if not names:
         return {}
-    fields, where, length = _packed_layout(owner)
+    group, where, length = _packed_layout(owner)
     packed = np.empty(length, dtype=np.float64)
-    _launch(_pack_fields, fields, packed)
+    _launch(_pack_fields, group, packed)
     out = {}
     for name in names:
         offset, field = where[name]
@@ -262,19 +263,19 @@ def write(owner, values):
     writes the whole group (after one that reads it, unless ``values`` has every field)."""
     if not values:
         return
-    fields, where, length = _packed_layout(owner)
+    group, where, length = _packed_layout(owner)
     for name, value in values.items():
         expected = array_shape(where[name][1])
         if np.shape(value) != expected:
             raise ValueError(f"field {name!r}: expected shape {expected}, got {np.shape(value)}")
     packed = np.empty(length, dtype=np.float64)
     if len(values) < len(where):
-        _launch(_pack_fields, fields, packed)
+        _launch(_pack_fields, group, packed)
     for name, value in values.items():
         offset = where[name][0]
         a = np.asarray(value)
         packed[offset : offset + a.size] = a.reshape(-1)
-    _launch(_unpack_fields, fields, packed)
+    _launch(_unpack_fields, group, packed)
 
 
 def fill(owner, value, *names):

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.stats import norm
+from scipy.special import ndtri
 
 from breakdem.model._checks import as_array
 
@@ -32,7 +32,7 @@ def binomial_confidence_interval(number_broken, number_tested, significance=0.05
         raise ValueError(f"significance must lie in (0, 1), got {significance!r}")
     p = proportion_broken(number_broken, number_tested)
     n = as_array(number_tested, "number_tested")
-    half_width = norm.ppf(1.0 - alpha / 2.0) * np.sqrt(p * (1.0 - p) / n)
+    half_width = ndtri(1.0 - alpha / 2.0) * np.sqrt(p * (1.0 - p) / n)
     return p - half_width, p + half_width
 
 

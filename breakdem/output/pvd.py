@@ -27,6 +27,7 @@ class PvdCollection:
         self.entries: list[tuple[float, str]] = []   # (time_s, relative file name)
         if self.path.is_file():
             self.entries = read_pvd(self.path)
+        self._lines = {}   # entry -> its DataSet line (each formatted once)
 
     def add(self, time: float, file) -> None:
         """Add a snapshot (already written) and rewrite the collection."""
@@ -46,8 +47,12 @@ class PvdCollection:
         lines = ['<?xml version="1.0"?>', '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">']
         if self.entries:
             lines.append("  <Collection>")
-            lines.extend(f'    <DataSet timestep={quoteattr(repr(time))} group="" part="0" file={quoteattr(name)} />'
-                         for time, name in self.entries)
+            for entry in self.entries:
+                if entry not in self._lines:
+                    time, name = entry
+                    self._lines[entry] = (f'    <DataSet timestep={quoteattr(repr(time))} group="" part="0" '
+                                          f'file={quoteattr(name)} />')
+                lines.append(self._lines[entry])
             lines.append("  </Collection>")
         else:
             lines.append("  <Collection />")
