@@ -115,6 +115,16 @@ def _layout(fields):
     return cached
 
 
+# On the CPU, copies of up to this many entries run on the launching thread: waking the thread
+# pool costs more than the copy (host reads happen at every output and set-up)
+SERIAL_COPY_ENTRIES = 1 << 16
+
+
+def _serial(shape):
+    arch = ti.lang.impl.current_cfg().arch
+    return arch.name in ("x64", "arm64") and math.prod(shape) <= SERIAL_COPY_ENTRIES
+
+
 @ti.func
 def _linear_index(I, shape: ti.template()):
     index = 0
@@ -160,6 +170,7 @@ def _pack_fields(group: ti.template(), packed: ti.types.ndarray(dtype=ti.f64, nd
                 for c in ti.static(range(m[2])):
                     packed[m[1] + c] = _load(group.field_tuple[m[0]], 0, c, m[2])
         else:
+            ti.loop_config(serialize=ti.static(_serial(shape)))
             for I in ti.grouped(ti.ndrange(*shape)):
                 entry = _linear_index(I, shape)
                 for m in ti.static(members):
@@ -176,6 +187,7 @@ def _unpack_fields(group: ti.template(), packed: ti.types.ndarray(dtype=ti.f64, 
                 for c in ti.static(range(m[2])):
                     _store(group.field_tuple[m[0]], 0, c, m[2], packed[m[1] + c])
         else:
+            ti.loop_config(serialize=ti.static(_serial(shape)))
             for I in ti.grouped(ti.ndrange(*shape)):
                 entry = _linear_index(I, shape)
                 for m in ti.static(members):
@@ -220,14 +232,18 @@ def array_dtype(field):
 
 
 def _packed_layout(owner):
-    """``(group, {name: (offset, field)}, length)`` of the whole group of container ``owner``
+    """``(group, {name: (offset, size, shape, dtype)}, length)`` of the whole group of container ``owner``
     (cached on the group: its fields never change; ``group.field_tuple`` is what the kernels read)."""
     group = owner.group
     cached = getattr(group, "_packed", None)
     if cached is None:
         group.field_tuple = fields = tuple(group.fields)
         by_shape, length = _layout(fields)
-        where = {group.names[j]: (offset, fields[j]) for _, members in by_shape for j, offset, _ in members}
+        where = {}
+        for _, members in by_shape:
+            for j, offset, _ in members:
+                shape = array_shape(fields[j])
+                where[group.names[j]] = (offset, math.prod(shape), shape, np.dtype(_numpy_type(fields[j])))
         cached = group._packed = (group, where, length)
     return cached
 
@@ -246,9 +262,8 @@ def read(owner, *names):
     _launch(_pack_fields, group, packed)
     out = {}
     for name in names:
-        offset, field = where[name]
-        shape = array_shape(field)
-        out[name] = packed[offset : offset + math.prod(shape)].reshape(shape).astype(_numpy_type(field))
+        offset, size, shape, dtype = where[name]
+        out[name] = packed[offset : offset + size].reshape(shape).astype(dtype, copy=False)
     return out
 
 
@@ -265,7 +280,7 @@ def write(owner, values):
         return
     group, where, length = _packed_layout(owner)
     for name, value in values.items():
-        expected = array_shape(where[name][1])
+        expected = where[name][2]
         if np.shape(value) != expected:
             raise ValueError(f"field {name!r}: expected shape {expected}, got {np.shape(value)}")
     packed = np.empty(length, dtype=np.float64)
