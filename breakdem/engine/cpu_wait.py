@@ -144,10 +144,11 @@ atexit.register(shutdown)
 
 
 @contextlib.contextmanager
-def stepping(arch: str):
-    """Around a stepping call: under ``active`` on the ``cpu`` backend, the helpers spin inside it."""
+def stepping(arch: str, parallel: bool = True):
+    """Around a stepping call: under ``active`` on the ``cpu`` backend, the helpers spin inside it
+    (not for steps that run on one thread, ``parallel=False``: no core waits for work then)."""
     global _depth
-    active = arch == "cpu" and sys.platform.startswith("linux") and policy() == "active"
+    active = parallel and arch == "cpu" and sys.platform.startswith("linux") and policy() == "active"
     if not active:
         yield
         return

@@ -893,7 +893,8 @@ class Simulation:
         """
 
         n = int(n)
-        with cpu_wait.stepping(self.arch):  # (the cores' wait policy between the step kernels)
+        # (the cores' wait policy between the step kernels; serial steps leave the other cores idle)
+        with cpu_wait.stepping(self.arch, parallel=not self._steps_serially()):
             while n > 0:
                 done = self._advance(n)
                 n -= done
