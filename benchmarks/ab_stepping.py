@@ -23,6 +23,7 @@ change results).
     python benchmarks/ab_stepping.py --compare loop-end --arch vulkan --particles 2 --rounds 6 --burst 100
     python benchmarks/ab_stepping.py --compare loop-end --arch vulkan --particles 1000 --rounds 6 --burst 20
     python benchmarks/ab_stepping.py --compare serial --arch cpu --particles 64 --rounds 6 --burst 500
+    python benchmarks/ab_stepping.py --compare serial --arch cpu --particles 4096 --settle-steps 20000 --rounds 4 --burst 200
 """
 import argparse
 import hashlib
@@ -75,7 +76,7 @@ def worker(args):
     elif args.variant == "parallel":
         sim.serial_max_particles = 0
     sim.step(1)   # set-up and compilation, untimed
-    sim.step(20)
+    sim.step(20 + args.settle_steps)   # (--settle-steps: into the dense phase, on the pile)
     print("ready", flush=True)
     for line in sys.stdin:
         command = line.split()
@@ -99,6 +100,8 @@ def main(argv=None):
     parser.add_argument("--particles", type=int, default=2)
     parser.add_argument("--rounds", type=int, default=6)
     parser.add_argument("--burst", type=int, default=100, help="steps per variant and round")
+    parser.add_argument("--settle-steps", type=int, default=0,
+                        help="untimed steps before the bursts (the lattice settles into a pile: the dense phase)")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--variant", choices=sum(VARIANTS.values(), ()), default="constant", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -110,7 +113,7 @@ def main(argv=None):
     for variant in (first, second):
         workers[variant] = subprocess.Popen(
             [sys.executable, __file__, "--worker", "--variant", variant, "--arch", args.arch,
-             "--particles", str(args.particles)],
+             "--particles", str(args.particles), "--settle-steps", str(args.settle_steps)],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     for proc in workers.values():
         while proc.stdout.readline().strip() != "ready":
@@ -131,7 +134,8 @@ def main(argv=None):
         proc.wait()
     medians = {variant: statistics.median(times) for variant, times in per_step.items()}
     result = {
-        "compare": args.compare, "arch": args.arch, "particles": args.particles, "rounds": args.rounds,
+        "compare": args.compare, "arch": args.arch, "particles": args.particles,
+        "settle_steps": args.settle_steps, "rounds": args.rounds,
         "burst": args.burst, "ms_per_step": {variant: round(1e3 * m, 4) for variant, m in medians.items()},
         f"{second}_over_{first}": round(medians[second] / medians[first], 3),
         "same_final_state": states[first] == states[second],
