@@ -117,8 +117,9 @@ class _BodyInfo:
 _log = logging.getLogger("breakdem.engine")
 
 # On the CPU, up to this many particles the steps run several per launch on one thread: a launch
-# of the parallel step costs more than what a second core saves (benchmarks/results_small_scenes.md:
-# ×3 or more up to 2048 particles; above, the parallel path until the dense phase is measured).
+# of the parallel step costs more than what the other cores save (benchmarks/results_small_scenes.md,
+# 2 cores: serial ×3 or more up to 2048 particles early, ×1.7 dense at 2048, still ×1.3 at 8192 dense;
+# more cores move the crossover down, not measured yet: 2048 until then).
 SERIAL_MAX_PARTICLES = 2048
 
 
@@ -161,7 +162,8 @@ class Simulation:
     never on the thread count), ``serial_max_particles`` on the CPU, up to
     this many particles the steps of a ``step(n)`` call run several per
     launch on one thread (:func:`kernels.step.advance_serially`; the same
-    results as one launch per step, bit for bit; 0: never).
+    results as one launch per step, bit for bit; at any size when the CPU
+    backend has one thread; 0: never).
     """
 
     def __init__(self, arch="cpu", precision="f64", gravity=(0.0, 0.0, -9.81), capacity=1000, dt=None,
@@ -981,8 +983,12 @@ class Simulation:
     def _steps_serially(self):
         """Whether the steps run as :func:`kernels.step.advance_serially` (several per launch, one
         thread) rather than one parallel launch each: on the CPU, up to SERIAL_MAX_PARTICLES
-        particles (``serial_max_particles``), where a launch costs more than the step's work."""
-        return self.arch == "cpu" and self.P.n_live[None] <= self.serial_max_particles
+        particles (``serial_max_particles``; 0: never), where a launch costs more than what the
+        other cores save, and at any size when the CPU backend has one thread."""
+        if self.arch != "cpu" or self.serial_max_particles == 0:
+            return False
+        # on one thread a parallel launch has nothing to share out: the serial loop is the same work
+        return backend.cpu_threads() == 1 or self.P.n_live[None] <= self.serial_max_particles
 
     def run(self, duration):
         """Advance by ``duration`` seconds of simulated time (rounded to whole steps)."""
