@@ -210,7 +210,7 @@ def _fill_fields(fields: ti.template(), value: ti.f64):
 
 def _launch(kernel, *args):
     # the kernels unroll one statement per field (a container has up to ~60), and Taichi warns
-    # past 32 unrolled iterations: one such kernel per set of fields is what packing is for
+    # past 32 unrolled iterations: one such kernel per container is what packing is for
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="You are unrolling more than", category=SyntaxWarning)
         kernel(*args)

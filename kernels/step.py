@@ -1,4 +1,4 @@
-"""The two kernels one time step is made of.
+"""The kernels a time step is made of.
 
 A step of velocity Verlet is: kick + drift, (neighbour rebuild if stale),
 forces, kick.  To launch few kernels (each launch and each parallel loop
@@ -8,7 +8,9 @@ force evaluation and the second kick of step k with the first kick and the
 drift of step k+1, reading positions and half-step velocities from parity
 slot p and writing slot 1 − p.  ``Simulation.step(n)`` therefore launches
 :func:`begin_step` once and :func:`compute_forces_and_advance` n times (the
-last with ``mode = FINISH``), checking the rebuild flag between launches.
+last with ``mode = FINISH``), checking the rebuild flag between launches;
+for small systems on the CPU it launches :func:`advance_serially`
+instead, which runs the same steps several per launch on one thread.
 
 ``mode``: SETUP forces only (no history update, no kick: the initial force
 of velocity Verlet, like LAMMPS' ``setup``); FINISH forces + second kick;
