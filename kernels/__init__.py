@@ -5,3 +5,7 @@ same name elsewhere in :mod:`breakdem`, against which it is tested.  Taichi
 must be initialised through :func:`breakdem.engine.backend.init` before any field in
 this package is created.
 """
+
+from breakdem.engine import taichi_frontend as _taichi_frontend
+
+_taichi_frontend.install()   # before any kernel below is decorated

@@ -133,79 +133,56 @@ def _linear_index(I, shape: ti.template()):
     return index
 
 
-@ti.func
-def _load(f: ti.template(), I, c: ti.template(), n: ti.template()):
-    """Component c of entry I of field f (I: an index vector; ignored for a 0-d field) as f64."""
-    value = ti.cast(0, ti.f64)
-    if ti.static(len(f.shape) == 0 and n > 1):
-        value = ti.cast(f[None][c], ti.f64)
-    elif ti.static(len(f.shape) == 0):
-        value = ti.cast(f[None], ti.f64)
-    elif ti.static(n > 1):
-        value = ti.cast(f[I][c], ti.f64)
-    else:
-        value = ti.cast(f[I], ti.f64)
-    return value
-
-
-@ti.func
-def _store(f: ti.template(), I, c: ti.template(), n: ti.template(), value):
-    if ti.static(len(f.shape) == 0 and n > 1):
-        f[None][c] = ti.cast(value, f.dtype)
-    elif ti.static(len(f.shape) == 0):
-        f[None] = ti.cast(value, f.dtype)
-    elif ti.static(n > 1):
-        f[I][c] = ti.cast(value, f.dtype)
-    else:
-        f[I] = ti.cast(value, f.dtype)
-
-
 @ti.kernel
-def _pack_fields(group: ti.template(), packed: ti.types.ndarray(dtype=ti.f64, ndim=1)):
-    # ``group``: a FieldGroup (keyed by identity: no per-field work to find the compiled kernel)
+def _transfer(group: ti.template(), packed: ti.types.ndarray(dtype=ti.f64, ndim=1), to_packed: ti.template()):
+    """Copy every field of ``group`` (a FieldGroup, keyed by identity: no per-field work to find the
+    compiled kernel) into ``packed`` (``to_packed``) or back.  The accesses are written out here, not
+    in a ``ti.func``: Taichi re-parses a function's source at every call site it inlines."""
     for g in ti.static(range(len(_layout(group.field_tuple)[0]))):
         shape, members = ti.static(_layout(group.field_tuple)[0][g])
         if ti.static(len(shape) == 0):
             for m in ti.static(members):
-                for c in ti.static(range(m[2])):
-                    packed[m[1] + c] = _load(group.field_tuple[m[0]], 0, c, m[2])
+                f = ti.static(group.field_tuple[m[0]])
+                if ti.static(m[2] == 1):
+                    if ti.static(to_packed):
+                        packed[m[1]] = ti.cast(f[None], ti.f64)
+                    else:
+                        f[None] = ti.cast(packed[m[1]], f.dtype)
+                else:
+                    for c in ti.static(range(m[2])):
+                        if ti.static(to_packed):
+                            packed[m[1] + c] = ti.cast(f[None][c], ti.f64)
+                        else:
+                            f[None][c] = ti.cast(packed[m[1] + c], f.dtype)
         else:
             ti.loop_config(serialize=ti.static(_serial(shape)))
             for I in ti.grouped(ti.ndrange(*shape)):
                 entry = _linear_index(I, shape)
                 for m in ti.static(members):
-                    for c in ti.static(range(m[2])):
-                        packed[m[1] + entry * m[2] + c] = _load(group.field_tuple[m[0]], I, c, m[2])
-
-
-@ti.kernel
-def _unpack_fields(group: ti.template(), packed: ti.types.ndarray(dtype=ti.f64, ndim=1)):
-    for g in ti.static(range(len(_layout(group.field_tuple)[0]))):
-        shape, members = ti.static(_layout(group.field_tuple)[0][g])
-        if ti.static(len(shape) == 0):
-            for m in ti.static(members):
-                for c in ti.static(range(m[2])):
-                    _store(group.field_tuple[m[0]], 0, c, m[2], packed[m[1] + c])
-        else:
-            ti.loop_config(serialize=ti.static(_serial(shape)))
-            for I in ti.grouped(ti.ndrange(*shape)):
-                entry = _linear_index(I, shape)
-                for m in ti.static(members):
-                    for c in ti.static(range(m[2])):
-                        _store(group.field_tuple[m[0]], I, c, m[2], packed[m[1] + entry * m[2] + c])
+                    f = ti.static(group.field_tuple[m[0]])
+                    at = m[1] + entry * m[2]
+                    if ti.static(m[2] == 1):
+                        if ti.static(to_packed):
+                            packed[at] = ti.cast(f[I], ti.f64)
+                        else:
+                            f[I] = ti.cast(packed[at], f.dtype)
+                    else:
+                        for c in ti.static(range(m[2])):
+                            if ti.static(to_packed):
+                                packed[at + c] = ti.cast(f[I][c], ti.f64)
+                            else:
+                                f[I][c] = ti.cast(packed[at + c], f.dtype)
 
 
 @ti.kernel
 def _fill_fields(fields: ti.template(), value: ti.f64):
     for j in ti.static(range(len(fields))):
-        n, shape = ti.static(_components(fields[j]), tuple(fields[j].shape))
-        if ti.static(len(shape) == 0):
-            for c in ti.static(range(n)):
-                _store(fields[j], 0, c, n, value)
+        f = ti.static(fields[j])
+        if ti.static(len(f.shape) == 0):
+            f[None] = ti.cast(value, f.dtype)     # a vector field: every component
         else:
-            for I in ti.grouped(fields[j]):
-                for c in ti.static(range(n)):
-                    _store(fields[j], I, c, n, value)
+            for I in ti.grouped(f):
+                f[I] = ti.cast(value, f.dtype)
 
 
 def _launch(kernel, *args):
@@ -259,7 +236,7 @@ def read(owner, *names):
         return {}
     group, where, length = _packed_layout(owner)
     packed = np.empty(length, dtype=np.float64)
-    _launch(_pack_fields, group, packed)
+    _launch(_transfer, group, packed, True)
     out = {}
     for name in names:
         offset, size, shape, dtype = where[name]
@@ -285,12 +262,12 @@ def write(owner, values):
             raise ValueError(f"field {name!r}: expected shape {expected}, got {np.shape(value)}")
     packed = np.empty(length, dtype=np.float64)
     if len(values) < len(where):
-        _launch(_pack_fields, group, packed)
+        _launch(_transfer, group, packed, True)
     for name, value in values.items():
         offset = where[name][0]
         a = np.asarray(value)
         packed[offset : offset + a.size] = a.reshape(-1)
-    _launch(_unpack_fields, group, packed)
+    _launch(_transfer, group, packed, False)
 
 
 def fill(owner, value, *names):

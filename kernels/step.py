@@ -271,6 +271,7 @@ def advance_serially(
     first_step: ti.i32,
     remaining: ti.i32,
     limit: ti.i32,
+    final_mode: ti.i32,
     has_rigid_bodies: ti.template(),
     surfaces: ti.template(),
     has_breakage: ti.template(),
@@ -282,7 +283,9 @@ def advance_serially(
     more than the step itself.
 
     Step ``first_step + k`` is :func:`forces_and_advance` at the parity slot the host loop would
-    use, in mode CONTINUE, FINISH for the last of ``remaining``: the same arithmetic on the same
+    use, in mode CONTINUE, ``final_mode`` for the last of ``remaining`` (FINISH; SETUP with
+    ``remaining = 1`` for a set-up's force evaluation, so that a small system compiles one step
+    kernel, not two): the same arithmetic on the same
     numbers as one launch per step (the loops' bodies are independent per particle, and the sums
     over particles run in a fixed order either way).  The launch ends early where the host loop
     does something between two launches: after a step that raised the rebuild flag (the host
@@ -299,7 +302,7 @@ def advance_serially(
             last = k == remaining - 1
             mode = CONTINUE
             if last:
-                mode = FINISH
+                mode = final_mode
             forces_and_advance(
                 particles,
                 grid,

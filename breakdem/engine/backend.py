@@ -13,13 +13,9 @@ Precision is ``f64`` (default) or ``f32``.  Calling ``init`` again with the
 same arguments is a no-op; with different ones Taichi is reset (every field
 created before becomes invalid).
 
-Compilation: Taichi 1.7's front end turns every kernel's Python AST into its
-IR on every run (the offline cache keeps only the compiled back end), and for
-every AST node it formats the node's source line with a caret underline for
-error messages, whether or not an error comes: about half of the front end's
-time.  ``init`` gives that step a cheaper form that keeps file, line and
-function (:func:`_short_source_positions`); ``BREAKDEM_TAICHI_SOURCE_HINTS=1``
-keeps Taichi's full form (for work on the kernels).
+Compilation: Taichi 1.7's front end works on every kernel's Python AST in every
+run; ``init`` installs the cheaper source positions of
+:mod:`breakdem.engine.taichi_frontend` (``BREAKDEM_TAICHI_SOURCE_HINTS=1`` keeps Taichi's).
 """
 
 from __future__ import annotations
@@ -28,6 +24,7 @@ import contextlib
 import os
 import sys
 
+from breakdem.engine import taichi_frontend
 
 _ARCHS = ("cpu", "gpu", "vulkan", "cuda", "auto")
 _PRECISIONS = ("f64", "f32")
@@ -65,8 +62,7 @@ def init(arch: str = "cpu", precision: str = "f64", *, debug: bool = False):
         kwargs["cpu_max_num_threads"] = cpu_threads()
     if arch in ("gpu", "auto", "vulkan", "cuda"):
         kwargs["device_memory_fraction"] = 0.5
-    if os.environ.get("BREAKDEM_TAICHI_SOURCE_HINTS", "0") != "1":
-        _short_source_positions()
+    taichi_frontend.install_source_positions()
     with contextlib.redirect_stdout(sys.stderr):    # its "Starting on arch" line is a log line
         ti.init(**kwargs)
     if arch in ("gpu", "vulkan", "cuda") and taichi_arch_name() in ("x64", "arm64"):
@@ -76,22 +72,6 @@ def init(arch: str = "cpu", precision: str = "f64", *, debug: bool = False):
             "to the CPU; use arch='cpu' or 'auto', or install the GPU driver")
     _current = key
     return ti
-
-
-def _short_source_positions():
-    """Kernel source positions as ``File "...", line N, in f:`` without the quoted line and caret
-    (module docstring): Taichi's ``ASTTransformerContext.get_pos_info``, called for every AST node."""
-    from taichi.lang.ast import ast_transformer_utils
-
-    context = ast_transformer_utils.ASTTransformerContext
-    if getattr(context, "_breakdem_short_positions", False):
-        return
-
-    def get_pos_info(self, node):
-        return f'File "{self.file}", line {node.lineno + self.lineno_offset}, in {self.func.func.__name__}:\n'
-
-    context.get_pos_info = get_pos_info
-    context._breakdem_short_positions = True
 
 
 _on_reset = []   # callables that forget what a Taichi reset frees (see on_reset)

@@ -57,7 +57,7 @@ from breakdem.engine.surfaces import (
 )
 from breakdem.engine.views import contact_arrays, energies, particle_arrays
 from breakdem.kernels import bodies as kb
-from breakdem.kernels import integrate, step
+from breakdem.kernels import integrate
 from breakdem.kernels import neighbors as nb
 from breakdem.kernels import step as ks
 from breakdem.kernels.bodies import KINEMATICS, PLANE, RIGID, WallSet
@@ -764,9 +764,14 @@ class Simulation:
         self._rebuild()
         self.M = mesh_walls(self, float(radius.max()) if radius.size else 0.0)
         hook, BM, BB = self._breakage_tables()
-        step.compute_forces_and_advance(self.P, self.G, self.L, self.S, self.H, self.T, self.C, self.state.parity,
-                                        self.step_count, step.SETUP, self._has_rigid_bodies(), self.M,
-                                        hook is not None, BM, BB)
+        if self._steps_serially():
+            ks.advance_serially(self.P, self.G, self.L, self.S, self.H, self.T, self.C, self.state.parity,
+                                self.step_count, 1, 1, ks.SETUP, self._has_rigid_bodies(), self.M,
+                                hook is not None, BM, BB)
+        else:
+            ks.compute_forces_and_advance(self.P, self.G, self.L, self.S, self.H, self.T, self.C,
+                                          self.state.parity, self.step_count, ks.SETUP,
+                                          self._has_rigid_bodies(), self.M, hook is not None, BM, BB)
         self.state.setup_pending = False
 
     def _has_rigid_bodies(self):
@@ -950,7 +955,7 @@ class Simulation:
                 # loop below would do something between two launches (kernels/step.py)
                 limit = self.check_interval - k % self.check_interval
                 ks.advance_serially(P, G, self.L, S, H, T, C, self.state.parity, first + k, n - k, limit,
-                                    rigid, self.M, breakage, BM, BB)
+                                    ks.FINISH, rigid, self.M, breakage, BM, BB)
                 k += C.steps_taken[None]
                 self.state.parity = C.parity_now[None]
                 last = k == n

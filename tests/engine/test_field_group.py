@@ -93,11 +93,12 @@ def test_a_container_compiles_one_read_and_one_write_kernel_whatever_is_moved(ti
     box = _container(ti, 4)
     field_group.read(box, "index", "position")
     field_group.write(box, {"count": 3})
-    counts = [len(k._primal.compiled_kernels) for k in (field_group._pack_fields, field_group._unpack_fields)]
+    compiled = field_group._transfer._primal.compiled_kernels
+    count = len(compiled)    # a read and a write: two instantiations of the one transfer kernel
     for names in (("index",), ("weight", "seed"), tuple(box.group.names)):
         field_group.read(box, *names)
         field_group.write(box, {name: field_group.read_one(box, name) for name in names})
-    assert [len(k._primal.compiled_kernels) for k in (field_group._pack_fields, field_group._unpack_fields)] == counts
+    assert len(compiled) == count
 
 
 def test_a_new_container_starts_zeroed_where_a_destroyed_one_held_values(ti_arch):
