@@ -6,6 +6,6 @@ must be initialised through :func:`breakdem.engine.backend.init` before any fiel
 this package is created.
 """
 
-from breakdem.engine import taichi_frontend as _taichi_frontend
+from . import taichi_frontend as _taichi_frontend
 
-_taichi_frontend.install()   # before any kernel below is decorated
+_taichi_frontend.install()   # before any kernel of this package is decorated

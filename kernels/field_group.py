@@ -8,6 +8,7 @@ axis of every field is its *last* index axis (shape ``(..., capacity)``), so
 :func:`copy_into` can copy any group into a larger one with numpy.
 """
 
+import contextlib
 import math
 import warnings
 
@@ -225,22 +226,48 @@ def _packed_layout(owner):
     return cached
 
 
+_read_cache = None   # {id(group): packed array} while a reading() block is open
+
+
+@contextlib.contextmanager
+def reading():
+    """A block of reads of one unchanging state (the records of a snapshot): each container is
+    copied once, at its first :func:`read`, and later reads in the block use that copy (they
+    get arrays of their own).  :func:`write` and :func:`fill` inside the block drop the copies;
+    a kernel launched inside must not change fields that were read.  Blocks may nest."""
+    global _read_cache
+    outer = _read_cache
+    if outer is None:
+        _read_cache = {}
+    try:
+        yield
+    finally:
+        if outer is None:
+            _read_cache = None
+
+
 def read(owner, *names):
     """Fields ``names`` of container ``owner`` as numpy arrays (shapes and dtypes as
     ``Field.to_numpy()`` gives them): a dict name -> array.
 
     One kernel launch copies the container's whole group, whatever is asked for, so that each
     container compiles one such kernel (reading a few fields of a small container costs no more
-    than reading them all; at 64 000 particles a snapshot's copy stays a small part of a step's)."""
+    than reading them all; at 64 000 particles a snapshot's copy stays a small part of a step's);
+    inside a :func:`reading` block, one launch per container for the whole block."""
     if not names:
         return {}
     group, where, length = _packed_layout(owner)
-    packed = np.empty(length, dtype=np.float64)
-    _launch(_transfer, group, packed, True)
+    cached = _read_cache is not None
+    packed = _read_cache.get(id(group)) if cached else None
+    if packed is None:
+        packed = np.empty(length, dtype=np.float64)
+        _launch(_transfer, group, packed, True)
+        if cached:
+            _read_cache[id(group)] = packed
     out = {}
     for name in names:
         offset, size, shape, dtype = where[name]
-        out[name] = packed[offset : offset + size].reshape(shape).astype(dtype, copy=False)
+        out[name] = packed[offset : offset + size].reshape(shape).astype(dtype, copy=cached)
     return out
 
 
@@ -255,6 +282,8 @@ def write(owner, values):
     writes the whole group (after one that reads it, unless ``values`` has every field)."""
     if not values:
         return
+    if _read_cache:
+        _read_cache.clear()
     group, where, length = _packed_layout(owner)
     for name, value in values.items():
         expected = where[name][2]
@@ -274,6 +303,8 @@ def fill(owner, value, *names):
     """Set every entry of fields ``names`` of ``owner`` to ``value`` (one kernel launch)."""
     if not names:
         return
+    if _read_cache:
+        _read_cache.clear()
     _launch(_fill_fields, tuple(getattr(owner, name) for name in names), float(value))
 
 

@@ -40,8 +40,13 @@ for N = 20…260, largest at low e, where the unclipped force is attractive
 near separation): about 4 % at N = 20 (dt ≈ 0.2 T_R), under 1 % at N = 100.
 
 The equation is integrated with scipy's ``solve_ivp`` (DOP853, rtol 1e-11)
-to the separation event; ``damping_beta_for_restitution`` root-finds on it
-(``scipy.optimize.brentq``) and caches the result.
+to the separation event; the inversion root-finds on it (``scipy.optimize.brentq``,
+:func:`invert_by_solving`).  That takes about 0.3 s per value (and scipy.integrate
+0.6 s to import), so ``damping_beta_for_restitution`` reads e ≥ 0.01 from a table of the
+inversion instead (``breakdem/data/hertz_damping_for_restitution.csv``, written by
+``scripts/tabulate_damping.py`` from :func:`tabulate`): the ratio β / β_LIGGGHTS(e), smooth
+in ln e, interpolated by a cubic spline, agrees with the solver to its own accuracy (1e-9
+relative; tests/contact/test_contact_laws.py checks it between the nodes).
 """
 
 from __future__ import annotations
@@ -51,8 +56,10 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from scipy.integrate import solve_ivp
-from scipy.optimize import brentq
+
+from breakdem import data
+
+# scipy.integrate and scipy.optimize are imported where a value is solved for, not here
 
 # √5 |β| is the dimensionless damping coefficient (see module docstring).
 _SQRT5 = math.sqrt(5.0)
@@ -120,6 +127,9 @@ def solve_dimensionless_impact(beta: float, clipped: bool) -> DimensionlessImpac
     force_released.terminal = True
     force_released.direction = -1
 
+    from scipy.integrate import solve_ivp
+    from scipy.optimize import brentq
+
     events = [separation, force_released] if clipped else [separation]
     solution = solve_ivp(rhs, (0.0, _TAU_MAX), [0.0, 1.0, 0.0, 0.0], method="DOP853",
                          rtol=_RTOL, atol=_ATOL, events=events, dense_output=True)
@@ -148,7 +158,11 @@ def _liggghts_beta(e):
 
 
 @functools.lru_cache(maxsize=1024)
-def _invert(e: float, clipped: bool) -> float:
+def invert_by_solving(e: float, clipped: bool) -> float:
+    """The damping ratio β with ``restitution_for_damping(β, clipped) == e``, root-found on the
+    solved impact (what the table of :func:`tabulate` holds)."""
+    from scipy.optimize import brentq
+
     if e == 1.0:
         return 0.0
     # bracket: β = 0 gives e = 1; walk down from the LIGGGHTS value until
@@ -157,13 +171,66 @@ def _invert(e: float, clipped: bool) -> float:
     lower = _liggghts_beta(e)
     while restitution_for_damping(lower, clipped) > e:
         upper = lower
-        lower = 2.0 * lower if clipped else max(-1.0, 2.0 * lower)
+        # (unclipped: at most halfway to β = −1, where the contact no longer ends)
+        lower = 2.0 * lower if clipped else max(0.5 * (lower - 1.0), 2.0 * lower)
         if lower < -1e3:
             raise ValueError(f"no damping ratio found for restitution {e}")
     if restitution_for_damping(lower, clipped) == e:
         return lower
     return brentq(lambda b: restitution_for_damping(b, clipped) - e,
                   lower, upper, xtol=1e-13, rtol=1e-12)
+
+
+# -- the inversion as a table -------------------------------------------------------------
+TABLE_FILE = "hertz_damping_for_restitution.csv"
+TABLE_COLUMNS = ("log_restitution", "restitution", "beta_unclipped", "beta_clipped")
+TABLE_MIN_RESTITUTION = 0.01     # below it the inversion is solved for
+TABLE_NODES = 201
+
+
+def table_nodes(count: int = TABLE_NODES) -> np.ndarray:
+    """ln e at the table's nodes: ``count`` evenly spaced from ln TABLE_MIN_RESTITUTION to 0
+    (the ratio β / β_LIGGGHTS curves most at low e, where these nodes lie closest in β)."""
+    return np.linspace(math.log(TABLE_MIN_RESTITUTION), 0.0, count)
+
+
+def tabulate(nodes) -> list[dict[str, float]]:
+    """Rows of the table (TABLE_COLUMNS) at ln e = ``nodes``, by :func:`invert_by_solving`."""
+    rows = []
+    for log_e in np.asarray(nodes, dtype=float):
+        e = math.exp(float(log_e))
+        rows.append({"log_restitution": float(log_e), "restitution": e,
+                     "beta_unclipped": invert_by_solving(e, False), "beta_clipped": invert_by_solving(e, True)})
+    return rows
+
+
+@functools.lru_cache(maxsize=None)
+def _table_splines():
+    """Cubic splines of β / β_LIGGGHTS over ln e (1 at e = 1), per law: {clipped: spline}."""
+    import csv
+    import io
+
+    from scipy.interpolate import CubicSpline
+
+    rows = list(csv.DictReader(io.StringIO(data.read_text(TABLE_FILE))))
+    log_e = np.array([float(r["log_restitution"]) for r in rows])
+    liggghts = np.array([_liggghts_beta(math.exp(x)) for x in log_e])
+    splines = {}
+    for clipped, column in ((False, "beta_unclipped"), (True, "beta_clipped")):
+        beta = np.array([float(r[column]) for r in rows])
+        ratio = np.ones_like(log_e)
+        damped = liggghts < 0.0
+        ratio[damped] = beta[damped] / liggghts[damped]
+        splines[clipped] = CubicSpline(log_e, ratio)
+    return splines
+
+
+def _invert(e: float, clipped: bool) -> float:
+    if e == 1.0:
+        return 0.0
+    if e < TABLE_MIN_RESTITUTION:
+        return invert_by_solving(e, clipped)
+    return float(_liggghts_beta(e) * _table_splines()[clipped](math.log(e)))
 
 
 def damping_beta_for_restitution(e, clipped: bool):
@@ -175,8 +242,8 @@ def damping_beta_for_restitution(e, clipped: bool):
     True is the law with the normal force clipped at zero; β is then more
     negative (e = 0.2: −0.731 instead of −0.456; e = 0.5: −0.255 instead
     of −0.215), within 0.1 % of the fit of Thornton et al. (2013) for
-    e ≤ 0.9.  Numerical inversion of ``restitution_for_damping`` (brentq),
-    cached.
+    e ≤ 0.9.  The inversion of ``restitution_for_damping``, from its table for
+    e ≥ TABLE_MIN_RESTITUTION (module docstring), else solved (:func:`invert_by_solving`).
     """
     e_array = np.asarray(e, dtype=float)
     if np.any(~((e_array > 0.0) & (e_array <= 1.0))):

@@ -14,6 +14,11 @@ Files (all transcribed from Tavares 2022, KONA Powder and Particle Journal 39,
   (%) of Eq. 20 for 26 materials.
 - ``tavares2022_fig17_pedra_sul_granulite.toml``: the Fig. 17 case.
 
+And one computed table: ``hertz_damping_for_restitution.csv``, the damping
+ratio β that gives restitution e with the damped Hertz law (unclipped and
+clipped; :mod:`breakdem.contact.restitution`, written by
+``scripts/tabulate_damping.py``).
+
 The ``name`` column is breakdem's material name; rows of different tables
 with the same name describe the same material (see :mod:`breakdem.materials`
 for how they are joined).  The columns ``material`` and ``locality`` keep the

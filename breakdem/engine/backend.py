@@ -15,7 +15,7 @@ created before becomes invalid).
 
 Compilation: Taichi 1.7's front end works on every kernel's Python AST in every
 run; ``init`` installs the cheaper source positions of
-:mod:`breakdem.engine.taichi_frontend` (``BREAKDEM_TAICHI_SOURCE_HINTS=1`` keeps Taichi's).
+:mod:`breakdem.kernels.taichi_frontend` (``BREAKDEM_TAICHI_SOURCE_HINTS=1`` keeps Taichi's).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import contextlib
 import os
 import sys
 
-from breakdem.engine import taichi_frontend
+from breakdem.kernels import taichi_frontend
 
 _ARCHS = ("cpu", "gpu", "vulkan", "cuda", "auto")
 _PRECISIONS = ("f64", "f32")
@@ -80,8 +80,7 @@ _on_reset = []   # callables that forget what a Taichi reset frees (see on_reset
 def on_reset(forget):
     """Call ``forget()`` before every Taichi reset: for caches of fields or containers.
 
-    The engine registers the container pool of ``kernels/field_group.py`` here
-    (this module imports nothing that imports Taichi until ``init`` runs).
+    The engine registers the container pool of ``kernels/field_group.py`` here.
     """
     if forget not in _on_reset:
         _on_reset.append(forget)

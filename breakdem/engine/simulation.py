@@ -28,6 +28,7 @@ same time.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import weakref
@@ -62,7 +63,8 @@ from breakdem.kernels import neighbors as nb
 from breakdem.kernels import step as ks
 from breakdem.kernels.bodies import KINEMATICS, PLANE, RIGID, WallSet
 from breakdem.kernels.contact_table import ContactTable
-from breakdem.kernels.field_group import acquire, clear_pool, copy_into, fill, read, read_one, real_type, release, write
+from breakdem.kernels.field_group import (acquire, clear_pool, copy_into, fill, read, read_one, reading, real_type,
+                                          release, write)
 from breakdem.kernels.integrate import finish_kicks
 from breakdem.kernels.neighbors import (
     NeighborGrid,
@@ -191,6 +193,7 @@ class Simulation:
         self._dt_safety = float(dt_safety)
         self.max_dt_fraction = float(max_dt_fraction)
         self._user_dt = None if dt is None else float(dt)
+        self._in_host_view = False
         self.skin = None if skin is None else float(skin)
         self.check_interval = int(check_interval)
         if isinstance(serial_max_particles, bool) or not isinstance(serial_max_particles, (int, np.integer)) \
@@ -728,11 +731,29 @@ class Simulation:
         """State of a body: position (reference point + displacement) [m], displacement, velocity [m/s],
         force [N] (sum of the contact forces the particles exert on it), mass [kg], kinematics."""
         b = handle.index if isinstance(handle, Body) else handle.body.index
-        self._sum_body_forces()
-        displacement = np.array(self.S.displacement[b].to_numpy())
+        if not self._in_host_view:
+            self._sum_body_forces()
+        arrays = read(self.S, "displacement", "velocity", "force")
+        displacement = arrays["displacement"][b]
         return {"position": self.setup.bodies[b].reference + displacement, "displacement": displacement,
-                "velocity": np.array(self.S.velocity[b].to_numpy()), "force": np.array(self.S.force[b].to_numpy()),
+                "velocity": arrays["velocity"][b], "force": arrays["force"][b],
                 "mass": self.setup.bodies[b].mass, "kinematics": self.setup.bodies[b].kind}
+
+    @contextlib.contextmanager
+    def host_view(self):
+        """A block of host reads of the current state (a snapshot's records): the bodies' forces are
+        summed once, and each container is copied from the device once
+        (:func:`breakdem.kernels.field_group.reading`).  Nothing inside may change the state."""
+        if self._in_host_view:
+            yield
+            return
+        self._sum_body_forces()
+        self._in_host_view = True
+        try:
+            with reading():
+                yield
+        finally:
+            self._in_host_view = False
 
     def _sum_body_forces(self):
         sum_body_forces(self.P, self.S, self.H)

@@ -6,7 +6,6 @@ All energies are mass-specific, in J/kg.
 from __future__ import annotations
 
 import numpy as np
-from scipy.integrate import trapezoid
 
 from breakdem.model._checks import as_array, non_negative, positive
 
@@ -49,4 +48,6 @@ def fracture_energy_from_force_deformation(force, deformation, particle_mass):
     if f.shape != d.shape or f.ndim != 1 or f.size < 2:
         raise ValueError("force and deformation must be 1-D arrays of the same length (≥ 2 samples)")
     mp = positive(particle_mass, "particle_mass")
+    from scipy.integrate import trapezoid   # here: scipy.integrate takes 0.6 s to import
+
     return trapezoid(f, d) / mp

@@ -147,6 +147,27 @@ def write_vtu(path, mesh: meshio.Mesh, durable=True) -> None:
         meshio.write(tmp, mesh, file_format="vtu", binary=True, compression="zlib")
 
 
+def read_vtu(path) -> meshio.Mesh:
+    """A ``.vtu`` file this module wrote, as a meshio Mesh."""
+    return meshio.read(path, file_format="vtu")
+
+
+def same_mesh(a: meshio.Mesh, b: meshio.Mesh) -> bool:
+    """Whether two meshes hold the same points, cells and point and cell data (values; a snapshot
+    that equals the series' last one is not written again, :class:`breakdem.output.writer.RunOutput`)."""
+    if not np.array_equal(a.points, b.points) or len(a.cells) != len(b.cells):
+        return False
+    if any(x.type != y.type or not np.array_equal(x.data, y.data) for x, y in zip(a.cells, b.cells)):
+        return False
+    if a.point_data.keys() != b.point_data.keys() or a.cell_data.keys() != b.cell_data.keys():
+        return False
+    if not all(np.array_equal(a.point_data[k], b.point_data[k]) for k in a.point_data):
+        return False
+    return all(len(a.cell_data[k]) == len(b.cell_data[k])
+               and all(np.array_equal(x, y) for x, y in zip(a.cell_data[k], b.cell_data[k]))
+               for k in a.cell_data)
+
+
 def _tangent_basis(normal) -> tuple[np.ndarray, np.ndarray]:
     n = np.asarray(normal, dtype=np.float64)
     n = n / np.linalg.norm(n)

@@ -13,6 +13,9 @@ Layout of ``DIR``::
 ``Simulation.particles()`` and surfaces from :mod:`breakdem.output.vtk`),
 so it is tested without Taichi.
 
+A snapshot of a series that equals the series' last one (a wall that has not moved, particles
+at rest) is not written again: the ``.pvd`` lists the last file at the new time too.
+
 Snapshots, tables and ``.pvd`` files are written atomically but not fsynced
 one by one (milliseconds each); :meth:`RunOutput.make_durable` fsyncs what
 was written since its last call, and the runner calls it before every
@@ -55,6 +58,7 @@ class RunOutput:
         self.snapshot_resume_time = resume_time if snapshot_resume_time is None else snapshot_resume_time
         self.sieves_m = tuple(sieves_m)
         self._series: dict[str, PvdCollection] = {}
+        self._last_written: dict[str, tuple] = {}   # series -> (mesh, path) of its last file
         self._tables: dict[str, tables.CsvTable] = {}
         self._not_durable: set[pathlib.Path] = set()   # written since the last make_durable
         if resume_time is None:
@@ -84,14 +88,33 @@ class RunOutput:
             self._not_durable.add(collection.path)
             if self.resume_time is not None:
                 collection.truncate_after(self.snapshot_resume_time)
+                self._resume_series(series, collection)
             self._series[series] = collection
         return self._series[series]
 
+    def _resume_series(self, series: str, collection: PvdCollection) -> None:
+        """After the cut: remove the series' files no entry lists (written after the cut), and take
+        up its last file as the one a next equal snapshot reuses."""
+        listed = {name for _, name in collection.entries}
+        for path in (self.directory / series).glob(f"{series}_*.vtu"):
+            if path.relative_to(self.directory).as_posix() not in listed:
+                path.unlink()
+        if collection.entries:
+            path = self.directory / collection.entries[-1][1]
+            self._last_written[series] = (vtk.read_vtu(path), path)
+
     def _write_series(self, series: str, time: float, mesh) -> pathlib.Path:
         collection = self._collection(series)
-        path = self.directory / series / f"{series}_{len(collection.entries):06d}.vtu"
-        vtk.write_vtu(path, mesh, durable=False)
-        self._not_durable.add(path)
+        last = self._last_written.get(series)
+        if last is not None and vtk.same_mesh(last[0], mesh):
+            path = last[1]
+        else:
+            # numbered by the entry that first lists it: numbers grow, and a resumed run names
+            # its files as the uninterrupted run did
+            path = self.directory / series / f"{series}_{len(collection.entries):06d}.vtu"
+            vtk.write_vtu(path, mesh, durable=False)
+            self._not_durable.add(path)
+            self._last_written[series] = (mesh, path)
         collection.add(time, path)
         return path
 

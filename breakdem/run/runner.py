@@ -240,6 +240,11 @@ class Runner:
         if sim.time == getattr(self, "_last_snapshot_time", None):
             return          # already written at this time (a final snapshot on a scheduled one)
         self._last_snapshot_time = sim.time
+        with sim.host_view():
+            self._snapshot_records()
+
+    def _snapshot_records(self):
+        sim = self.sim
         p = self._particles_with_mass()
         self.output.snapshot(sim.time, p, self.built.surfaces())
         breakage = self.built.breakage

@@ -12,12 +12,15 @@ Three layers, each checked against something independent of it:
    twins on random input (marked ``taichi``).
 """
 
+import csv
+import io
 import math
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from breakdem import data
 from breakdem.contact import laws as cl
 from breakdem.contact import theory as ct
 from breakdem.contact import restitution
@@ -214,6 +217,24 @@ def test_inverted_beta_gives_the_target(clipped):
         assert restitution.restitution_for_damping(beta, clipped) == pytest.approx(e, abs=1e-9)
     # array input keeps its shape
     assert restitution.damping_beta_for_restitution(np.array([[0.5, 0.8]]), clipped).shape == (1, 2)
+
+
+@pytest.mark.parametrize("clipped", [False, True])
+def test_the_table_of_the_inversion_agrees_with_the_solver_between_its_nodes(clipped):
+    """damping_beta_for_restitution reads e >= 0.01 from the table (a cubic spline of
+    beta / beta_LIGGGHTS over ln e): halfway between nodes, where a spline errs most, over the
+    whole range, it equals the solved inversion within 1e-9 relative or 1e-10 absolute (the
+    solver's own accuracy: it finds e to ~1e-9, which near e = 1, where d beta/d e -> 1/pi, is beta
+    to ~3e-10).  Below the table it solves."""
+    nodes = restitution.table_nodes()
+    rows = list(csv.DictReader(io.StringIO(data.read_text(restitution.TABLE_FILE))))
+    np.testing.assert_array_equal([float(r["log_restitution"]) for r in rows], nodes)   # the table is of these nodes
+    for k in (0, 1, 10, 50, 100, 150, len(nodes) - 2):
+        e = math.exp(0.5 * (nodes[k] + nodes[k + 1]))
+        solved = restitution.invert_by_solving(e, clipped)
+        assert restitution.damping_beta_for_restitution(e, clipped) == pytest.approx(solved, rel=1e-9, abs=1e-10), e
+    low = 0.5 * restitution.TABLE_MIN_RESTITUTION
+    assert restitution.damping_beta_for_restitution(low, clipped) == restitution.invert_by_solving(low, clipped)
 
 
 def test_clipped_beta_agrees_with_thornton_2013_fit():

@@ -1,4 +1,4 @@
-"""breakdem.engine.taichi_frontend: its replacements of Taichi's front-end steps give Taichi's results."""
+"""breakdem.kernels.taichi_frontend: its replacements of Taichi's front-end steps give Taichi's results."""
 
 import inspect
 
@@ -11,7 +11,7 @@ def test_class_detection_agrees_with_taichi_for_functions_methods_and_data_orien
     """At each decoration site (module level, plain class, data-oriented class, nested function)
     the cheaper check and Taichi's own inspect-based one return the same, at every frame depth."""
     import breakdem.kernels  # noqa: F401  (installs the replacement)
-    from breakdem.engine import taichi_frontend
+    from breakdem.kernels import taichi_frontend
     from taichi.lang import kernel_impl
 
     original = kernel_impl._original_inside_class

@@ -252,3 +252,33 @@ def test_snapshots_and_tables_are_fsynced_at_make_durable_not_one_by_one(tmp_pat
     assert {p.resolve() for p in synced} == {tmp_path / "particles.pvd", tmp_path / "mass.csv",
                                              tmp_path / "particles" / "particles_000002.vtu", tmp_path,
                                              tmp_path / "particles"}
+
+
+def test_a_snapshot_equal_to_the_last_one_of_its_series_reuses_its_file_also_after_a_resume(tmp_path):
+    """A wall that has not moved is written once: the .pvd lists that file at every time until the
+    wall changes (the next file is numbered by its first entry).  A resumed folder (cut at 0.25 s)
+    drops the files written after the cut and goes on reusing the last listed file, so that it ends
+    as an uninterrupted run's."""
+    still = {"walls": [square((0, 0, 0), (0, 0, 1), 1.0, 0)]}
+    moved = {"walls": [square((0, 0, 0.5), (0, 0, 1), 1.0, 0)]}
+
+    def run(directory, times, resume_time=None):
+        out = RunOutput(directory, resume_time=resume_time)
+        for t in times:
+            out.snapshot(t, _particles(2, t=t), moved if t >= 0.4 else still)
+        return out
+
+    whole = tmp_path / "whole"
+    run(whole, [0.0, 0.1, 0.2, 0.3, 0.4, 0.5])
+    walls = read_pvd(whole / "walls.pvd")
+    assert [name for _, name in walls] == ["walls/walls_000000.vtu"] * 4 + ["walls/walls_000004.vtu"] * 2
+    assert sorted(p.name for p in (whole / "walls").iterdir()) == ["walls_000000.vtu", "walls_000004.vtu"]
+    assert len(list((whole / "particles").iterdir())) == 6           # moving particles: a file each
+
+    cut = tmp_path / "cut"
+    run(cut, [0.0, 0.1, 0.2, 0.3, 0.4])       # went on past the checkpoint at 0.25 s, then stopped
+    run(cut, [0.3, 0.4, 0.5], resume_time=0.25)
+    for name in ("walls.pvd", "particles.pvd"):
+        assert (cut / name).read_text() == (whole / name).read_text()
+    for series in ("walls", "particles"):
+        assert sorted(p.name for p in (cut / series).iterdir()) == sorted(p.name for p in (whole / series).iterdir())
