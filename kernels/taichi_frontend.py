@@ -22,8 +22,7 @@ spends seconds there.  Three parts of that work are repeated without need;
   function; ``BREAKDEM_TAICHI_SOURCE_HINTS=1`` keeps Taichi's full form (for
   work on the kernels).
 
-``breakdem.kernels`` installs the first two before it decorates any kernel;
-``breakdem.engine.backend.init`` installs the third.  Tests:
+``breakdem.kernels`` installs them before it decorates any kernel.  Tests:
 tests/engine/test_taichi_frontend.py.
 """
 
@@ -37,9 +36,12 @@ SOURCE_HINTS_VARIABLE = "BREAKDEM_TAICHI_SOURCE_HINTS"
 
 
 def install() -> None:
-    """Install the class detection and the source cache (idempotent)."""
+    """Install the class detection, the source cache and (unless ``BREAKDEM_TAICHI_SOURCE_HINTS=1``)
+    the short source positions (idempotent)."""
     from taichi.lang import kernel_impl
 
+    if os.environ.get(SOURCE_HINTS_VARIABLE, "0") != "1":
+        _short_source_positions()
     if getattr(kernel_impl, "_breakdem_frontend", False):
         return
     original_lines, original_file = kernel_impl.getsourcelines, kernel_impl.getsourcefile
@@ -77,12 +79,6 @@ def _inside_class(level_of_class_stackframe):
     except ValueError:      # no frame that deep
         return False
     return any(pattern.match(statement) for pattern in kernel_impl._KERNEL_CLASS_STACKFRAME_STMT_RES)
-
-
-def install_source_positions() -> None:
-    """Short source positions unless ``BREAKDEM_TAICHI_SOURCE_HINTS=1`` (module docstring)."""
-    if os.environ.get(SOURCE_HINTS_VARIABLE, "0") != "1":
-        _short_source_positions()
 
 
 def _short_source_positions():

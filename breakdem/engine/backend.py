@@ -13,9 +13,9 @@ Precision is ``f64`` (default) or ``f32``.  Calling ``init`` again with the
 same arguments is a no-op; with different ones Taichi is reset (every field
 created before becomes invalid).
 
-Compilation: Taichi 1.7's front end works on every kernel's Python AST in every
-run; ``init`` installs the cheaper source positions of
-:mod:`breakdem.kernels.taichi_frontend` (``BREAKDEM_TAICHI_SOURCE_HINTS=1`` keeps Taichi's).
+This module imports Taichi only when ``init`` runs (the scene checks, which run
+first, import it without Taichi).  Taichi's front end is made cheaper by
+:mod:`breakdem.kernels.taichi_frontend`, installed when ``breakdem.kernels`` is imported.
 """
 
 from __future__ import annotations
@@ -23,8 +23,6 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
-
-from breakdem.kernels import taichi_frontend
 
 _ARCHS = ("cpu", "gpu", "vulkan", "cuda", "auto")
 _PRECISIONS = ("f64", "f32")
@@ -62,7 +60,6 @@ def init(arch: str = "cpu", precision: str = "f64", *, debug: bool = False):
         kwargs["cpu_max_num_threads"] = cpu_threads()
     if arch in ("gpu", "auto", "vulkan", "cuda"):
         kwargs["device_memory_fraction"] = 0.5
-    taichi_frontend.install_source_positions()
     with contextlib.redirect_stdout(sys.stderr):    # its "Starting on arch" line is a log line
         ti.init(**kwargs)
     if arch in ("gpu", "vulkan", "cuda") and taichi_arch_name() in ("x64", "arm64"):
