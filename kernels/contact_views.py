@@ -113,6 +113,7 @@ def plane_overlaps(
 @ti.kernel
 def gather_wall_slots(
     wall_history: ti.template(),
+    count: ti.i32,
     wall: ti.types.ndarray(),
     particle: ti.types.ndarray(),
     normal_force: ti.types.ndarray(),
@@ -120,9 +121,9 @@ def gather_wall_slots(
     work: ti.types.ndarray(),
     xi: ti.types.ndarray(),
 ):
-    """Copy the history of the (wall ``wall[k]``, particle ``particle[k]``) contacts into the k-th
-    output entries (the wall counterparts of :func:`gather_pair_slots`)."""
-    count = wall.shape[0]
+    """Copy the history of the (wall ``wall[k]``, particle ``particle[k]``) contacts, k < ``count``, into
+    the k-th output entries (the wall counterparts of :func:`gather_pair_slots`; the arrays may be
+    longer than ``count``)."""
     for k in range(loop_end(count, wall_history.capacity * wall_history.max_walls)):
         if k < count:
             w, i = wall[k], particle[k]

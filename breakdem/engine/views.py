@@ -125,11 +125,17 @@ def _wall_contact_parts(sim, wall, particle, overlap, normal, mat, share):
     """The (wall ``wall[k]``, particle ``particle[k]``) contacts of :func:`contact_arrays`, given their
     overlap [m] and unit normal; their history is copied from the device."""
 
-    wall, particle = wall.astype(np.int32), particle.astype(np.int32)
     m = len(wall)
-    normal_force, tangential_force, work, history = np.zeros(m), np.zeros((m, 3)), np.zeros(m), np.zeros((m, 3))
-    if m:
-        gather_wall_slots(sim.H, wall, particle, normal_force, tangential_force, work, history)
+    # launched with nothing to copy too (arrays of at least one entry), so that its first use, at
+    # the first wall contact of a run, is not a compilation in the middle of it
+    room = max(m, 1)
+    slots = np.zeros((2, room), np.int32)
+    slots[0, :m], slots[1, :m] = wall, particle
+    normal_force, tangential_force, work, history = (np.zeros(room), np.zeros((room, 3)), np.zeros(room),
+                                                     np.zeros((room, 3)))
+    gather_wall_slots(sim.H, m, slots[0], slots[1], normal_force, tangential_force, work, history)
+    normal_force, tangential_force, work, history = (a[:m] for a in (normal_force, tangential_force, work, history))
+    wall, particle = slots[0, :m], slots[1, :m]
     wmat = read_one(sim.S, "wall_material")
     return {"i": particle, "j": -1 - wall, "overlap": overlap, "normal": normal, "normal_force": normal_force,
             "tangential_force": tangential_force, "work": work, "tangential_history": history,

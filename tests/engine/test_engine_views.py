@@ -85,3 +85,42 @@ def test_contacts_are_every_overlapping_pair_and_plane_with_the_stored_history(t
         assert abs(c["overlap"][k] - (r[i] - (x[i] - sim.S.plane_point.to_numpy()[w]) @ normals[w])) < tol
         for key, stored in wall_fields.items():
             np.testing.assert_array_equal(c[key][k], stored[w, i])
+
+
+def test_the_first_contacts_compile_nothing_the_contact_free_read_out_did_not(ti_arch):
+    """contacts() (and the energies built on it) launches every one of its kernels even with nothing
+    to copy: a read-out before any contact compiles what a later one, with pair and wall contacts,
+    needs (a run's first contact, mid-run, is then not a compilation; the settle benchmark's timed
+    window read 30 ms of it)."""
+    from taichi.lang import kernel_impl
+
+    from breakdem.engine.simulation import Simulation
+
+    sim = Simulation(arch=ti_arch, capacity=8, gravity=(0, 0, -9.81))
+    mat = sim.add_material("soft", 2500.0, 1.0e7, 0.3)
+    sim.set_contact(mat, mat, restitution=0.5, friction=0.4)
+    sim.add_particles([(0.0, 0.0, 1.5e-3), (0.0, 0.0, 3.6e-3)], [1e-3, 1e-3], mat)
+    sim.add_plane((0, 0, 0), (0, 0, 1), mat)
+    sim.step(1)
+    assert len(sim.contacts()["i"]) == 0
+    sim.energy()
+    instantiated = []
+    materialize = kernel_impl.Kernel.materialize
+
+    def counting(self, key=None, args=None, arg_features=None):
+        before = len(self.compiled_kernels)
+        materialize(self, key, args, arg_features)
+        if len(self.compiled_kernels) > before:
+            instantiated.append(self.func.__name__)
+
+    kernel_impl.Kernel.materialize = counting
+    try:
+        while len(sim.contacts()["i"]) < 2:      # the lower sphere lands, the upper lands on it
+            sim.step(200)
+            assert sim.time < 0.1, "the spheres never met"
+        contacts = sim.contacts()
+        sim.energy()
+    finally:
+        kernel_impl.Kernel.materialize = materialize
+    assert set(contacts["j"] >= 0) == {True, False}, "a pair and a wall contact"
+    assert [k for k in instantiated if k not in ("compute_forces_and_advance", "advance_serially")] == []
