@@ -7,6 +7,7 @@ steps) and always reads a complete file.  Times are simulated seconds.
 
 from __future__ import annotations
 
+import os
 import pathlib
 import xml.etree.ElementTree as ET
 from xml.sax.saxutils import quoteattr
@@ -31,7 +32,9 @@ class PvdCollection:
 
     def add(self, time: float, file) -> None:
         """Add a snapshot (already written) and rewrite the collection."""
-        relative = pathlib.Path(file).resolve().relative_to(self.path.parent.resolve()).as_posix()
+        relative = pathlib.Path(os.path.relpath(file, self.path.parent)).as_posix()
+        if relative.startswith("../"):
+            raise ValueError(f"{file} is not inside the folder of {self.path}")
         self.entries.append((float(time), relative))
         self.write()
 

@@ -140,11 +140,19 @@ def surfaces_mesh(surfaces: list[Surface]) -> meshio.Mesh:
     return meshio.Mesh(np.concatenate(points), cells, cell_data={"body": body})
 
 
+# Meshes of at least this many points are written zlib-compressed: about 45 % smaller files of
+# particle data, at 7-9 times the writing time (64 000 particles: 8.2 MB in 0.43 s against
+# 15 MB in 0.05 s); a smaller file is written as plain binary (16 particles: 5.4 KB in 0.7 ms,
+# 1.3 ms compressed)
+COMPRESSED_FROM_POINTS = 1024
+
+
 def write_vtu(path, mesh: meshio.Mesh, durable=True) -> None:
-    """Write ``mesh`` as XML ``.vtu`` (zlib-compressed binary) atomically (``durable``:
-    :func:`breakdem.output.atomic.atomic_path`)."""
+    """Write ``mesh`` as XML ``.vtu`` (binary; zlib-compressed from COMPRESSED_FROM_POINTS points)
+    atomically (``durable``: :func:`breakdem.output.atomic.atomic_path`)."""
+    compression = "zlib" if len(mesh.points) >= COMPRESSED_FROM_POINTS else None
     with atomic_path(path, durable) as tmp:
-        meshio.write(tmp, mesh, file_format="vtu", binary=True, compression="zlib")
+        meshio.write(tmp, mesh, file_format="vtu", binary=True, compression=compression)
 
 
 def read_vtu(path) -> meshio.Mesh:
