@@ -1,14 +1,16 @@
 """ParaView ``.pvd`` collections: one per series, listing each snapshot file with its time.
 
-The collection is rewritten atomically after every snapshot, so ParaView
-can open a run while it is still going (File > Reload Files picks up new
-steps) and always reads a complete file.  Times are simulated seconds.
+The collection is rewritten atomically as snapshots are added (at most once
+per ``rewrite_interval_s`` of wall-clock time, and whenever it is flushed), so
+ParaView can open a run while it is still going (File > Reload Files picks up
+new steps) and always reads a complete file.  Times are simulated seconds.
 """
 
 from __future__ import annotations
 
 import os
 import pathlib
+import time as wallclock
 import xml.etree.ElementTree as ET
 from xml.sax.saxutils import quoteattr
 
@@ -19,24 +21,36 @@ class PvdCollection:
     """The ``.pvd`` file of one series; file names inside it are relative to its folder.
 
     ``durable=False``: rewrites are not fsynced (:mod:`breakdem.output.atomic`; the run makes
-    them durable before each checkpoint).
+    them durable before each checkpoint).  ``rewrite_interval_s`` > 0: :meth:`add` rewrites the
+    file only when that much wall-clock time passed since the last rewrite; :meth:`flush`
+    writes what is left (the run flushes before each checkpoint, at the end and on a failure).
     """
 
-    def __init__(self, path, durable=True):
+    def __init__(self, path, durable=True, rewrite_interval_s=0.0):
         self.path = pathlib.Path(path)
         self.durable = durable
+        self.rewrite_interval_s = float(rewrite_interval_s)
         self.entries: list[tuple[float, str]] = []   # (time_s, relative file name)
         if self.path.is_file():
             self.entries = read_pvd(self.path)
         self._lines = {}   # entry -> its DataSet line (each formatted once)
+        self._written_at = -float("inf")    # wall clock of the last rewrite
+        self._pending = False               # entries added since
 
     def add(self, time: float, file) -> None:
-        """Add a snapshot (already written) and rewrite the collection."""
+        """Add a snapshot (already written); rewrite the collection (see ``rewrite_interval_s``)."""
         relative = pathlib.Path(os.path.relpath(file, self.path.parent)).as_posix()
         if relative.startswith("../"):
             raise ValueError(f"{file} is not inside the folder of {self.path}")
         self.entries.append((float(time), relative))
-        self.write()
+        self._pending = True
+        if wallclock.monotonic() - self._written_at >= self.rewrite_interval_s:
+            self.write()
+
+    def flush(self) -> None:
+        """Rewrite the collection if entries were added since its last rewrite."""
+        if self._pending:
+            self.write()
 
     def truncate_after(self, time: float) -> None:
         """Drop entries later than ``time`` (a resumed run rewrites them)."""
@@ -61,6 +75,8 @@ class PvdCollection:
             lines.append("  <Collection />")
         lines.append("</VTKFile>")
         write_text_atomic(self.path, "\n".join(lines) + "\n", self.durable)
+        self._written_at = wallclock.monotonic()
+        self._pending = False
 
 
 def read_pvd(path) -> list[tuple[float, str]]:

@@ -13,6 +13,10 @@ Layout of ``DIR``::
 ``Simulation.particles()`` and surfaces from :mod:`breakdem.output.vtk`),
 so it is tested without Taichi.
 
+A series' ``.pvd`` is rewritten after every snapshot, or, with ``pvd_rewrite_interval_s``
+(the runner: PVD_REWRITE_INTERVAL_S), at most that often while snapshots come and at every
+:meth:`RunOutput.flush` (the runner's: before each checkpoint, at the end, on a failure).
+
 A snapshot of a series that equals the series' last one (a wall that has not moved, particles
 at rest) is not written again: the ``.pvd`` lists the last file at the new time too.
 
@@ -33,6 +37,9 @@ from breakdem.output.run_info import write_run_json
 
 # tables written with each VTK snapshot (cut at the last scheduled snapshot on resume)
 SNAPSHOT_TABLES = ("energy", "size_distribution", "mass")
+# the runner's: a series' .pvd rewritten at most this often [s of wall clock] while snapshots
+# come, and whenever the output is flushed (before each checkpoint, at the end, on a failure)
+PVD_REWRITE_INTERVAL_S = 1.0
 TABLES = SNAPSHOT_TABLES + ("striker", "breakage_events")
 
 
@@ -50,10 +57,12 @@ class RunOutput:
     """
 
     def __init__(self, directory, *, sieves_m=(), resume_time: float | None = None,
-                 snapshot_resume_time: float | None = None, vtk_enabled: bool = True):
+                 snapshot_resume_time: float | None = None, vtk_enabled: bool = True,
+                 pvd_rewrite_interval_s: float = 0.0):
         self.directory = pathlib.Path(directory)
         self.directory.mkdir(parents=True, exist_ok=True)
         self.vtk_enabled = vtk_enabled
+        self.pvd_rewrite_interval_s = pvd_rewrite_interval_s
         self.resume_time = resume_time
         self.snapshot_resume_time = resume_time if snapshot_resume_time is None else snapshot_resume_time
         self.sieves_m = tuple(sieves_m)
@@ -84,7 +93,8 @@ class RunOutput:
     # -- VTK -----------------------------------------------------------------
     def _collection(self, series: str) -> PvdCollection:
         if series not in self._series:
-            collection = PvdCollection(self.directory / f"{series}.pvd", durable=False)
+            collection = PvdCollection(self.directory / f"{series}.pvd", durable=False,
+                                       rewrite_interval_s=self.pvd_rewrite_interval_s)
             self._not_durable.add(collection.path)
             if self.resume_time is not None:
                 collection.truncate_after(self.snapshot_resume_time)
@@ -168,9 +178,15 @@ class RunOutput:
         """Append breakage events (dicts with the keys of tables.EVENT_COLUMNS)."""
         self._table("breakage_events", tables.EVENT_COLUMNS).append(rows)
 
+    def flush(self) -> None:
+        """Rewrite every ``.pvd`` that has entries its file does not list yet."""
+        for collection in self._series.values():
+            collection.flush()
+
     def make_durable(self) -> None:
-        """fsync every file written since the last call (the tables and ``.pvd`` files always
-        count: they are appended to and rewritten), and the folders of their renames."""
+        """Flush, then fsync every file written since the last call (the tables and ``.pvd`` files
+        always count: they are appended to and rewritten), and the folders of their renames."""
+        self.flush()
         make_durable(self._not_durable)
         self._not_durable = {t.path for t in self._tables.values()} | {c.path for c in self._series.values()}
 

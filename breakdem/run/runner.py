@@ -44,6 +44,7 @@ from breakdem.engine import backend
 from breakdem.engine.simulation import SimulationUnstable
 from breakdem.output import RunOutput, run_record
 from breakdem.output.atomic import write_text_atomic
+from breakdem.output.writer import PVD_REWRITE_INTERVAL_S
 from breakdem.output.run_folder import (
     COMPLETE,
     FAILED,
@@ -374,6 +375,8 @@ class Runner:
                       checkpoint=CHECKPOINT if resumable else None)
         with contextlib.suppress(Exception):
             write_status(directory, FAILED, **status)
+        with contextlib.suppress(Exception):   # the series list every snapshot written
+            self.output.flush()
         with contextlib.suppress(Exception):   # the state may be what failed: best effort
 
             checkpoint.save(directory / FAILURE_STATE, self.sim, breakage=self.built.breakage,
@@ -513,7 +516,8 @@ def run_loaded_scene(scene, scene_dir, out=None, arch=None, progress=True, inter
                 prepare_new_run_folder(directory, overwrite=overwrite)  # ... cleared once built
             except FolderNotFree as exc:
                 raise RunSetupError(str(exc)) from exc
-            output = RunOutput(directory, sieves_m=_sieves(scene, built), vtk_enabled=scene.output.vtk)
+            output = RunOutput(directory, sieves_m=_sieves(scene, built), vtk_enabled=scene.output.vtk,
+                               pvd_rewrite_interval_s=PVD_REWRITE_INTERVAL_S)
             record = run_record(scene, backend=arch or scene.simulation.backend,
                                 taichi_arch=backend.taichi_arch_name(), precision=scene.simulation.precision,
                                 seed=scene.simulation.seed,
@@ -586,7 +590,8 @@ def resume_run(directory, progress=True, interrupt_at_time=None) -> RunResult:
         while interval > 0 and state.next_checkpoint <= saved["time"] + 0.5 * built.sim.dt:
             state.next_checkpoint += interval   # (a checkpoint saved before its schedule moved on)
         output = RunOutput(directory, sieves_m=_sieves(scene, built), resume_time=saved["time"],
-                           snapshot_resume_time=state.last_snapshot_time, vtk_enabled=scene.output.vtk)
+                           snapshot_resume_time=state.last_snapshot_time, vtk_enabled=scene.output.vtk,
+                           pvd_rewrite_interval_s=PVD_REWRITE_INTERVAL_S)
         write_status(directory, RUNNING, time_s=built.sim.time, steps=built.sim.step_count,
                      resumed_from=saved["time"])
         _print_references(progress)

@@ -282,3 +282,23 @@ def test_a_snapshot_equal_to_the_last_one_of_its_series_reuses_its_file_also_aft
         assert (cut / name).read_text() == (whole / name).read_text()
     for series in ("walls", "particles"):
         assert sorted(p.name for p in (cut / series).iterdir()) == sorted(p.name for p in (whole / series).iterdir())
+
+
+def test_the_pvd_of_a_run_is_rewritten_at_most_once_per_interval_and_complete_at_each_flush(tmp_path):
+    """With pvd_rewrite_interval_s (the runner's), RunOutput rewrites a series' .pvd at most that
+    often while snapshots come (each rewrite is a whole atomic file: the run is readable while it
+    goes on); make_durable (before each checkpoint and at the end) and flush (on a failure) list
+    them all.  Without it, after every snapshot."""
+    out = RunOutput(tmp_path, pvd_rewrite_interval_s=3600.0)
+    for k in range(4):
+        out.snapshot(0.1 * k, _particles(2, t=k))
+    assert [t for t, _ in read_pvd(tmp_path / "particles.pvd")] == [0.0]      # the first one, then none
+    out.make_durable()
+    assert [t for t, _ in read_pvd(tmp_path / "particles.pvd")] == pytest.approx([0.0, 0.1, 0.2, 0.3])
+    out.snapshot(0.4, _particles(2, t=4))
+    out.flush()
+    assert len(read_pvd(tmp_path / "particles.pvd")) == 5
+    every = RunOutput(tmp_path / "every")
+    for k in range(3):
+        every.snapshot(0.1 * k, _particles(2, t=k))
+        assert len(read_pvd(tmp_path / "every" / "particles.pvd")) == k + 1
