@@ -62,6 +62,12 @@ def eq23(material, sieves, absorbed):
     return result.cumulative_passing[:len(sieves)], result
 
 
+def eq21_k(material, absorbed, e50):
+    """Eq. 21's k of ``material`` at eEk = ``absorbed`` for E50 = ``e50`` [J/kg], as the DEM reads it."""
+    return float(model.eq21_k(absorbed, e50, material.sigma, material.Emax_over_E50, b_prime=material.b_prime,
+                              k=material.k))
+
+
 def surface_passing(material, d, sieves, absorbed):
     """Per unbroken particle: fraction of its mass passing each sieve (Eq. 15 loss, Eq. 19 sizes)."""
     xi = float(model.surface_mass_loss(d, absorbed, material.kappa))
@@ -84,7 +90,7 @@ def expected_passing_per_particle(material, d, sieves, absorbed, e50, t10_of=Non
     p = float(model.fracture_energy_cdf(absorbed, e50, material.sigma))
     u = (np.arange(nodes) + 0.5) / nodes * p
     E = model.fracture_energy_inverse_cdf(u, e50, material.sigma)
-    t10 = (model.t10_particle(absorbed, E, material.A, material.b_prime, material.k)
+    t10 = (model.t10_particle(absorbed, E, material.A, material.b_prime, eq21_k(material, absorbed, e50))
            if t10_of is None else t10_of(E))
     broken = np.mean(model.progeny_cdf(sieves[None, :] / d, t10[:, None], parent_size=d,
                                        D_star=material.D_star, eta=material.eta), axis=0)
@@ -115,7 +121,8 @@ def monte_carlo_families(material, d, sieves, absorbed, e50, table, d_min, cap, 
     """
     rng = np.random.default_rng(seed)
     E = model.fracture_energy_inverse_cdf(rng.random(count), e50, material.sigma)
-    t10 = model.t10_particle(absorbed, np.minimum(E, absorbed), material.A, material.b_prime, material.k)
+    t10 = model.t10_particle(absorbed, np.minimum(E, absorbed), material.A, material.b_prime,
+                             eq21_k(material, absorbed, e50))
     mass = 4 / 3 * math.pi * (d / 2) ** 3 * material.density
     unbroken = surface_passing(material, d, sieves, absorbed)
     rows = []
@@ -138,7 +145,8 @@ def monte_carlo_on_the_fly(material, d, sieves, absorbed, e50, d_min, cap, count
 
     rng = np.random.default_rng(seed)
     E = model.fracture_energy_inverse_cdf(rng.random(count), e50, material.sigma)
-    t10 = model.t10_particle(absorbed, np.minimum(E, absorbed), material.A, material.b_prime, material.k)
+    t10 = model.t10_particle(absorbed, np.minimum(E, absorbed), material.A, material.b_prime,
+                             eq21_k(material, absorbed, e50))
     mass = 4 / 3 * math.pi * (d / 2) ** 3 * material.density
     unbroken = surface_passing(material, d, sieves, absorbed)
     rows = []
@@ -173,7 +181,8 @@ def main(argv=None):
     table = table_for(material, d, d_min, cap)
     pp = expected_passing_per_particle(material, d, sieves, absorbed, e50)
     grid = lambda E: table.t10_grid[[table.nearest_index(t) for t in
-                                     model.t10_particle(absorbed, E, material.A, material.b_prime, material.k)]]
+                                     model.t10_particle(absorbed, E, material.A, material.b_prime,
+                                                        eq21_k(material, absorbed, e50))]]
     pp_table = expected_passing_per_particle(material, d, sieves, absorbed, e50, t10_of=grid)
     mc, se, _ = monte_carlo_families(material, d, sieves, absorbed, e50, table, d_min, cap, args.count)
     floor, floor_se, _ = monte_carlo_on_the_fly(material, d, sieves, absorbed, e50, d_min, cap, args.count,

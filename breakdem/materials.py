@@ -26,7 +26,10 @@ gravity where the table has it.
 
 Defaults (each recorded as ``"default (...)"`` in the provenance):
 ``Emax_over_E50 = inf`` (the plain lognormal, Eq. 7 with Emax/E50 = ∞),
-``k = 0.95`` (Sec. 4.1) and ``tn_n, tn_alpha, tn_beta`` = Table 2.
+``k = "consistent"`` (Eq. 21's k chosen, for each eEk/E50, so that the
+mean of Eq. 21 over the particles an event breaks equals Eq. 20:
+:func:`breakdem.model.t10.consistent_k`; a number fixes it, e.g. the
+paper's 0.95 of Sec. 4.1) and ``tn_n, tn_alpha, tn_beta`` = Table 2.
 
 Contact properties (restitution, friction, rolling friction) belong to a
 *pair* of materials and are set per pair by the scene / ``Simulation.set_contact``;
@@ -49,7 +52,7 @@ key                       field               meaning
 ``gamma``                 ``gamma``           Eq. 12 γ
 ``A_percent``             ``A``               Eq. 20 A (stored as a fraction)
 ``b_prime``               ``b_prime``         Eq. 20 b'
-``k``                     ``k``               Eq. 21 k
+``k``                     ``k``               Eq. 21 k, a number or ``"consistent"``
 ``kappa_kg_mm_J``         ``kappa``           Eq. 15 κ, kg/(mm·J): ξ[%] = κ·d[mm]·eEk
 ``dA_mm``                 ``dA``              Eq. 19 dA (stored in m)
 ``lambda``                ``lambda_``         Eq. 19 λ
@@ -78,6 +81,7 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 from breakdem import data
+from breakdem.model.t10 import K_CONSISTENT
 
 TABLE_SOURCE = "Tavares 2022, Table {}"
 
@@ -143,7 +147,7 @@ DEM_BREAKAGE_FIELDS = ("E_inf", "d0", "phi", "sigma", "gamma", "A", "b_prime", "
 SURFACE_BREAKAGE_FIELDS = ("dA", "lambda_")
 
 DEFAULT_SOURCE_EMAX = "default (lognormal: Tavares 2022 Eq. 7 with Emax/E50 = ∞)"
-DEFAULT_SOURCE_K = "default (Tavares 2022, Sec. 4.1: k ≈ 0.95)"
+DEFAULT_SOURCE_K = "default (consistent: the mean of Eq. 21 over the broken equals Eq. 20, docs/model.md)"
 DEFAULT_SOURCE_TN = "default (Tavares 2022, Table 2)"
 
 # Where to look for a value the user must supply, by field (used in error messages).
@@ -182,7 +186,7 @@ class Material:
     gamma: float | None = None
     A: float | None = None
     b_prime: float | None = None
-    k: float | None = None
+    k: float | str | None = None     # a number or K_CONSISTENT
     kappa: float | None = None
     dA: float | None = None
     lambda_: float | None = None
@@ -202,7 +206,7 @@ class Material:
             raise MaterialError(f"material {self.name!r}: sources for unknown fields {sorted(unknown)}")
         # Defaults, each recorded as such.
         defaults = {"Emax_over_E50": (math.inf, DEFAULT_SOURCE_EMAX),
-                    "k": (0.95, DEFAULT_SOURCE_K)}
+                    "k": (K_CONSISTENT, DEFAULT_SOURCE_K)}
         for name, (value, source) in defaults.items():
             if getattr(self, name) is None:
                 object.__setattr__(self, name, value)
@@ -218,7 +222,12 @@ class Material:
             if value is None:
                 sources.pop(name, None)
                 continue
+            if name == "k" and value == K_CONSISTENT:
+                sources.setdefault(name, "user")
+                continue
             problem = _check_number(value, info)
+            if name == "k" and problem:
+                problem += f" (or \"{K_CONSISTENT}\")"
             if problem:
                 problems.append(f"{name} ({info.description}): {problem}")
             else:
@@ -308,6 +317,9 @@ class Material:
         for name, info in FIELDS.items():
             value = getattr(self, name)
             if value is None:
+                continue
+            if isinstance(value, str):
+                lines.append((name, value, self.provenance(name)))
                 continue
             shown = value * info.per_si
             text = f"{shown:.6g}" + (f" {info.display_unit}" if info.display_unit else "")
@@ -460,8 +472,13 @@ def _parse_keys(mapping: Mapping[str, Any], where: str) -> tuple[dict, dict]:
             values[field_name] = tuple(value)
         else:
             info = FIELDS[field_name]
+            if field_name == "k" and value == K_CONSISTENT:
+                values[field_name] = value
+                sources[field_name] = key_sources.get(key, where)
+                continue
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                problems.append(f"{key} ({info.description}): expected a number, got {value!r}")
+                also = f' or "{K_CONSISTENT}"' if field_name == "k" else ""
+                problems.append(f"{key} ({info.description}): expected a number{also}, got {value!r}")
                 continue
             values[field_name] = float(value) / info.per_si
         sources[field_name] = key_sources.get(key, where)

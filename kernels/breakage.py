@@ -43,6 +43,7 @@ from .field_group import FieldGroup, real_type
 from .schedule import loop_end
 
 MAX_BREAKAGE_MATERIALS = 32
+K_TABLE_NODES = 128  # = breakdem.model.t10.K_TABLE_NODES
 DAMAGE_MAX_ITERATIONS = 60  # = breakdem.model.damage.DAMAGE_MAX_ITERATIONS
 DAMAGE_TOLERANCE = 1e-13  # = breakdem.model.damage.DAMAGE_TOLERANCE (f64)
 
@@ -53,7 +54,11 @@ REPLACE_AT_FRACTURE, REPLACE_AT_END_OF_LOADING = 0, 1
 
 @ti.data_oriented
 class BreakageParameters:
-    """Per-material model parameters (written by the host only) and run settings."""
+    """Per-material model parameters (written by the host only) and run settings.
+
+    ``k_table[m, j]`` is Eq. 21's k at ln(eEk/E50) = ``k_log_ratio_first[m] + j k_log_ratio_step[m]``
+    (:func:`breakdem.model.t10.k_table`), read by :func:`eq21_k`.
+    """
 
     def __init__(self):
         real = real_type()
@@ -71,10 +76,13 @@ class BreakageParameters:
             "gamma",
             "A",
             "b_prime",
-            "k",
             "kappa",
+            "k_log_ratio_first",
+            "k_log_ratio_step",
         ):
             g.scalar(self, name, real, m)
+        # Eq. 21's k against ln(eEk/E50) per material (breakdem.model.t10.k_table; constant for a fixed k)
+        g.scalar(self, "k_table", real, (m, K_TABLE_NODES))
         g.scalar(self, "seed", ti.u32, ())
         g.scalar(self, "min_event_energy", real, ())  # J/kg: events below are not evaluated
         g.scalar(self, "end_fraction", real, ())  # event ends when ΣF_n ≤ end_fraction · peak
@@ -320,6 +328,18 @@ def t10_particle(absorbed_specific_energy, fracture_energy, A, b_prime, k):
 
 
 @ti.func
+def eq21_k(breakage_parameters: ti.template(), m, absorbed_specific_energy, E50):
+    """Eq. 21's k of material m at eEk [J/kg] for a particle of median fracture energy E50 [J/kg]:
+    linear in ln(eEk/E50) between the nodes of ``k_table``, end values held outside.
+    Twin: :func:`breakdem.model.t10.k_from_table`."""
+    x = (log_(absorbed_specific_energy / E50) - breakage_parameters.k_log_ratio_first[m]) / breakage_parameters.k_log_ratio_step[m]
+    x = ti.min(ti.max(x, 0.0), K_TABLE_NODES - 1.0)
+    j = ti.min(ti.cast(ti.floor(x), ti.i32), K_TABLE_NODES - 2)
+    f = x - j
+    return (1.0 - f) * breakage_parameters.k_table[m, j] + f * breakage_parameters.k_table[m, j + 1]
+
+
+@ti.func
 def surface_mass_loss(size, absorbed_specific_energy, kappa):
     """ξ = κ d[mm] eEk / 100, capped at 1 (Tavares 2022, Eq. 15 as read in docs/model.md); d in m."""
     return ti.min(kappa * size * 1000.0 * absorbed_specific_energy / 100.0, 1.0)
@@ -417,7 +437,8 @@ def advance_event(
 
     Starts an event (W > 0), tracks the peak ΣF_n, marks ``will_break``
     (eEk ≥ E), and returns 1 when i is to be replaced now (``replace_now``
-    and ``replace_energy`` set, the event closed); at an event end below E:
+    and ``replace_energy`` set, the event closed: E itself at fracture, the
+    whole loading work at the end of loading); at an event end below E:
     Eq. 12 damage, Eq. 11 E ← E (1 − D), accumulated ``damage``, Eq. 15
     pending surface loss, W reset.  Writes only id ``pid``'s state and
     i's fracture_energy, damage and normal_work_loading.
@@ -442,7 +463,11 @@ def advance_event(
         ):
             replace = 1
             breakage_state.replace_now[pid] = 1
-            breakage_state.replace_energy[pid] = energy
+            # at fracture eEk = E: the loading work grows within a step and passed E inside this one
+            # (its value at the step's end overshoots E by up to a step's work, which depends on dt)
+            breakage_state.replace_energy[pid] = ti.select(
+                breakage_parameters.replace_at[None] == REPLACE_AT_FRACTURE, E, energy
+            )
             breakage_state.in_event[pid] = NO_EVENT
         elif ended:
             if energy >= breakage_parameters.min_event_energy[None]:
@@ -496,7 +521,8 @@ def check_in_step(
 
 @ti.func
 def collect_broken(particles: ti.template(), breakage_parameters: ti.template(), breakage_state: ti.template()):
-    """The broken list (slot, eEk, E, t10) from ``replace_now`` (atomic counter: its own task)."""
+    """The broken list (slot, eEk, E, t10) from ``replace_now`` (atomic counter: its own task); t10 by
+    Eq. 21 with the k of eEk/E50 at the particle's size (Eq. 10, :func:`eq21_k`)."""
     n = particles.n_live[None]
     for i in range(loop_end(n, particles.capacity)):
         if i < n:
@@ -506,12 +532,20 @@ def collect_broken(particles: ti.template(), breakage_parameters: ti.template(),
                     m = particles.material[i]
                     energy = breakage_state.replace_energy[pid]
                     E = particles.fracture_energy[i]
-                    k = ti.atomic_add(breakage_state.n_broken[None], 1)
-                    breakage_state.broken_slot[k] = i
-                    breakage_state.broken_energy[k] = energy
-                    breakage_state.broken_fracture_energy[k] = E
-                    breakage_state.broken_t10[k] = t10_particle(
-                        energy, E, breakage_parameters.A[m], breakage_parameters.b_prime[m], breakage_parameters.k[m]
+                    e50 = median_fracture_energy(
+                        particle_size(particles, breakage_parameters, i, m),
+                        breakage_parameters.E_inf[m],
+                        breakage_parameters.d0[m],
+                        breakage_parameters.phi[m],
+                        breakage_parameters.test_energy_share[m],
+                    )
+                    k = eq21_k(breakage_parameters, m, energy, e50)
+                    row = ti.atomic_add(breakage_state.n_broken[None], 1)
+                    breakage_state.broken_slot[row] = i
+                    breakage_state.broken_energy[row] = energy
+                    breakage_state.broken_fracture_energy[row] = E
+                    breakage_state.broken_t10[row] = t10_particle(
+                        energy, E, breakage_parameters.A[m], breakage_parameters.b_prime[m], k
                     )
                     breakage_state.replace_now[pid] = 0
 

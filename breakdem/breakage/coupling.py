@@ -31,9 +31,12 @@ Stressing event
 Outcomes
     - Body breakage: as soon as eEk ≥ E at a check during the event.  With
       ``replace_at = "fracture"`` (default) the particle is replaced at that
-      check: E is the energy absorbed up to fracture (Eq. 5), so eEk at
-      replacement is E plus what one step adds; its progeny take
-      the rest of the event's load and can break again.  With
+      check: E is the energy absorbed up to fracture (Eq. 5), and the work
+      passed E inside the step, so the event's eEk is E (not the value at
+      the step's end, which overshoots by up to one step's work and so
+      depends on dt): its t10 is Eq. 21 at eEk = E, Eq. 22's primary
+      breakage; its progeny take the rest of the event's load and can break
+      again.  With
       ``replace_at = "end_of_loading"`` it is replaced at the first check
       where its loading work stopped growing (or the event ended), with eEk
       the whole loading work: the single-event reading of Eq. 21 used by the
@@ -128,6 +131,7 @@ from breakdem.breakage.settings import (
 from breakdem.breakage.state import load_state, save_state
 from breakdem.engine.views import contact_elastic_energies
 from breakdem.kernels.breakage import (
+    K_TABLE_NODES,
     MAX_BREAKAGE_MATERIALS,
     NO_EVENT,
     BreakageParameters,
@@ -144,6 +148,7 @@ from breakdem.model.fracture_energy import (
     stiffness_ratio,
 )
 from breakdem.model.sieves import root2_series
+from breakdem.model.t10 import k_table
 
 REFERENCE = ("Tavares (2022) KONA 39, 62-83: Eqs. 7-10 (fracture energy), 11-12 (damage), "
              "15/19 (surface breakage), 16-18/21 (progeny)")
@@ -199,6 +204,7 @@ class DemBreakage:
         M.end_fraction[None] = float(settings.end_fraction)
         M.replace_at[None] = REPLACE_AT[settings.replace_at]
         M.damage_tolerance[None] = DAMAGE_TOLERANCE if sim.precision == "f64" else 1e-6
+        k_rows = np.ones((MAX_BREAKAGE_MATERIALS, K_TABLE_NODES))   # Eq. 21's k per material (kernels/breakage.py)
         for material_id, material in materials.items():
             m = int(material_id)
             if not 0 <= m < MAX_BREAKAGE_MATERIALS:
@@ -213,14 +219,16 @@ class DemBreakage:
             M.density[m] = sim.setup.materials[m].density
             M.E_inf[m], M.d0[m], M.phi[m] = E_inf, d0, phi
             M.test_energy_share[m] = float(energy_share(ratio))
-            M.sigma[m], M.gamma[m], M.A[m], M.b_prime[m], M.k[m] = sigma, gamma, A, b_prime, k
+            M.sigma[m], M.gamma[m], M.A[m], M.b_prime[m] = sigma, gamma, A, b_prime
             emax = material.Emax_over_E50
             M.Emax_over_E50[m] = 0.0 if emax is None or math.isinf(emax) else float(emax)
+            M.k_log_ratio_first[m], M.k_log_ratio_step[m], k_rows[m] = k_table(sigma, emax, b_prime=b_prime, k=k)
             M.kappa[m] = kappa
             model = _MaterialModel(material, surface_products=surface)
             if settings.families == "table" and settings.rounding == "floor":   # else never used
                 model.table = self._build_table(material, parts, m)
             self.models[m] = model
+        write(M, {"k_table": k_rows})
         self.initial_mass = self.total_mass()
         self._prepared = None
         # the per-id state from the start, so the engine's first set-up already compiles its step
@@ -583,6 +591,16 @@ def _random_rotation(rng):
     return Rotation.random(random_state=rng).as_matrix()
 
 
+def settings_from_scene(scene, sieves=None) -> BreakageSettings:
+    """The :class:`BreakageSettings` of a scene's ``[breakage]`` table; ``sieves`` [m] as in :func:`from_scene`."""
+    b = scene.breakage
+    return BreakageSettings(min_resolved_diameter=b.min_resolved_size,
+                            max_progeny_per_parent=int(b.max_progeny_per_parent),
+                            max_particles=b.max_particles, min_event_energy=b.min_event_energy,
+                            replace_at=b.replace_at,
+                            sieves=None if sieves is None else np.asarray(sieves, dtype=float))
+
+
 def from_scene(scene, sim, material_ids, sieves=None):
     """The :class:`DemBreakage` of a scene with ``[breakage] enabled = true`` (runner hook).
 
@@ -592,14 +610,9 @@ def from_scene(scene, sim, material_ids, sieves=None):
     parameters breakage needs raises :class:`breakdem.materials.MaterialError`
     naming them.
     """
-    b = scene.breakage
     names = sorted({p.material for p in scene.particles})
     models = {material_ids[n]: scene.materials[n].model for n in names if scene.materials[n].model is not None}
     if not models:
         raise ValueError("breakage.enabled = true but no particle material has a breakage model "
                          "(give the material a `table`, `file` or `breakage` parameters)")
-    settings = BreakageSettings(min_resolved_diameter=b.min_resolved_size,
-                                max_progeny_per_parent=int(b.max_progeny_per_parent),
-                                max_particles=b.max_particles, min_event_energy=b.min_event_energy,
-                                sieves=None if sieves is None else np.asarray(sieves, dtype=float))
-    return DemBreakage(sim, models, settings, seed=scene.simulation.seed)
+    return DemBreakage(sim, models, settings_from_scene(scene, sieves), seed=scene.simulation.seed)

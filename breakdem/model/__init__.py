@@ -39,8 +39,9 @@ from breakdem.model.stressing_energy import (drop_weight_specific_energy,
                                              fracture_energy_from_force_deformation,
                                              impact_specific_energy)
 from breakdem.model.surface_breakage import surface_mass_loss, surface_products_cdf
-from breakdem.model.t10 import (median_fracture_energy_of_broken, t10_continuum, t10_particle,
-                                t10_primary)
+from breakdem.model.t10 import (K_CONSISTENT, consistent_k, eq21_k, k_from_table, k_table,
+                                mean_t10_of_broken, median_fracture_energy_of_broken, t10_continuum,
+                                t10_particle, t10_primary)
 
 REFERENCE = ("L.M. Tavares, Review and Further Validation of a Practical Single-Particle Breakage Model, "
              "KONA Powder and Particle Journal 39 (2022) 62-83, doi:10.14356/kona.2022005")

@@ -382,13 +382,25 @@ def plot_t10(run: RunData, case: ModelCase | None, case_problem: str | None, pat
     ax.plot(ratio, t10 * 100.0, "o", ms=4, alpha=0.7, label=f"DEM events ({broken.sum()})")
     notes = []
     material = case.material if case is not None else (_scene_material(run) if run.scene else None)
-    if material is not None and material.A is not None and material.b_prime is not None:
+    if material is not None and material.A is not None and material.b_prime is not None \
+            and not isinstance(material.k, str):
         x = np.linspace(0.0, max(1.2 * float(np.max(ratio)), 1.0), 200)
         curve = breakage_model.t10_particle(x, 1.0, material.A, material.b_prime, material.k)
         ax.plot(x, curve * 100.0, "k-", label=f"Tavares 2022 Eq. 21, A = {material.A * 100:.3g} %, "
                                                f"b' = {material.b_prime:.3g}, k = {material.k:.3g}")
+    elif material is not None and material.A is not None and material.b_prime is not None and case is not None:
+        # the consistent k depends on each event's eEk/E50(d): Eq. 21 per event, not one curve
+        energy = events["specific_energy_J_kg"][broken]
+        e50 = breakage_model.median_fracture_energy(events["diameter_m"][broken], material.E_inf, material.d0,
+                                                    material.phi, stiffness_ratio=case.stiffness_ratio)
+        k = breakage_model.eq21_k(energy, e50, material.sigma, material.Emax_over_E50, b_prime=material.b_prime, k=material.k)
+        model_t10 = breakage_model.t10_particle(energy, events["fracture_energy_J_kg"][broken], material.A,
+                                                material.b_prime, k)
+        ax.plot(ratio, model_t10 * 100.0, "kx", ms=5,
+                label=f"Tavares 2022 Eq. 21 per event, A = {material.A * 100:.3g} %, b' = {material.b_prime:.3g}, "
+                      f"k consistent with Eq. 20 ({np.min(k):.3g}-{np.max(k):.3g})")
     else:
-        notes.append(f"no model curve: {case_problem or 'the material has no A, b_prime'}")
+        notes.append(f"no model curve: {case_problem or 'the material has no A, b_prime (or no scene for its k)'}")
     ax.set_xlabel("eEk / E  (absorbed specific energy / fracture energy) [-]")
     ax.set_ylabel("t10 of the progeny [%]")
     ax.grid(True, alpha=0.3)

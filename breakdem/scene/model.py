@@ -181,6 +181,7 @@ class Breakage:
     max_progeny_per_parent: int
     max_particles: int | None
     min_event_energy: float          # J/kg
+    replace_at: str                  # "fracture" | "end_of_loading"
 
 
 @dataclass(frozen=True)

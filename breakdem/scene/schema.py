@@ -387,6 +387,12 @@ BREAKAGE = TableSpec(
         Key("min_event_energy_J_kg", FLOAT, "stressing events below this specific energy are "
             "ignored (the model has no threshold; this is for speed)", unit="J/kg", default=0.0,
             minimum=0.0),
+        Key("replace_at", STR, "when a particle whose absorbed energy reached its fracture energy "
+            "is replaced by its progeny: 'fracture' (at once; its t10 from Eq. 21 at eEk = E, Eq. 22, "
+            "and the progeny take the rest of the load and may break again in the same impact) or "
+            "'end_of_loading' (when its loading work stops growing, t10 from Eq. 21 at the whole "
+            "loading work: one stressing event per particle, the reading of Eqs. 20 and 23)",
+            default="fracture", choices=("fracture", "end_of_loading")),
     ),
 )
 

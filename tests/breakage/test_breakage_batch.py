@@ -154,8 +154,8 @@ def test_batch_one_impact_each_reproduces_eq23_within_statistical_error(ti_arch)
     # parents' products (equal masses): the per-parent fractions the SE comes from are the product's
     np.testing.assert_allclose(run["rows"].mean(axis=0), run["passing"], rtol=0, atol=1e-12)
     assert abs(run["breakage"].total_mass() - run["breakage"].initial_mass) <= 1e-13 * run["breakage"].initial_mass
-    # eEk of the events: e v²/2 within the engine's 1.5 % bookkeeping shortfall
-    assert run["energy"] == pytest.approx(1.5 * run["e50"], rel=0.025)
+    # eEk of the events: e v²/2, the kinetic energy each contact took (to round-off: one contact each)
+    assert run["energy"] == pytest.approx(1.5 * run["e50"], rel=1e-9)
     expected = expected_product(run)
     z, mean, se, informative = z_scores(run, expected)
     assert np.all(np.abs(z) <= Z), (z, mean, expected, se)
@@ -181,6 +181,27 @@ def test_broken_parents_products_average_to_B_of_eq21(ti_arch):
     assert np.all(np.abs(z) <= Z), (z, mean, expected, se)
     np.testing.assert_allclose(mean[~informative], expected[~informative], atol=1e-9)
     assert informative.sum() == len(run["sieves"]) - 1
+
+
+@cpu_only
+def test_mean_t10_of_the_broken_is_eq20s(ti_arch):
+    """Eq. 21 with the consistent k (the material's default) averages to Eq. 20 over the particles
+    that break: the batch's mean t10 of the broken within 3 standard errors of Eq. 20's t10 at the
+    measured eEk and E50b (a false alarm 0.27 %; the seed is fixed anyway).  Eq. 21 with the paper's
+    k = 0.95 over the same events lies above (t10 of this b' = 0.3 is 12-47 %, near saturation,
+    where k matters least: 0.236 against 0.227, 2.2 SE; for Table 4's b' = 0.027 the model tests
+    show 16-25 %)."""
+    run = batch_run()
+    material, energy, e50 = run["material"], run["energy"], run["e50"]
+    events = [e for e in run["breakage"].event_log if e.generation == 0]
+    t10 = np.array([e.t10 for e in events])
+    se = t10.std(ddof=1) / math.sqrt(t10.size)
+    e50b = model.median_fracture_energy_of_broken(energy, e50, material.sigma, material.Emax_over_E50)
+    want = float(model.t10_continuum(energy, e50b, material.A, material.b_prime))
+    assert abs(t10.mean() - want) <= 3 * se, (t10.mean(), want, se)
+    fixed = model.t10_particle(np.array([e.energy for e in events]), np.array([e.fracture_energy for e in events]),
+                               material.A, material.b_prime, 0.95)
+    assert fixed.mean() > t10.mean()
 
 
 @cpu_only

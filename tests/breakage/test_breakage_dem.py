@@ -184,10 +184,13 @@ def test_progeny_t10_follows_eq21_and_sizes_follow_eqs16_17(ti_arch):
     edges = relative_edges(0.08, 20)
     t10_seen = []
     for event in breakage.event_log:
-        # the kernel's t10 is Eq. 21 at the event's eEk and the particle's own E
+        # the kernel's t10 is Eq. 21 at the event's eEk and the particle's own E, with the k the
+        # material's table gives at eEk/E50 (the consistent k: the numpy twin of the kernel's reading)
+        k = model.eq21_k(event.energy, median_energy(material, event.diameter), material.sigma,
+                         material.Emax_over_E50, b_prime=material.b_prime, k=material.k)
         assert event.t10 == pytest.approx(float(model.t10_particle(event.energy, event.fracture_energy,
-                                                                   material.A, material.b_prime, material.k)),
-                                          rel=1e-12)
+                                                                   material.A, material.b_prime, k)),
+                                          rel=law_rtol())
         kids = np.array([parent_of[i] == event.particle_id for i in ident])
         x = diameters[kids] / event.diameter
         m = masses[kids]

@@ -145,3 +145,41 @@ def test_counter_uniform_kernel_equals_twin_and_is_uniform(ti_arch):
     assert kstest(twin, "uniform").pvalue > 1e-3
     # a different seed gives different numbers
     assert np.mean(counter_uniform_twin(1, ids, 0) == counter_uniform_twin(2, ids, 0)) < 1e-3
+
+
+def test_eq21_k_reads_the_table_as_its_twin(ti_arch):
+    """The kernels' k (kernels/breakage.py ``eq21_k``) against ``breakdem.model.k_from_table`` on a
+    consistent table, across and beyond its range: the same linear interpolation in ln(eEk/E50)
+    (f64: 1e-12; f32 log on Vulkan: the f32 rounding 6e-8 of ln, times k's slope in ln, < 1e-6)."""
+    import taichi as ti
+
+    from breakdem.kernels import breakage as kb
+    from breakdem.kernels.field_group import acquire, release, write
+
+    table = model.k_table(0.9, 5.0, b_prime=0.027)
+    assert kb.K_TABLE_NODES == model.t10.K_TABLE_NODES == table[2].size
+    M = acquire(kb.BreakageParameters)
+    try:
+        rows = np.ones((kb.MAX_BREAKAGE_MATERIALS, kb.K_TABLE_NODES))
+        rows[3] = table[2]
+        write(M, {"k_table": rows})
+        M.k_log_ratio_first[3], M.k_log_ratio_step[3] = table[0], table[1]
+        rng = np.random.default_rng(7)
+        n = 3000
+        e50 = 10.0 ** rng.uniform(0, 3, n)
+        ratio = np.exp(rng.uniform(table[0] - 2, table[0] + table[1] * 127 + 2, n))
+        energy, median = ti.field(ti.f64, n), ti.field(ti.f64, n)
+        energy.from_numpy(ratio * e50)
+        median.from_numpy(e50)
+        out = ti.field(ti.f64, n)
+
+        @ti.kernel
+        def run(M: ti.template()):
+            for i in range(n):
+                out[i] = kb.eq21_k(M, 3, energy[i], median[i])
+
+        run(M)
+        want = model.k_from_table(table, ratio * e50, e50)
+        np.testing.assert_allclose(out.to_numpy(), want, rtol=1e-6 if f32_math() else 1e-12)
+    finally:
+        release(M)

@@ -90,7 +90,7 @@ def test_overrides_record_their_source():
 
 def test_built_in_code_checks_every_value():
     m = Material(name="my rock", density=2650.0, young_modulus=60e9, poisson_ratio=0.2, sigma=0.8)
-    assert m.provenance("density") == "user" and m.k == 0.95 and m.provenance("k").startswith("default")
+    assert m.provenance("density") == "user" and m.k == "consistent" and m.provenance("k").startswith("default")
     with pytest.raises(MaterialError) as error:
         Material(name="bad", density=-1.0, poisson_ratio=0.7, sigma="0.8", A=0.0)
     message = str(error.value)

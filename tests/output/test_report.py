@@ -91,9 +91,9 @@ def write_run(directory, *, breakage=True, fines_fraction=FINES_FRACTION, outcom
 
 
 def t10_of_event(k):
-    """Eq. 21 t10 of the k-th broken particle of the synthetic log (eEk = 80 + k, E = 40 + 10 k J/kg)."""
+    """Eq. 21 t10 (k = 0.95) of the k-th broken particle of the synthetic log (eEk = 80 + k, E = 40 + 10 k J/kg)."""
     granulite = materials.get("Pedra Sul granulite")
-    return float(model.t10_particle(80.0 + k, 40.0 + 10 * k, granulite.A, granulite.b_prime, granulite.k))
+    return float(model.t10_particle(80.0 + k, 40.0 + 10 * k, granulite.A, granulite.b_prime, 0.95))
 
 
 def png_size(path) -> tuple[int, int]:

@@ -148,6 +148,8 @@ BAD_SCENES = [
     ("integer expected", _set(["simulation", "seed"], 1.5), "simulation.seed", "expected an integer"),
     ("striker without gravity", _set(["simulation", "gravity_m_s2"], [0.0, 0.0, 0.0]),
      "simulation.gravity_m_s2", "falls along -z"),
+    ("replacement mode typo", _set(["breakage"], {"enabled": True, "replace_at": "end_of_load"}),
+     "breakage.replace_at", "did you mean 'end_of_loading'"),
 ]
 
 
@@ -164,6 +166,18 @@ def test_bad_scene_is_refused_with_path_and_expectation(tmp_path, description, m
     assert any(p.file == str(scene_file) and p.path == path and text in p.message
                for p in info.value.problems), messages
     assert f"{scene_file}: {path}: " in str(info.value)   # "file: key path: what was expected"
+
+
+def test_replacement_mode_reaches_the_breakage_settings(tmp_path):
+    """``breakage.replace_at`` chooses when a broken particle is replaced; "fracture" when not set."""
+    from breakdem.breakage.coupling import settings_from_scene
+
+    for given, want in ((None, "fracture"), ("end_of_loading", "end_of_loading")):
+        raw = _base()
+        raw["breakage"] = {"enabled": True} | ({} if given is None else {"replace_at": given})
+        scene = load_scene(_write(tmp_path, raw, f"mode_{want}.toml"))
+        assert scene.breakage.replace_at == want
+        assert settings_from_scene(scene).replace_at == want
 
 
 def test_at_least_a_dozen_kinds_of_mistake():
