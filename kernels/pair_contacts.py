@@ -135,7 +135,15 @@ def pair_contact_forces(
                 max_ratio = ti.max(max_ratio, ratio)
                 dW = 0.0
                 if update_history == 1:
-                    dW = loading_work_increment(effective, pair_list.delta_prev[s], fn, pair_list.normal_force_prev[s])
+                    dW = loading_work_increment(
+                        effective,
+                        pair_list.delta_prev[s],
+                        fn,
+                        pair_list.normal_force_prev[s],
+                        -(vi - particles.vh[parity, j]).dot(normal),
+                        m_eff,
+                        control.dt[None],
+                    )
                     if dW != 0.0:  # (an unloading contact: no read-modify-write of W)
                         pair_list.work[s] = pair_list.work[s] + dW  # (not +=: on a field that is an atomic add)
                     work_share += contact_table.energy_share[mat_i, mat_j] * dW

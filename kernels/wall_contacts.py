@@ -154,7 +154,13 @@ def wall_contact_forces(
             max_ratio = ti.max(max_ratio, overlap / ri)
             if update_history == 1:
                 dW = loading_work_increment(
-                    overlap, wall_history.delta_prev[w, i], fn, wall_history.normal_force_prev[w, i]
+                    overlap,
+                    wall_history.delta_prev[w, i],
+                    fn,
+                    wall_history.normal_force_prev[w, i],
+                    -(vi - walls.velocity_half[b]).dot(normal),
+                    m_eff,
+                    control.dt[None],
                 )
                 wall_history.work[w, i] = wall_history.work[w, i] + dW  # (not +=: an atomic add)
                 work_share += contact_table.energy_share[mat_i, mat_w] * dW

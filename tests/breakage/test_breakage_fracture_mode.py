@@ -17,13 +17,15 @@ at N = 25 at step 321 of 400: a generation-3 fragment, still at v0, δ/r > 0.1).
 
 Energy balance used as the check (one sphere, one contact with the plane,
 normal impact, no rotation): up to replacement all normal work is loading
-work, and the particle's share of it is e (Eq. 9), so the kinetic energy
-lost by replacement is W/e = eEk m / e:  ½ v0² − ½ v² = eEk / e per unit
-mass.  In the discrete step eEk is read at the check of the step whose end
-velocity is v; the two differ by at most one step's loading work, which at
-fracture is ≲ 6 % of W here (F ≈ 3 kN, v ≈ 18 m/s, dt = 0.3 µs against
-W/e ≈ 0.27 J); tolerance: the ratio (½ v0² − ½ v²)/(eEk/e) in [0.9, 1.1]
-(measured 1.019-1.055 for the 8 first-generation breaks at N = 9).
+work, and the loading work the kernels count is the kinetic energy the
+contact took (kernels/contact_response.py, exact to round-off with one
+contact), of which the particle's share is e (Eq. 9): ½ v0² − ½ v² = W/(e m)
+at the end of the step the particle is replaced at.  The event records
+eEk = E, where the work passed the fracture energy inside that step (its
+end-of-step value overshoots by up to one step's loading work, which
+depends on dt), so the ratio (½ v0² − ½ v²)/(E/e) is ≥ 1 to round-off
+(1.007-1.37 measured at N = 9: a weak particle's E is passed within its
+first steps of contact), where the impact velocity (v = v0) gives 0.
 """
 
 import math
@@ -55,8 +57,11 @@ def test_parent_is_replaced_with_its_velocity_at_fracture_not_its_impact_velocit
     assert len(first) >= 5, len(first)
     speed = np.array([np.linalg.norm(e.velocity) for e in first])
     energy = np.array([e.energy for e in first])
+    # at fracture eEk is E, wherever inside the step the work passed it
+    np.testing.assert_array_equal(energy, [e.fracture_energy for e in first])
     ratio = (0.5 * v0 ** 2 - 0.5 * speed ** 2) / (energy / SHARE)
-    assert np.all((ratio > 0.9) & (ratio < 1.1)), (ratio, speed, v0)
+    assert np.all(ratio > 1.0 - 1e-9), (ratio, speed, v0)
+    assert np.all(speed < v0)
 
 
 @cpu_only

@@ -111,3 +111,44 @@ def test_per_particle_loading_work_sums_to_the_contacts_work(ti_arch):
                                rtol=1e-12)
     sim.reset_normal_work_loading()
     assert np.all(sim.particles()["normal_work_loading"] == 0.0)
+
+
+@pytest.mark.taichi
+@pytest.mark.parametrize("dt_safety", [0.2, 0.3])
+def test_loading_work_of_an_impact_is_the_kinetic_energy_it_took(ti_arch, dt_safety):
+    """The normal loading work of an isolated impact (Tavares 2022, Eq. 5 counterpart: what a particle
+    absorbs, eEk = e W / m) equals the relative normal kinetic energy ½ m* v0² the contact took, at
+    the default step (0.2 T_R: ~20 steps per contact) and the largest (0.3 T_R), whatever the phase
+    of first touch within a step (four offsets), elastic or damped (e = 0.5): to 1e-9 relative (the
+    kernels' increments are the scheme's kinetic energy changes, exact to round-off for one contact;
+    kernels/contact_response.py).  Spheres on a rigid-steel plane (m* = m) and two unequal spheres
+    head-on (m* = m1 m2 / (m1 + m2)), no gravity."""
+    from breakdem.engine.simulation import Simulation
+
+    from breakdem.contact.timestep import rayleigh_time
+
+    rho, E, nu, R, v = 2700.0, 7.0e10, 0.25, 0.005, 3.0
+    r2 = 0.6 * R
+    dt = dt_safety * float(rayleigh_time(r2, rho, E, nu))   # what dt_safety gives: the smaller sphere's T_R
+    sim = Simulation(arch=ti_arch, capacity=16, gravity=(0, 0, 0), dt=dt)
+    rock = sim.add_material("granulite", rho, E, nu)
+    steel = sim.add_material("steel", 7850.0, 2.1e11, 0.3)
+    sim.set_contact(rock, steel, restitution=0.5, friction=0.0)
+    sim.set_contact(rock, rock, restitution=0.5, friction=0.0)
+    sim.add_plane((0, 0, 0), (0, 0, 1), steel)
+    offsets = np.array([0.1, 0.35, 0.6, 0.85]) * v * dt    # first touch at four phases of a step
+    x = 0.05 * np.arange(4)
+    on_plane = sim.add_particles(np.c_[x, np.zeros(4), R + offsets], R, rock, velocity=np.tile([0, 0, -v], (4, 1)))
+    # pairs, far above the plane: the smaller sphere moves up into the larger one
+    pairs = [sim.add_particles([[xk, 0.2, 0.1], [xk, 0.2, 0.1 - R - r2 - gap]], [R, r2], rock,
+                               velocity=[[0, 0, 0], [0, 0, v]]) for xk, gap in zip(x, offsets)]
+    sim.run(2.0e-4)           # every contact loaded and unloaded (a few contact durations)
+    p = sim.particles()
+    work = dict(zip(p["id"], p["normal_work_loading"]))
+    mass = dict(zip(p["id"], p["mass"]))
+    share_wall = float(sim.setup.host_tables["energy_share"][rock, steel])
+    for pid in on_plane:
+        np.testing.assert_allclose(work[pid], share_wall * 0.5 * mass[pid] * v ** 2, rtol=1e-9)
+    for big, small in pairs:
+        m_eff = mass[big] * mass[small] / (mass[big] + mass[small])
+        np.testing.assert_allclose(work[big] + work[small], 0.5 * m_eff * v ** 2, rtol=1e-9)

@@ -19,9 +19,10 @@ Checks, every step through the compression and the rebound:
   compression this says: stored energy = drop energy (initial kinetic
   energy + the weight's work) − dissipation − residual kinetic energy;
 - the particle's ``normal_work_loading`` equals the sum over its contacts of
-  share × the contact's loading work, and each contact's work equals
-  ∫ F_n dδ over its loading steps computed here from the sampled force and
-  overlap.
+  share × the contact's loading work, and each contact's work equals the
+  kernels' loading work (kernels/contact_response.py, the kinetic energy the
+  contact takes in each step) computed here from the sampled forces,
+  overlaps and velocities.
 """
 
 
@@ -37,6 +38,23 @@ RADIUS = 0.01445
 STRIKER_MASS = 5.0
 SPECIFIC_ENERGY = 36.0  # J/kg (Tavares 2022, Eq. 2: E = M g h / m_p)
 G = 9.81
+
+
+def loading_work_increment(delta, delta_prev, fn, fn_prev, rate, m_eff, dt):
+    """The kernels' loading work of one step (kernels/contact_response.py), on the host."""
+    force, force_prev = max(fn, 0.0), max(fn_prev, 0.0)
+    work = 0.0
+    if delta > delta_prev:
+        travel = max(dt * rate, delta) if delta_prev == 0.0 else delta - delta_prev
+        work = 0.5 * (force + force_prev) * travel - dt * dt * (force ** 2 - force_prev ** 2) / (8.0 * m_eff)
+        rate_end = rate - 0.5 * dt * force / m_eff
+        if rate_end < 0.0:
+            work += 0.5 * m_eff * rate_end ** 2
+    elif delta < delta_prev and delta_prev > 0.0:
+        rate_start = rate + 0.5 * dt * force_prev / m_eff
+        if rate_start > 0.0:
+            work = 0.5 * m_eff * rate_start ** 2
+    return max(work, 0.0)
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +89,9 @@ def drop(ti_arch):
     G_eff = laws.effective_shear_modulus(7.0e10, 0.25, STEEL[2], STEEL[3])
     share = laws.energy_share(7.0e10, 0.25, STEEL[2], STEEL[3])  # the particle's share of a rock–steel contact
     previous = {}        # (particle id, wall) -> (overlap, normal force, damping force)
-    host_work = {}       # (particle id, wall) -> ∫ F_n dδ over loading steps (trapezoid, F_n clipped >= 0)
+    host_work = {}       # (particle id, wall) -> loading work (the kernels' formula)
+    gravity = np.array([0.0, 0.0, -G])
+    dt = sim.dt
     dissipated = 0.0
     rows = []
     engine_energy = []   # (engine energy(), the same computed here) every 10 steps
@@ -80,6 +100,13 @@ def drop(ti_arch):
         p = sim.particles()
         c = sim.contacts()
         bodies = [sim.body(s) for s in strikers]
+        # the half-step velocities the step's forces saw: v(t + dt) = v_half + ½ dt a(t + dt)
+        half = p["velocity"] - 0.5 * dt * (p["force"] / p["mass"][:, None] + gravity)
+        striker_half = {}
+        for s, b in zip(strikers, bodies):
+            for wall in getattr(s, "walls", (s,)):      # a mesh's contact-slot walls, or the sphere
+                striker_half[-1 - wall.index] = b["velocity"] - 0.5 * dt * (b["force"] / STRIKER_MASS + gravity) \
+                    * (0, 0, 1)
         elastic = 0.0
         for k in range(len(c["i"])):
             key = (int(p["id"][c["i"][k]]), int(c["j"][k]))
@@ -92,8 +119,12 @@ def drop(ti_arch):
             f_damp = fn - float(laws.hertz_normal_force(Y, R_eff, delta))
             d0, f0, fd0 = previous.get(key, (0.0, 0.0, 0.0))
             dissipated += 0.5 * (f_damp + fd0) * (delta - d0)
-            if delta > d0:
-                host_work[key] = host_work.get(key, 0.0) + 0.5 * (max(fn, 0.0) + max(f0, 0.0)) * (delta - d0)
+            i, n = int(c["i"][k]), np.asarray(c["normal"][k])
+            m_i = float(p["mass"][i])
+            wall_half = striker_half.get(key[1], np.zeros(3))
+            m_eff = m_i * STRIKER_MASS / (STRIKER_MASS + n[2] ** 2 * m_i) if key[1] in striker_half else m_i
+            rate = -float((half[i] - wall_half) @ n)
+            host_work[key] = host_work.get(key, 0.0) + loading_work_increment(delta, d0, fn, f0, rate, m_eff, dt)
             previous[key] = (delta, fn, f_damp)
         for key in set(previous) - {(int(p["id"][c["i"][k]]), int(c["j"][k])) for k in range(len(c["i"]))}:
             d0, f0, fd0 = previous.pop(key)  # contact ended: it unloaded to δ = 0 within this step
@@ -178,7 +209,7 @@ def test_normal_work_bookkeeping_sums_to_the_contact_work(drop):
         if r["contact_counts"].min() == 2:
             np.testing.assert_allclose(r["normal_work_loading"], r["contact_work_sum"], rtol=1e-12, atol=1e-15)
             checked += 1
-        # each contact's loading work equals ∫ F_n dδ from the sampled force and overlap
+        # each contact's loading work equals the kernels' formula on the sampled forces and velocities
         for key, work in r["engine_work"].items():
             assert work == pytest.approx(r["host_work"].get(key, 0.0), rel=1e-9, abs=1e-15)
     assert checked > 20
