@@ -134,14 +134,18 @@ def run(args) -> int:
         classes = SizeClasses(_sieves(args, upper, lower))
         weights = np.zeros(len(classes))
         weights[0] = 1.0
-        results = [single_stressing_event(material, classes, weights, e, stiffness_ratio=args.stiffness_ratio)
+        # without κ (Eq. 15) the product of Eq. 23 is unknown, but P, E50b and t10 are not: they are
+        # computed with κ = 0 and only the rows that do not depend on κ are shown
+        with_product = material.kappa is not None
+        used = material if with_product else material.with_values(kappa=0.0, source="not given")
+        results = [single_stressing_event(used, classes, weights, e, stiffness_ratio=args.stiffness_ratio)
                    for e in energies]
     except (materials.MaterialError, ValueError) as error:
         return _error(str(error))
-    _print_table(material, upper, lower, args.stiffness_ratio, results)
+    _print_table(material, upper, lower, args.stiffness_ratio, results, with_product)
     if args.csv:
         try:
-            _write_csv(args.csv, material, results)
+            _write_csv(args.csv, material, results, with_product)
         except OSError as error:
             return _error(f"cannot write --csv {args.csv!r}: {error.strerror or error}")
         print(f"\nwrote {args.csv}")
@@ -157,7 +161,7 @@ def _used_fields(material) -> list[str]:
     return [f for f in fields if getattr(material, f) is not None]
 
 
-def _print_table(material, upper, lower, ratio, results) -> None:
+def _print_table(material, upper, lower, ratio, results, with_product=True) -> None:
     d = float(representative_size(upper, lower))
     e50 = float(median_fracture_energy(d, material.E_inf, material.d0, material.phi, stiffness_ratio=ratio))
     print(f"{material.name}, size class {upper * 1000:g}-{lower * 1000:g} mm "
@@ -186,6 +190,11 @@ def _print_table(material, upper, lower, ratio, results) -> None:
     print(head("median fracture energy of broken E50b [J/kg]")
           + cells([r.median_fracture_energy_of_broken[0] for r in results], ".4g"))
     print(head("t10 of the broken [%] (Eq. 20)") + cells([100 * r.t10[0] for r in results], ".3f"))
+    if not with_product:
+        print()
+        print(f"surface mass loss (Eq. 15) and product (Eq. 23): not shown, {material.name!r} has no kappa "
+              "(give --kappa, 0 for no surface breakage)")
+        return
     print(head("surface mass loss of unbroken ξ [%] (Eq. 15)")
           + cells([100 * r.surface_loss[0] for r in results], ".3f"))
     print()
@@ -197,12 +206,20 @@ def _print_table(material, upper, lower, ratio, results) -> None:
         print(head(f"  {s * 1000:10.4g}") + cells(100 * passing[:, i], ".3f"))
 
 
-def _write_csv(path, material, results) -> None:
+def _write_csv(path, material, results, with_product=True) -> None:
+    """One row per energy and sieve; without κ one row per energy, the κ-dependent columns empty."""
     with open(path, "w", newline="", encoding="utf-8") as stream:
         writer = csv.writer(stream)
         writer.writerow(["material", "specific_energy_J_kg", "absorbed_specific_energy_J_kg",
                          "breakage_probability_percent", "median_fracture_energy_of_broken_J_kg",
                          "t10_percent", "surface_mass_loss_percent", "sieve_mm", "cumulative_passing_percent"])
+        if not with_product:
+            for r in results:
+                writer.writerow([material.name, f"{r.specific_energy:.10g}", f"{r.absorbed_specific_energy:.10g}",
+                                 f"{100 * r.breakage_probability[0]:.10g}",
+                                 f"{r.median_fracture_energy_of_broken[0]:.10g}", f"{100 * r.t10[0]:.10g}",
+                                 "", "", ""])
+            return
         for r in results:
             for s, passing in zip(r.size_classes.sieves, r.cumulative_passing):
                 writer.writerow([material.name, f"{r.specific_energy:.10g}", f"{r.absorbed_specific_energy:.10g}",

@@ -424,7 +424,9 @@ class Runner:
             if sim.time >= st.next_table - half:
                 self.table_row()
                 st.next_table += table_dt
-            if st.phase == "main":
+            if sim.num_particles == 0:
+                reason = "no particle left: every one broke into unresolved fines"
+            elif st.phase == "main":
                 reason = self._watch_striker()      # after every chunk of steps
             if sim.time >= self.end_time - half:
                 reason = reason or f"reached t = {self.end_time:g} s"

@@ -91,3 +91,20 @@ def test_list_materials_and_material_file(capsys, tmp_path):
     code, out, _ = run(capsys, ["model", "--material-file", str(path), "--size-mm", "10", "8",
                                 "--energy-J-kg", "50"])
     assert code == 0 and "test rock" in out and f"file {path}" in out
+
+
+def test_a_material_without_kappa_gets_p_and_t10_and_is_told_what_is_missing(capsys, tmp_path):
+    """κ (Eq. 15) only matters to the surface loss and the product: P, E50b and t10 are tabulated
+    without it (the same values as with κ given), the rest is named as missing."""
+    argv = ["model", "--material", "karlsruhe quartz", "--size-mm", "4.75", "4.0", "--energy-J-kg", "50", "100",
+            "--sigma", "0.7"]
+    code, out, err = run(capsys, argv + ["--csv", str(tmp_path / "p.csv")])
+    assert code == 0, err
+    assert "has no kappa" in out and "--kappa" in out and "cumulative % passing" not in out
+    line = lambda text, o: next(l for l in o.splitlines() if l.startswith(text)).split()[-2:]
+    _, with_kappa, _ = run(capsys, argv + ["--kappa", "2e-4", "--dA-mm", "0.3", "--lambda", "1.2"])
+    assert "cumulative % passing" in with_kappa
+    for text in ("breakage probability P", "t10 of the broken", "median fracture energy of broken"):
+        assert line(text, out) == line(text, with_kappa)
+    rows = list(csv.DictReader((tmp_path / "p.csv").open()))
+    assert len(rows) == 2 and rows[0]["cumulative_passing_percent"] == "" and float(rows[1]["t10_percent"]) > 0

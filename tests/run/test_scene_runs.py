@@ -252,6 +252,23 @@ def test_breakage_on_runs_the_tavares_model_in_the_dem(tmp_path, ti_arch):
     assert assert_mass_conserved(whole.directory, surface_fines=True)[1] == 0.0     # no body breakage
 
 
+def test_a_particle_broken_into_fines_only_ends_the_drop_weight(tmp_path, ti_arch):
+    """With every fragment below the resolved size the particle leaves only fines: the run ends at
+    the break (not at max_duration_s, the striker falling on with nothing under it) and says why."""
+    from breakdem.run.runner import run_scene
+
+    if ti_arch != "cpu":
+        pytest.skip(GPU_SKIP)
+    scene = ROOT / "scenes" / "drop_weight_single.toml"
+    result = run_scene(scene, out=tmp_path / "fines", small=True, progress=False,
+                       overrides=SESSION + ["breakage.min_resolved_size_mm=100.0", "stop.max_duration_s=0.05"])
+    events = _rows(result.directory / "breakage_events.csv")
+    assert len(events) == 1 and events[0]["progeny_count"] == "0"
+    assert "no particle left" in result.stop_reason, result.stop_reason
+    assert result.time - float(events[0]["time_s"]) < 1e-4, (result.time, events[0]["time_s"])
+    assert_mass_conserved(result.directory, body_fines=True)
+
+
 def assert_mass_conserved(directory, body_fines=False, surface_fines=False):
     """mass.csv: resolved + body fines + surface fines stays the initial mass to round-off (the
     total column to 1e-13 relative: a few ulps per fsum over at most hundreds of masses; the
