@@ -332,7 +332,8 @@ def eq21_k(breakage_parameters: ti.template(), m, absorbed_specific_energy, E50)
     """Eq. 21's k of material m at eEk [J/kg] for a particle of median fracture energy E50 [J/kg]:
     linear in ln(eEk/E50) between the nodes of ``k_table``, end values held outside.
     Twin: :func:`breakdem.model.t10.k_from_table`."""
-    x = (log_(absorbed_specific_energy / E50) - breakage_parameters.k_log_ratio_first[m]) / breakage_parameters.k_log_ratio_step[m]
+    first, step = breakage_parameters.k_log_ratio_first[m], breakage_parameters.k_log_ratio_step[m]
+    x = (log_(absorbed_specific_energy / E50) - first) / step
     x = ti.min(ti.max(x, 0.0), K_TABLE_NODES - 1.0)
     j = ti.min(ti.cast(ti.floor(x), ti.i32), K_TABLE_NODES - 2)
     f = x - j
@@ -376,6 +377,18 @@ def particle_size(particles: ti.template(), breakage_parameters: ti.template(), 
 
 
 @ti.func
+def particle_median_fracture_energy(particles: ti.template(), breakage_parameters: ti.template(), i, m):
+    """E50 [J/kg] of particle i's size and material m (Eq. 10 with the test device's energy share)."""
+    return median_fracture_energy(
+        particle_size(particles, breakage_parameters, i, m),
+        breakage_parameters.E_inf[m],
+        breakage_parameters.d0[m],
+        breakage_parameters.phi[m],
+        breakage_parameters.test_energy_share[m],
+    )
+
+
+@ti.func
 def assign_fracture_energy(
     particles: ti.template(), breakage_parameters: ti.template(), breakage_state: ti.template(), i, m
 ):
@@ -384,13 +397,7 @@ def assign_fracture_energy(
     breakage_state.material_of_id[pid] = m
     if particles.fracture_energy[i] <= 0.0:
         u = counter_uniform(breakage_parameters.seed[None], pid, 0)
-        e50 = median_fracture_energy(
-            particle_size(particles, breakage_parameters, i, m),
-            breakage_parameters.E_inf[m],
-            breakage_parameters.d0[m],
-            breakage_parameters.phi[m],
-            breakage_parameters.test_energy_share[m],
-        )
+        e50 = particle_median_fracture_energy(particles, breakage_parameters, i, m)
         particles.fracture_energy[i] = fracture_energy_inverse_cdf(
             u, e50, breakage_parameters.sigma[m], breakage_parameters.Emax_over_E50[m]
         )
@@ -532,13 +539,7 @@ def collect_broken(particles: ti.template(), breakage_parameters: ti.template(),
                     m = particles.material[i]
                     energy = breakage_state.replace_energy[pid]
                     E = particles.fracture_energy[i]
-                    e50 = median_fracture_energy(
-                        particle_size(particles, breakage_parameters, i, m),
-                        breakage_parameters.E_inf[m],
-                        breakage_parameters.d0[m],
-                        breakage_parameters.phi[m],
-                        breakage_parameters.test_energy_share[m],
-                    )
+                    e50 = particle_median_fracture_energy(particles, breakage_parameters, i, m)
                     k = eq21_k(breakage_parameters, m, energy, e50)
                     row = ti.atomic_add(breakage_state.n_broken[None], 1)
                     breakage_state.broken_slot[row] = i

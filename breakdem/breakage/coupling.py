@@ -371,7 +371,8 @@ class DemBreakage:
         # host copies of the occupied slots only: past them a 32-bit field of odd capacity has one
         # padding entry that a 64-bit one lacks (kernels/field_group.py), so whole copies differ in length
         n_slots = int(P.n_live[None])
-        parts = read(P, "id", "x", "v", "w", "mass", "material", "generation", "parent_id", "max_overlap_ratio")
+        parts = read(P, "id", "x", "v", "w", "mass", "material", "generation", "parent_id", "max_overlap_ratio",
+                     "damage")
         ids = parts["id"][:n_slots][slots].astype(np.int64)
         order = np.argsort(ids, kind="stable")
         released = self._elastic_energy_of_contacts(slots)
@@ -448,7 +449,8 @@ class DemBreakage:
                 parent_id=int(own_parent[i]),
                 progeny_ids=tuple(int(j) for j in fragment_ids), velocity=tuple(v[i].tolist()),
                 angular_velocity=tuple(w[i].tolist()), kinetic_energy_before=kin.kinetic_energy_before,
-                kinetic_energy_after=kin.kinetic_energy_after, elastic_energy_released=float(released[k])))
+                kinetic_energy_after=kin.kinetic_energy_after, elastic_energy_released=float(released[k]),
+                damage=float(parts["damage"][i])))
         if total:
             # fragments can also overlap a former sibling of their parent (under its ratchet):
             # δ0 = the engine's δ for every overlap of the new ids, so none starts loaded
@@ -572,11 +574,53 @@ class DemBreakage:
                  "progeny_count": e.progeny, "fines_mass_kg": e.fines_mass}
                 for e in self.event_log[start:]]
 
+    def feed_outcomes(self):
+        """One row per particle of the feed (generation 0), broken or not, as dicts with the keys of
+        :data:`breakdem.output.tables.OUTCOME_COLUMNS`, by id.
+
+        A survivor's row has its stressing events (those that ended below E: Eqs. 11-12 and 15
+        applied), the eEk of its last one, its fracture energy now and its damage; a broken
+        particle's the event that broke it (time, eEk, E, t10, progeny, fines) and its damage
+        before.  ``sampled_fracture_energy_J_kg`` is E / (1 − damage), the value drawn from
+        Eqs. 7-10 at its creation.  ``surface_mass_lost_kg``: Eq. 15 losses of the particle itself.
+        """
+        rows = []
+        state = read(self.B, "event_count", "last_event_energy", "surface_mass_lost")
+        broken = {e.particle_id: e for e in self.event_log if e.generation == 0}
+        parts = self.sim.particles()
+        feed = parts["generation"] == 0
+        ids, mass, material = parts["id"][feed], parts["mass"][feed], parts["material"][feed]
+        diameters = 2.0 * self._mass_equivalent_radius(mass, material) if ids.size else np.zeros(0)
+        energy, damage = parts["fracture_energy"][feed], parts["damage"][feed]
+        for pid in sorted(set(int(i) for i in ids) | set(broken)):
+            count, lost = int(state["event_count"][pid]), float(state["surface_mass_lost"][pid])
+            if pid in broken:
+                e = broken[pid]
+                rows.append(dict(particle_id=pid, outcome="body_breakage", stressing_events=count + 1,
+                                 last_specific_energy_J_kg=e.energy, fracture_energy_J_kg=e.fracture_energy,
+                                 damage=e.damage, sampled_fracture_energy_J_kg=_undamaged(e.fracture_energy, e.damage),
+                                 diameter_m=e.diameter, time_s=e.time, t10=e.t10, progeny_count=e.progeny,
+                                 fines_mass_kg=e.fines_mass, surface_mass_lost_kg=lost))
+                continue
+            k = int(np.flatnonzero(ids == pid)[0])
+            rows.append(dict(particle_id=pid, outcome="unbroken", stressing_events=count,
+                             last_specific_energy_J_kg=float(state["last_event_energy"][pid]) if count else 0.0,
+                             fracture_energy_J_kg=float(energy[k]), damage=float(damage[k]),
+                             sampled_fracture_energy_J_kg=_undamaged(float(energy[k]), float(damage[k])),
+                             diameter_m=float(diameters[k]), time_s="", t10="", progeny_count="", fines_mass_kg="",
+                             surface_mass_lost_kg=lost))
+        return rows
+
     def event_table(self):
         """The event log as a dict of numpy columns (one row per body-breakage event)."""
         names = ("time", "particle_id", "diameter", "mass", "energy", "fracture_energy", "t10", "progeny",
                  "fines_mass", "generation", "material", "t10_family")
         return {name: np.array([getattr(e, name) for e in self.event_log]) for name in names}
+
+
+def _undamaged(fracture_energy, damage):
+    """The fracture energy before damage (Eq. 11: E = E0 (1 − D) per event, 1 − Π(1 − D) accumulated)."""
+    return fracture_energy / (1.0 - damage) if damage < 1.0 else float("nan")
 
 
 def _release_all(held):

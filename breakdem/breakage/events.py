@@ -11,7 +11,8 @@ class BreakageEvent:
     ``elastic_energy_released`` [J]: the elastic energy the parent's contacts stored when it
     was replaced (its fragments start unloaded, so this energy leaves the mechanical balance
     there: the energy the fracture consumed; a contact between two parents replaced at the
-    same step counts half to each)."""
+    same step counts half to each), and ``damage``, the parent's accumulated damage
+    1 − Π(1 − D) before the event (Eqs. 11-12: its E is the sampled one times 1 − damage)."""
 
     time: float
     particle_id: int
@@ -32,3 +33,4 @@ class BreakageEvent:
     kinetic_energy_before: float = 0.0           # [J] parent; after: fragments + fines at v
     kinetic_energy_after: float = 0.0
     elastic_energy_released: float = 0.0
+    damage: float = 0.0

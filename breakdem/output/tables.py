@@ -18,6 +18,7 @@ Tables of a run (column names carry units):
   (unresolved progeny of body breakage), surface_fines_mass_kg (Eq. 15),
   total_mass_kg: the mass balance, constant to round-off
 - ``breakage_events.csv``: the breakage event log (columns in EVENT_COLUMNS)
+- ``feed_outcomes.csv``: one row per feed particle, broken or not (OUTCOME_COLUMNS), rewritten whole
 """
 
 from __future__ import annotations
@@ -34,6 +35,9 @@ from breakdem.output.atomic import write_text_atomic
 EVENT_COLUMNS = ("time_s", "particle_id", "parent_id", "generation", "diameter_m",
                  "specific_energy_J_kg", "fracture_energy_J_kg", "outcome", "t10",
                  "progeny_count", "fines_mass_kg")
+OUTCOME_COLUMNS = ("particle_id", "outcome", "stressing_events", "last_specific_energy_J_kg",
+                   "fracture_energy_J_kg", "damage", "sampled_fracture_energy_J_kg", "diameter_m", "time_s",
+                   "t10", "progeny_count", "fines_mass_kg", "surface_mass_lost_kg")
 MASS_COLUMNS = ("time_s", "resolved_mass_kg", "body_fines_mass_kg", "surface_fines_mass_kg", "total_mass_kg")
 STRIKER_COLUMNS = ("time_s", "position_z_m", "velocity_z_m_s", "force_z_N")
 
@@ -95,6 +99,16 @@ class CsvTable:
             handle.flush()
             if self.durable:
                 os.fsync(handle.fileno())
+
+
+def write_whole(path, columns, rows, durable=True) -> None:
+    """Write a whole table atomically (a table rewritten at every checkpoint rather than appended):
+    ``rows`` dicts by column name."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(columns)
+    writer.writerows([_cell(row[c]) for c in columns] for row in rows)
+    write_text_atomic(path, buffer.getvalue(), durable)
 
 
 def read_header(path) -> tuple[str, ...]:

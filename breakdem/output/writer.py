@@ -6,7 +6,7 @@ Layout of ``DIR``::
     particles.pvd             time series of particles/particles_NNNNNN.vtu
     walls.pvd                 time series of walls/walls_NNNNNN.vtu (planes, boxes, anvil, meshes, target)
     striker.pvd               time series of striker/striker_NNNNNN.vtu (when there is a striker)
-    striker.csv, energy.csv, size_distribution.csv, mass.csv, breakage_events.csv
+    striker.csv, energy.csv, size_distribution.csv, mass.csv, breakage_events.csv, feed_outcomes.csv
     checkpoints/              written by the runner
 
 :class:`RunOutput` takes plain numpy data (the dicts of
@@ -41,6 +41,7 @@ SNAPSHOT_TABLES = ("energy", "size_distribution", "mass")
 # come, and whenever the output is flushed (before each checkpoint, at the end, on a failure)
 PVD_REWRITE_INTERVAL_S = 1.0
 TABLES = SNAPSHOT_TABLES + ("striker", "breakage_events")
+FEED_OUTCOMES = "feed_outcomes.csv"   # rewritten whole at every checkpoint and at the end
 
 
 class RunOutput:
@@ -177,6 +178,11 @@ class RunOutput:
     def record_events(self, rows) -> None:
         """Append breakage events (dicts with the keys of tables.EVENT_COLUMNS)."""
         self._table("breakage_events", tables.EVENT_COLUMNS).append(rows)
+
+    def write_feed_outcomes(self, rows) -> None:
+        """``feed_outcomes.csv``, whole (dicts with the keys of tables.OUTCOME_COLUMNS): one row per
+        feed particle, broken or not, as it stands now."""
+        tables.write_whole(self.directory / FEED_OUTCOMES, tables.OUTCOME_COLUMNS, rows)
 
     def flush(self) -> None:
         """Rewrite every ``.pvd`` that has entries its file does not list yet."""

@@ -281,11 +281,17 @@ class Runner:
         """Engine, breakage and loop state in one file (atomic), and a readable copy of the loop's."""
 
         directory = self.output.directory
+        self._write_feed_outcomes()
         self.output.make_durable()   # what the checkpoint's moment has written, before the checkpoint
         record = {"loop": asdict(self.state), "time": self.sim.time, "step_count": self.sim.step_count,
                   "striker_launched": self.built.striker_handle is not None}
         checkpoint.save(directory / CHECKPOINT, self.sim, breakage=self.built.breakage, record=record)
         write_text_atomic(directory / RUN_STATE, json.dumps(record, indent=1))
+
+    def _write_feed_outcomes(self):
+        """With breakage: every feed particle's outcome so far (``feed_outcomes.csv``, rewritten whole)."""
+        if self.built.breakage is not None:
+            self.output.write_feed_outcomes(self.built.breakage.feed_outcomes())
 
     # -- conditions ----------------------------------------------------------
     def _particles_at_rest(self) -> bool:
@@ -454,6 +460,7 @@ class Runner:
         self.snapshot()
         if not interrupted:
             self.table_row()
+        self._write_feed_outcomes()
         self.output.make_durable()
         bar.update(sim, st.events, final=True)
         return RunResult(self.output.directory, sim.time, sim.step_count, reason, interrupted,

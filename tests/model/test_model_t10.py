@@ -4,8 +4,13 @@ import numpy as np
 import pytest
 
 from breakdem import data
-from breakdem.model import (fracture_energy_cdf, median_fracture_energy_of_broken, t10_continuum,
-                            t10_particle, t10_primary)
+from breakdem.model import (
+    fracture_energy_cdf,
+    median_fracture_energy_of_broken,
+    t10_continuum,
+    t10_particle,
+    t10_primary,
+)
 
 
 def table4():
@@ -95,7 +100,7 @@ def test_mean_over_the_broken_matches_adaptive_quadrature():
         for ek in (0.05, 0.3, 1.0, 3.0, 30.0):
             p = float(fracture_energy_cdf(ek, 1.0, sigma, ratio))
 
-            def f(u):
+            def f(u, p=p, ek=ek, sigma=sigma, ratio=ratio, b=b, k=k):
                 return -np.expm1(-b * k * ek / fracture_energy_inverse_cdf(u * p, 1.0, sigma, ratio))
 
             want = 0.5 * quad(f, 0.0, 1.0, epsabs=1e-15, epsrel=1e-12, limit=400)[0]

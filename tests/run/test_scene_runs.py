@@ -244,9 +244,23 @@ def test_breakage_on_runs_the_tavares_model_in_the_dem(tmp_path, ti_arch):
     finest = list(sizes[0])[-1]
     assert float(sizes[0][finest]) == 0.0 and float(sizes[-1][finest]) > 0.0      # fines
     assert_mass_conserved(broken.directory, body_fines=True)
+    # the feed's outcome: the one particle, broken by the event of the log
+    (outcome,) = _rows(broken.directory / "feed_outcomes.csv")
+    assert (outcome["particle_id"], outcome["outcome"]) == ("0", "body_breakage")
+    for key, column in (("time_s", "time_s"), ("specific_energy_J_kg", "last_specific_energy_J_kg"),
+                        ("fracture_energy_J_kg", "fracture_energy_J_kg"), ("t10", "t10"),
+                        ("progeny_count", "progeny_count")):
+        assert float(outcome[column]) == float(first[key]), key
     whole = run_scene(scene, out=tmp_path / "c", small=True, progress=False,
                       overrides=SESSION + ["geometry[1].impact_energy_J_kg=36.0", "stop.max_duration_s=2e-3"])
     assert whole.impacts == 1 and not _rows(whole.directory / "breakage_events.csv")
+    # a survivor has its row too: the impact's eEk, the damage it did (Eqs. 11-12), E before and after
+    (survivor,) = _rows(whole.directory / "feed_outcomes.csv")
+    assert survivor["outcome"] == "unbroken" and int(survivor["stressing_events"]) >= 1
+    E, damage = float(survivor["fracture_energy_J_kg"]), float(survivor["damage"])
+    assert 0.0 < damage < 1.0 and float(survivor["last_specific_energy_J_kg"]) > 0.0
+    assert float(survivor["sampled_fracture_energy_J_kg"]) == pytest.approx(E / (1.0 - damage), rel=1e-12)
+    assert float(survivor["surface_mass_lost_kg"]) > 0.0
     sizes = _rows(whole.directory / "size_distribution.csv")
     assert float(sizes[0][finest]) == 0.0 and float(sizes[-1][finest]) > 0.0      # surface breakage
     assert assert_mass_conserved(whole.directory, surface_fines=True)[1] == 0.0     # no body breakage
