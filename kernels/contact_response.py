@@ -91,7 +91,7 @@ def loading_work_increment(overlap, overlap_prev, normal_force, normal_force_pre
     at the full-step velocities (the trapezoid alone differs by the second term, which
     does not cancel over the loading: +0.4 % at 0.2 T_R).  In the step in which the
     contact began (δ_prev = 0) Δδ is the whole drift dt·u, gap included: the scheme's
-    kicks act over the whole step (δ alone missed ½ F_n times the gap, 0.4-2.6 % of an
+    kicks act over the whole step (δ alone would miss ½ F_n times the gap, 0.4-2.6 % of an
     impact's work at 0.2 T_R, by where in the step the contact began: the damping part of
     F_n is large at first touch).  ``approach_rate`` u = dδ/dt at the half-step velocities
     [m/s] (the ones the step's forces are evaluated with), ``m_eff`` m* [kg], ``dt`` [s].
