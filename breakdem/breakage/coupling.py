@@ -592,7 +592,8 @@ class DemBreakage:
         ids, mass, material = parts["id"][feed], parts["mass"][feed], parts["material"][feed]
         diameters = 2.0 * self._mass_equivalent_radius(mass, material) if ids.size else np.zeros(0)
         energy, damage = parts["fracture_energy"][feed], parts["damage"][feed]
-        for pid in sorted(set(int(i) for i in ids) | set(broken)):
+        row_of = {int(pid): k for k, pid in enumerate(ids)}
+        for pid in sorted(set(row_of) | set(broken)):
             count, lost = int(state["event_count"][pid]), float(state["surface_mass_lost"][pid])
             if pid in broken:
                 e = broken[pid]
@@ -602,7 +603,7 @@ class DemBreakage:
                                  diameter_m=e.diameter, time_s=e.time, t10=e.t10, progeny_count=e.progeny,
                                  fines_mass_kg=e.fines_mass, surface_mass_lost_kg=lost))
                 continue
-            k = int(np.flatnonzero(ids == pid)[0])
+            k = row_of[pid]
             rows.append(dict(particle_id=pid, outcome="unbroken", stressing_events=count,
                              last_specific_energy_J_kg=float(state["last_event_energy"][pid]) if count else 0.0,
                              fracture_energy_J_kg=float(energy[k]), damage=float(damage[k]),

@@ -213,17 +213,13 @@ def _write_csv(path, material, results, with_product=True) -> None:
         writer.writerow(["material", "specific_energy_J_kg", "absorbed_specific_energy_J_kg",
                          "breakage_probability_percent", "median_fracture_energy_of_broken_J_kg",
                          "t10_percent", "surface_mass_loss_percent", "sieve_mm", "cumulative_passing_percent"])
-        if not with_product:
-            for r in results:
-                writer.writerow([material.name, f"{r.specific_energy:.10g}", f"{r.absorbed_specific_energy:.10g}",
-                                 f"{100 * r.breakage_probability[0]:.10g}",
-                                 f"{r.median_fracture_energy_of_broken[0]:.10g}", f"{100 * r.t10[0]:.10g}",
-                                 "", "", ""])
-            return
         for r in results:
+            # the columns that do not depend on κ, then surface loss, sieve and passing (empty without κ)
+            head = [material.name, f"{r.specific_energy:.10g}", f"{r.absorbed_specific_energy:.10g}",
+                    f"{100 * r.breakage_probability[0]:.10g}", f"{r.median_fracture_energy_of_broken[0]:.10g}",
+                    f"{100 * r.t10[0]:.10g}"]
+            if not with_product:
+                writer.writerow(head + ["", "", ""])
+                continue
             for s, passing in zip(r.size_classes.sieves, r.cumulative_passing):
-                writer.writerow([material.name, f"{r.specific_energy:.10g}", f"{r.absorbed_specific_energy:.10g}",
-                                 f"{100 * r.breakage_probability[0]:.10g}",
-                                 f"{r.median_fracture_energy_of_broken[0]:.10g}", f"{100 * r.t10[0]:.10g}",
-                                 f"{100 * r.surface_loss[0]:.10g}", f"{s * 1000:.10g}",
-                                 f"{100 * passing:.10g}"])
+                writer.writerow(head + [f"{100 * r.surface_loss[0]:.10g}", f"{s * 1000:.10g}", f"{100 * passing:.10g}"])

@@ -14,6 +14,8 @@ the DEM, which reads k there for every particle it breaks.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from breakdem.model._checks import as_array, non_negative, positive
@@ -176,6 +178,14 @@ def consistent_k(absorbed_specific_energy, E50, sigma, Emax_over_E50=np.inf, *, 
 
 
 def k_table(sigma, Emax_over_E50=np.inf, *, b_prime, k=K_CONSISTENT, nodes=K_TABLE_NODES):
+    """Eq. 21's k against ln(eEk/E50), for the DEM: ``(log_ratio_first, log_ratio_step, k_values)``;
+    see :func:`_k_table` (computed once per set of arguments; ``k_values`` is read-only)."""
+    key = k if isinstance(k, str) else float(positive(k, "k"))
+    return _k_table(float(sigma), float(Emax_over_E50), float(b_prime), key, int(nodes))
+
+
+@functools.lru_cache(maxsize=64)
+def _k_table(sigma, Emax_over_E50, b_prime, k, nodes):
     """Eq. 21's k against ln(eEk/E50), for the DEM: ``(log_ratio_first, log_ratio_step, k_values)``.
 
     ``k`` a number gives a constant table; ``"consistent"`` tabulates
@@ -187,7 +197,9 @@ def k_table(sigma, Emax_over_E50=np.inf, *, b_prime, k=K_CONSISTENT, nodes=K_TAB
     limit 1; above, k no longer changes t10.
     """
     if not isinstance(k, str):
-        return 0.0, 1.0, np.full(int(nodes), float(positive(k, "k")))
+        values = np.full(nodes, k)
+        values.flags.writeable = False
+        return 0.0, 1.0, values
     if k != K_CONSISTENT:
         raise ValueError(f"k must be a number or {K_CONSISTENT!r}, got {k!r}")
     from scipy.optimize.elementwise import find_root
@@ -210,6 +222,7 @@ def k_table(sigma, Emax_over_E50=np.inf, *, b_prime, k=K_CONSISTENT, nodes=K_TAB
     if np.isnan(values).any():     # saturated nodes at the top end keep the last determined value
         last = np.flatnonzero(~np.isnan(values))[-1]
         values[last + 1:] = values[last]
+    values.flags.writeable = False
     return float(log_ratio[0]), float(log_ratio[1] - log_ratio[0]), values
 
 
@@ -217,11 +230,8 @@ def k_from_table(table, absorbed_specific_energy, E50):
     """k at eEk for a particle of median fracture energy E50 [J/kg] from :func:`k_table`: linear in
     ln(eEk/E50), end values held (the numpy twin of the kernels' reading)."""
     first, step, values = table
-    x = (np.log(np.asarray(absorbed_specific_energy, float) / np.asarray(E50, float)) - first) / step
-    x = np.clip(x, 0.0, len(values) - 1.0)
-    j = np.minimum(np.floor(x).astype(int), len(values) - 2)
-    f = x - j
-    return (1.0 - f) * values[j] + f * values[j + 1]
+    log_ratio = np.log(np.asarray(absorbed_specific_energy, float) / np.asarray(E50, float))
+    return np.interp(log_ratio, first + step * np.arange(len(values)), values)
 
 
 def eq21_k(absorbed_specific_energy, E50, sigma, Emax_over_E50=np.inf, *, b_prime, k=K_CONSISTENT):

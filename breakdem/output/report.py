@@ -393,7 +393,8 @@ def plot_t10(run: RunData, case: ModelCase | None, case_problem: str | None, pat
         energy = events["specific_energy_J_kg"][broken]
         e50 = breakage_model.median_fracture_energy(events["diameter_m"][broken], material.E_inf, material.d0,
                                                     material.phi, stiffness_ratio=case.stiffness_ratio)
-        k = breakage_model.eq21_k(energy, e50, material.sigma, material.Emax_over_E50, b_prime=material.b_prime, k=material.k)
+        k = breakage_model.eq21_k(energy, e50, material.sigma, material.Emax_over_E50,
+                                  b_prime=material.b_prime, k=material.k)
         model_t10 = breakage_model.t10_particle(energy, events["fracture_energy_J_kg"][broken], material.A,
                                                 material.b_prime, k)
         ax.plot(ratio, model_t10 * 100.0, "kx", ms=5,
