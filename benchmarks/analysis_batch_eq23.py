@@ -78,25 +78,9 @@ def surface_passing(material, d, sieves, absorbed):
 
 def expected_passing_per_particle(material, d, sieves, absorbed, e50, t10_of=None, nodes=4000,
                                   broken_only=False):
-    """Eq. 23 with Eq. 21's per-particle t10: expected product passing each sieve.
-
-    Broken (E ≤ eEk, probability P): B(s/d; t10(eEk, E)) averaged over the
-    broken particles' E by the midpoint rule on u = F(E) in (0, P) (``nodes``
-    points; B is smooth in u, so the rule's error is far below 1e-6).
-    Unbroken (1 − P): surface loss ξ of Eq. 15, products by Eq. 19.
-    ``t10_of(E)`` replaces Eq. 21 (e.g. a table lookup).  ``broken_only``: the
-    mean product of the broken particles alone, E[B(s/d; t10) | E ≤ eEk].
-    """
-    p = float(model.fracture_energy_cdf(absorbed, e50, material.sigma))
-    u = (np.arange(nodes) + 0.5) / nodes * p
-    E = model.fracture_energy_inverse_cdf(u, e50, material.sigma)
-    t10 = (model.t10_particle(absorbed, E, material.A, material.b_prime, eq21_k(material, absorbed, e50))
-           if t10_of is None else t10_of(E))
-    broken = np.mean(model.progeny_cdf(sieves[None, :] / d, t10[:, None], parent_size=d,
-                                       D_star=material.D_star, eta=material.eta), axis=0)
-    if broken_only:
-        return broken
-    return p * broken + (1 - p) * surface_passing(material, d, sieves, absorbed)
+    """Eq. 23 with Eq. 21's per-particle t10 (:func:`breakdem.model.per_particle_product`)."""
+    return model.per_particle_product(material, d, sieves, absorbed, e50, nodes=nodes, t10_of=t10_of,
+                                      broken_only=broken_only)
 
 
 def table_for(material, d, d_min, cap, seed=11):

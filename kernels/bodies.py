@@ -21,6 +21,11 @@ table it lives in, so a triangle-mesh or sphere surface is a new kind, a new
 contact function in :mod:`wall_contacts` and a new table here, while the
 per-(particle, wall) history, the force reduction onto the bodies and the
 body integration stay as they are.
+
+A plane may have *one body per isolation cell* (``wall_per_cell``): the
+drop weights of a campaign of independent tests side by side, each cell's
+striker a rigid body of its own.  The wall is one entry (one history column
+per particle), and particle i meets it on body ``wall_body + cell[i]``.
 """
 
 import taichi as ti
@@ -41,6 +46,9 @@ class WallSet:
         W, B = self.max_walls, self.max_bodies
         g.scalar(self, "wall_kind", ti.i32, W)
         g.scalar(self, "wall_body", ti.i32, W)
+        # 1: the wall has one body per isolation cell (kernels/particles.py), consecutive from
+        # wall_body: particle i meets the copy of the surface on body wall_body + cell[i]
+        g.scalar(self, "wall_per_cell", ti.i32, W)
         g.scalar(self, "wall_material", ti.i32, W)
         g.vector(self, "plane_point", real, W)
         g.vector(self, "plane_normal", real, W)
@@ -58,6 +66,7 @@ class WallSet:
     names = (
         "wall_kind",
         "wall_body",
+        "wall_per_cell",
         "wall_material",
         "plane_point",
         "plane_normal",
@@ -69,6 +78,12 @@ class WallSet:
         "velocity_half",
         "force",
     )
+
+
+@ti.func
+def body_of_contact(walls: ti.template(), particles: ti.template(), w, i):
+    """The body whose copy of wall w particle i meets: its own cell's for a per-cell wall."""
+    return walls.wall_body[w] + walls.wall_per_cell[w] * particles.cell[i]
 
 
 @ti.func

@@ -491,6 +491,7 @@ def advance_event(
                 particles.pending_surface_loss[i] = 1.0 - (1.0 - q) * (1.0 - xi)
                 breakage_state.event_count[pid] += 1
             particles.normal_work_loading[i] = 0.0
+            particles.normal_work_net[i] = 0.0
             breakage_state.in_event[pid] = NO_EVENT
     return replace
 

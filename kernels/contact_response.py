@@ -76,49 +76,38 @@ def contact_response(
 
 
 @ti.func
-def loading_work_increment(overlap, overlap_prev, normal_force, normal_force_prev, approach_rate, m_eff, dt):
-    """Normal work done on the contact in one step while it loads (δ increasing) [J].
+def normal_work_increment(overlap, overlap_prev, normal_force, normal_force_prev, approach_rate, m_eff, dt):
+    """Normal work done on the contact in one step [J]: > 0 while it loads, < 0 while it unloads.
 
     The kinetic energy the contact takes in the step, in the velocity-Verlet scheme the
-    particles move by (kernels/integrate.py), so that the loading work of an impact is the
-    relative normal kinetic energy K_0 = ½ m* u_0² it took, to round-off (the DEM
-    counterpart of Tavares 2022, Eq. 5).  For δ > δ_prev:
+    particles move by (kernels/integrate.py):
 
         dW = ½ (F_n + F_n,prev) Δδ − dt² (F_n² − F_n,prev²) / (8 m*)
 
     with F_n the total normal force (elastic + damping) clipped at ≥ 0 and Δδ = δ − δ_prev:
     for a contact whose particles feel only it this is exactly K(t) − K(t + dt), K = ½ m* u²
-    at the full-step velocities (the trapezoid alone differs by the second term, which
-    does not cancel over the loading: +0.4 % at 0.2 T_R).  In the step in which the
-    contact began (δ_prev = 0) Δδ is the whole drift dt·u, gap included: the scheme's
-    kicks act over the whole step (δ alone would miss ½ F_n times the gap, 0.4-2.6 % of an
-    impact's work at 0.2 T_R, by where in the step the contact began: the damping part of
-    F_n is large at first touch).  ``approach_rate`` u = dδ/dt at the half-step velocities
-    [m/s] (the ones the step's forces are evaluated with), ``m_eff`` m* [kg], ``dt`` [s].
+    at the full-step velocities, at every step, loading or unloading (the trapezoid alone
+    differs by the second term, +0.4 % of an impact's work at 0.2 T_R at the peak; the term
+    telescopes: the sum is the trapezoid less dt² F_n² / (8 m*) of the current step only).
+    In the step in which the contact began (δ_prev = 0) Δδ is the whole drift dt·u, gap
+    included: the scheme's kicks act over the whole step (δ alone would miss ½ F_n times the
+    gap, 0.4-2.6 % of an impact's work at 0.2 T_R, by where in the step the contact began:
+    the damping part of F_n is large at first touch).  ``approach_rate`` u = dδ/dt at the
+    half-step velocities [m/s] (the ones the step's forces are evaluated with), ``m_eff`` m*
+    [kg], ``dt`` [s].
 
-    The loading ends between two samples: at the step that brackets the peak overlap the
-    kinetic energy left at its last loading sample k, ½ m* u_k², is added, so that the
-    loading phase sums to K_0:
-    - a loading step whose end is past the peak: u_k = u − ½ dt F_n/m* < 0 (k: now);
-    - an unloading step whose start was before it: u_k = u + ½ dt F_n,prev/m* > 0 (k: the
-      previous sample).
-    Where other contacts or gravity accelerate the particles too, the identity holds to
-    their share of the velocity change (approximately, at second order in dt); a step's
-    increment is kept ≥ 0.
+    Signed, so that the sum over a stressing event is the work done on the particle (elastic
+    energy stored and dissipated): a particle squeezed between two bodies (a drop weight's
+    striker and anvil, a bed) takes load at one contact while the other gives some back, and
+    summing only the loading steps of each contact would count that exchange again and again
+    (+62 % of the striker's energy at 0.2 T_R in the drop weight).  The particle's loading
+    work of an event is the largest value of its running sum (kernels/step.py), which for
+    an isolated impact misses the kinetic energy of the sample nearest the peak:
+    ½ m* u_k², |u_k| ≤ ½ dt F_max / m*.
     """
-    work = 0.0
     force = ti.max(normal_force, 0.0)
     force_prev = ti.max(normal_force_prev, 0.0)
-    if overlap > overlap_prev:
-        travel = overlap - overlap_prev
-        if overlap_prev == 0.0:
-            travel = ti.max(dt * approach_rate, overlap)
-        work = 0.5 * (force + force_prev) * travel - dt * dt * (force * force - force_prev * force_prev) / (8.0 * m_eff)
-        rate_end = approach_rate - 0.5 * dt * force / m_eff
-        if rate_end < 0.0:
-            work += 0.5 * m_eff * rate_end * rate_end
-    elif overlap < overlap_prev and overlap_prev > 0.0:
-        rate_start = approach_rate + 0.5 * dt * force_prev / m_eff
-        if rate_start > 0.0:
-            work = 0.5 * m_eff * rate_start * rate_start
-    return ti.max(work, 0.0)
+    travel = overlap - overlap_prev
+    if overlap_prev == 0.0:
+        travel = ti.max(dt * approach_rate, overlap)
+    return 0.5 * (force + force_prev) * travel - dt * dt * (force * force - force_prev * force_prev) / (8.0 * m_eff)

@@ -17,7 +17,7 @@ alone comes back holding whatever that device buffer last held.
 
 import taichi as ti
 
-from .bodies import PLANE
+from .bodies import PLANE, body_of_contact
 from .schedule import loop_end
 
 
@@ -102,7 +102,8 @@ def plane_overlaps(
             for w in range(walls.n_walls[None]):
                 value = 0.0
                 if walls.wall_kind[w] == PLANE:
-                    distance = (xi - walls.plane_point[w] - walls.displacement[walls.wall_body[w]]).dot(
+                    b = body_of_contact(walls, particles, w, i)
+                    distance = (xi - walls.plane_point[w] - walls.displacement[b]).dot(
                         walls.plane_normal[w]
                     )
                     if distance > 0.0:

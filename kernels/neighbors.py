@@ -331,7 +331,8 @@ def visit_candidates(
                             duplicate = 1
                 if bucket >= 0 and duplicate == 0:
                     for q in range(grid.bucket_start[bucket], grid.bucket_start[bucket + 1]):
-                        if q != a and particles.level[q] == level:
+                        # particles of different isolation cells never touch (kernels/particles.py)
+                        if q != a and particles.level[q] == level and particles.cell[q] == particles.cell[a]:
                             d = xa - particles.x[parity, q]
                             reach = ra + particles.radius[q] + skin
                             if d.dot(d) < reach * reach:

@@ -34,7 +34,7 @@ does not stream the array through every step.
 
 import taichi as ti
 
-from .contact_response import contact_response, loading_work_increment
+from .contact_response import contact_response, normal_work_increment
 from .pair_blocks import OWNER, ROLE_MASK, SIBLING_FLAG
 
 
@@ -135,7 +135,7 @@ def pair_contact_forces(
                 max_ratio = ti.max(max_ratio, ratio)
                 dW = 0.0
                 if update_history == 1:
-                    dW = loading_work_increment(
+                    dW = normal_work_increment(
                         effective,
                         pair_list.delta_prev[s],
                         fn,
@@ -144,7 +144,7 @@ def pair_contact_forces(
                         m_eff,
                         control.dt[None],
                     )
-                    if dW != 0.0:  # (an unloading contact: no read-modify-write of W)
+                    if dW != 0.0:  # (a contact at rest: no read-modify-write of W)
                         pair_list.work[s] = pair_list.work[s] + dW  # (not +=: on a field that is an atomic add)
                     work_share += contact_table.energy_share[mat_i, mat_j] * dW
                     pair_list.xi[s] = hist

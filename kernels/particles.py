@@ -14,7 +14,11 @@ Positions and half-step velocities are double-buffered along a leading
 Room for the breakage state (Tavares 2022) is reserved here and initialised
 to defaults: ``fracture_energy`` [J/kg] (0 = not assigned), ``damage``
 (dimensionless, Tavares 2022 Eq. 12, 0 = intact), ``generation`` (0 = parent
-feed particle), ``parent_id`` (−1 = none), ``family`` (an integer label) and
+feed particle), ``parent_id`` (−1 = none), ``family`` (an integer label),
+``cell`` (the isolation cell: particles of different cells never touch,
+and walls with one body per cell act on each particle through its own
+cell's body, so independent tests run side by side in one simulation;
+fragments inherit their parent's; 0 = the one cell of an ordinary scene) and
 ``pending_surface_loss`` (the mass fraction ξ of Eq. 15 decided at an event
 end, applied when the particle next touches nothing; per slot, so the
 breakage check of every step reads it in slot order).
@@ -33,13 +37,23 @@ INT_FIELDS = (
     "generation",
     "parent_id",
     "family",
+    "cell",
     "level",
     "bucket",
     "overlap_step",
     "nonfinite_step",
     "outside_step",
 )
-REAL_FIELDS = ("radius", "mass", "inertia", "normal_work_loading", "fracture_energy", "damage", "pending_surface_loss")
+REAL_FIELDS = (
+    "radius",
+    "mass",
+    "inertia",
+    "normal_work_loading",
+    "normal_work_net",
+    "fracture_energy",
+    "damage",
+    "pending_surface_loss",
+)
 VECTOR_FIELDS = ("v", "w", "force", "torque")
 REACTION_SIZE = 9  # components of pair_reaction (kernels/pair_contacts.py)
 PARITY_FIELDS = ("x", "vh", "wh")

@@ -63,6 +63,22 @@ def begin_step(particles: ti.template(), walls: ti.template(), control: ti.templ
 
 
 @ti.func
+def accumulate_normal_work(particles: ti.template(), i, work):
+    """Add a step's normal work [J] (its compliance share, signed: kernels/contact_response.py) to
+    particle i's running sum ``normal_work_net``; its loading work ``normal_work_loading`` is the
+    largest value of that sum since the last event end (the energy absorbed by the peak of the
+    loading: stored and dissipated).  With no event open (W = 0) the sum is kept ≥ 0, so that
+    the unloading after an event's end does not eat into the next event's loading."""
+    loading = particles.normal_work_loading[i]
+    net = particles.normal_work_net[i] + work
+    if loading == 0.0:
+        net = ti.max(net, 0.0)
+    particles.normal_work_net[i] = net
+    if net > loading:
+        particles.normal_work_loading[i] = net
+
+
+@ti.func
 def step_iterations(n, size, capacity: ti.template()):
     """Iterations of the particle loop of :func:`compute_forces_and_advance` for blocks of ``size``
     slots: one per slot (balanced order), or the block claimers (:func:`claims_blocks`); on GPU
@@ -119,8 +135,8 @@ def particle_step(
     force = f_pair + f_wall
     torque = t_pair + t_wall
     work = work_pair + work_wall
-    if work != 0.0:  # most particles do no loading work in a step: skip the read-modify-write
-        particles.normal_work_loading[i] = particles.normal_work_loading[i] + work  # (not +=: an atomic)
+    if work != 0.0:  # most particles do no work in a step: skip the read-modify-write
+        accumulate_normal_work(particles, i, work)
     ratio = ti.max(ratio_pair, ratio_wall)
     if ratio > control.max_overlap_fraction[None]:
         record_event(control, particles.overlap_step, i, step)

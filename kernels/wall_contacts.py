@@ -27,8 +27,8 @@ bodies, meshes and spheres are always evaluated.  ``far`` starts at 0
 
 import taichi as ti
 
-from .bodies import FIXED, PLANE, RIGID
-from .contact_response import contact_response, loading_work_increment
+from .bodies import FIXED, PLANE, RIGID, body_of_contact
+from .contact_response import contact_response, normal_work_increment
 from .field_group import FieldGroup, real_type
 from .mesh_contacts import MESH, SPHERE
 from .schedule import loop_end
@@ -100,7 +100,7 @@ def wall_contact_forces(
     for w in range(walls.n_walls[None]):
         if w < FAR_BITS and (far >> w) & 1 == 1:
             continue
-        b = walls.wall_body[w]
+        b = body_of_contact(walls, particles, w, i)
         overlap = 0.0
         distance = 0.0
         normal = ti.Vector([0.0, 0.0, 1.0])
@@ -153,7 +153,7 @@ def wall_contact_forces(
             normal_sum += ti.max(fn, 0.0)
             max_ratio = ti.max(max_ratio, overlap / ri)
             if update_history == 1:
-                dW = loading_work_increment(
+                dW = normal_work_increment(
                     overlap,
                     wall_history.delta_prev[w, i],
                     fn,
@@ -182,12 +182,17 @@ def wall_contact_forces(
 
 @ti.func
 def sum_wall_forces_on_bodies(particles: ti.template(), walls: ti.template(), wall_history: ti.template()):
-    """Body force = −Σ (wall forces on particles), in a fixed order (deterministic)."""
+    """Body force = −Σ (wall forces on particles), in a fixed order (deterministic).
+
+    Walls of one body: partial sums over fixed chunks of particles, then the
+    chunks in order.  Per-cell walls (:mod:`bodies`): one pass over the
+    particles in slot order, each force onto its own cell's body (serial:
+    one add per particle; the particles of a cell are too few to chunk)."""
     n = particles.n_live[None]
     nw = walls.n_walls[None]
     for c, w in ti.ndrange(wall_history.n_chunks, wall_history.max_walls):
         total = ti.Vector([0.0, 0.0, 0.0])
-        if w < nw:
+        if w < nw and walls.wall_per_cell[w] == 0:
             for i in range(c * CHUNK, ti.min(n, (c + 1) * CHUNK)):
                 total -= wall_history.force[w, i]
         wall_history.partial[w, c] = total
@@ -195,10 +200,16 @@ def sum_wall_forces_on_bodies(particles: ti.template(), walls: ti.template(), wa
     for b in range(walls.n_bodies[None]):
         total = ti.Vector([0.0, 0.0, 0.0])
         for w in range(nw):
-            if walls.wall_body[w] == b:
+            if walls.wall_body[w] == b and walls.wall_per_cell[w] == 0:
                 for c in range(wall_history.n_chunks):
                     total += wall_history.partial[w, c]
         walls.force[b] = total
+    ti.loop_config(serialize=True)
+    for w in range(nw):
+        if walls.wall_per_cell[w] == 1:
+            for i in range(n):
+                b = body_of_contact(walls, particles, w, i)
+                walls.force[b] -= wall_history.force[w, i]
 
 
 @ti.kernel
@@ -233,7 +244,7 @@ def mark_far_walls(
             reach = particles.radius[i] + grid.skin[None]
             far = 0
             for w in range(nw):
-                b = walls.wall_body[w]
+                b = body_of_contact(walls, particles, w, i)
                 if walls.wall_kind[w] == PLANE and walls.body_kind[b] == FIXED:
                     distance = (xi - walls.plane_point[w] - walls.displacement[b]).dot(walls.plane_normal[w])
                     if distance > reach:

@@ -198,6 +198,7 @@ class DemBreakage:
         if sieves is None:
             sieves = root2_series(top * (1.0 + 1e-9), settings.min_resolved_diameter / 64.0)
         self.fines = FinesAccumulator(sieves)
+        self.fines_by_cell = {}      # isolation cell -> FinesAccumulator of its body-breakage fines
         M = self.M
         M.seed[None] = self.seed
         M.min_event_energy[None] = float(settings.min_event_energy)
@@ -372,7 +373,7 @@ class DemBreakage:
         # padding entry that a 64-bit one lacks (kernels/field_group.py), so whole copies differ in length
         n_slots = int(P.n_live[None])
         parts = read(P, "id", "x", "v", "w", "mass", "material", "generation", "parent_id", "max_overlap_ratio",
-                     "damage")
+                     "damage", "cell")
         ids = parts["id"][:n_slots][slots].astype(np.int64)
         order = np.argsort(ids, kind="stable")
         released = self._elastic_energy_of_contacts(slots)
@@ -386,7 +387,7 @@ class DemBreakage:
         live = sim.num_particles
         cap_total = self.settings.max_particles
         new = {k: [] for k in ("position", "radius", "mass", "velocity", "angular_velocity", "material",
-                               "generation", "parent_id")}
+                               "generation", "parent_id", "cell")}
         families = []
         for k in order:
             i = int(slots[k])
@@ -401,7 +402,12 @@ class DemBreakage:
             family = self._family(model, m_id, float(t10[k]), 2.0 * R, m, float(ratio[i]) * R, rng, cap)
             kin = fragment_velocities(v[i], w[i], m, R, family.offsets, family.masses, family.radii,
                                       family.fines_mass)
-            self.fines.add_family_fines(family, material_distribution(model.material, family.t10_family, 2.0 * R))
+            distribution = material_distribution(model.material, family.t10_family, 2.0 * R)
+            self.fines.add_family_fines(family, distribution)
+            cell = int(parts["cell"][i])
+            if cell not in self.fines_by_cell:
+                self.fines_by_cell[cell] = FinesAccumulator(self.fines.sieves)
+            self.fines_by_cell[cell].add_family_fines(family, distribution)
             self.fines_body_mass = math.fsum([self.fines_body_mass, family.fines_mass])
             live += family.count - 1
             n = family.count
@@ -413,6 +419,7 @@ class DemBreakage:
             new["material"].append(np.full(n, m_id))
             new["generation"].append(np.full(n, int(generation[i]) + 1))
             new["parent_id"].append(np.full(n, pid))
+            new["cell"].append(np.full(n, int(parts["cell"][i])))    # fragments stay in their test's cell
             families.append((family, pid, i, k, kin))
         sim.remove_particles(ids[order])
         arrays = {key: np.concatenate(value) if value else np.zeros(0) for key, value in new.items()}
@@ -423,7 +430,8 @@ class DemBreakage:
             new_ids = sim.add_particles(arrays["position"].reshape(-1, 3), arrays["radius"],
                                         arrays["material"].astype(np.int64),
                                         arrays["velocity"].reshape(-1, 3),
-                                        arrays["angular_velocity"].reshape(-1, 3))
+                                        arrays["angular_velocity"].reshape(-1, 3),
+                                        cell=arrays["cell"].astype(np.int64))
             P = sim.P   # add_particles may have grown the buffers
             sl = slice(first_slot, first_slot + total)
             values = {"mass": arrays["mass"], "inertia": 0.4 * arrays["mass"] * arrays["radius"] ** 2,
@@ -450,7 +458,7 @@ class DemBreakage:
                 progeny_ids=tuple(int(j) for j in fragment_ids), velocity=tuple(v[i].tolist()),
                 angular_velocity=tuple(w[i].tolist()), kinetic_energy_before=kin.kinetic_energy_before,
                 kinetic_energy_after=kin.kinetic_energy_after, elastic_energy_released=float(released[k]),
-                damage=float(parts["damage"][i])))
+                damage=float(parts["damage"][i]), cell=int(parts["cell"][i])))
         if total:
             # fragments can also overlap a former sibling of their parent (under its ratchet):
             # δ0 = the engine's δ for every overlap of the new ids, so none starts loaded
@@ -551,6 +559,40 @@ class DemBreakage:
                 product.add_surface_products(lost, dA, lam)
         _, diameters, masses = self.sizes()
         return product.product_size_distribution(diameters, masses)
+
+    def product_masses_by_cell(self, cells):
+        """Mass [kg] of each cell's product per class of the run's sieve series, shape (cells, classes):
+        its resolved particles (mass-equivalent sizes), body fines (Eqs. 16-18) and surface products
+        (Eq. 19) — the product of each test of a campaign (cells 0 .. ``cells`` − 1)."""
+        classes = self.fines.classes
+        masses = np.zeros((int(cells), len(classes)))
+        for c, fines in self.fines_by_cell.items():
+            masses[c] += fines.masses
+        parts = self.sim.particles()
+        diameters = 2.0 * self._mass_equivalent_radius(parts["mass"], parts["material"])
+        np.add.at(masses, (parts["cell"], classes.class_of(np.maximum(diameters, 1e-300))), parts["mass"])
+        if self.B is not None:
+            n = int(self.sim.P.next_id[None])
+            arrays = read(self.B, "surface_mass_lost", "material_of_id")
+            lost, material, cell = arrays["surface_mass_lost"][:n], arrays["material_of_id"][:n], self.cell_of_ids()
+            for m in self.models:
+                mine = (material == m) & (lost > 0)
+                if not np.any(mine):
+                    continue
+                share = FinesAccumulator(self.fines.sieves)
+                share.add_surface_products(1.0, *self.models[m].surface_products)   # per kg lost
+                np.add.at(masses, cell[mine], lost[mine, None] * share.masses[None, :])
+        return masses
+
+    def cell_of_ids(self):
+        """The isolation cell of every particle id so far (live ones, and broken ones by their event)."""
+        n = int(self.sim.P.next_id[None])
+        cell = np.zeros(n, dtype=np.int64)
+        for e in self.event_log:
+            cell[e.particle_id] = e.cell
+        parts = self.sim.particles()
+        cell[parts["id"]] = parts["cell"]
+        return cell
 
     def fines_at_sizes(self):
         """Unresolved fines (body + surface breakage) as (diameters [m], masses [kg]): the mass of
@@ -655,7 +697,7 @@ def from_scene(scene, sim, material_ids, sieves=None):
     parameters breakage needs raises :class:`breakdem.materials.MaterialError`
     naming them.
     """
-    names = sorted({p.material for p in scene.particles})
+    names = scene.particle_materials()
     models = {material_ids[n]: scene.materials[n].model for n in names if scene.materials[n].model is not None}
     if not models:
         raise ValueError("breakage.enabled = true but no particle material has a breakage model "

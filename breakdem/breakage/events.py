@@ -12,7 +12,8 @@ class BreakageEvent:
     was replaced (its fragments start unloaded, so this energy leaves the mechanical balance
     there: the energy the fracture consumed; a contact between two parents replaced at the
     same step counts half to each), and ``damage``, the parent's accumulated damage
-    1 − Π(1 − D) before the event (Eqs. 11-12: its E is the sampled one times 1 − damage)."""
+    1 − Π(1 − D) before the event (Eqs. 11-12: its E is the sampled one times 1 − damage), and
+    ``cell``, its isolation cell (the test of a campaign; its fragments stay in it)."""
 
     time: float
     particle_id: int
@@ -34,3 +35,4 @@ class BreakageEvent:
     kinetic_energy_after: float = 0.0
     elastic_energy_released: float = 0.0
     damage: float = 0.0
+    cell: int = 0                                # the parent's isolation cell (a campaign's test)

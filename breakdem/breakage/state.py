@@ -8,7 +8,8 @@ What changes during a run with breakage, besides the engine's own fields:
   its allocated id capacity (the pending Eq. 15 losses are per particle, in
   the engine's state: ``P.pending_surface_loss``);
 - host values: the event log (``BreakageEvent`` records), the unresolved
-  fines per size class (``FinesAccumulator.masses`` on its sieve series),
+  fines per size class (``FinesAccumulator.masses`` on its sieve series, in
+  all and per isolation cell),
   ``fines_body_mass`` [kg], ``initial_mass`` [kg].
 
 What the scene defines (settings, per-material parameters ``M``, progeny
@@ -31,6 +32,7 @@ import json
 import numpy as np
 
 from breakdem.breakage.events import BreakageEvent
+from breakdem.breakage.fines import FinesAccumulator
 from breakdem.kernels.breakage import BreakageState
 from breakdem.kernels.field_group import acquire, array_shape, read, release, write
 
@@ -55,9 +57,13 @@ def save_state(breakage) -> dict[str, np.ndarray]:
         host[name] = float(value) if isinstance(value, (float, np.floating)) else int(value)
     host["event_log"] = [{k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(e).items()}
                          for e in breakage.event_log]
+    cells = sorted(breakage.fines_by_cell)
     arrays = {"host": _encode(host),
               "fines.sieves": np.array(breakage.fines.sieves, dtype=np.float64),
-              "fines.masses": np.array(breakage.fines.masses, dtype=np.float64)}
+              "fines.masses": np.array(breakage.fines.masses, dtype=np.float64),
+              "fines.cells": np.array(cells, dtype=np.int64),
+              "fines.cell_masses": np.array([breakage.fines_by_cell[c].masses for c in cells],
+                                            dtype=np.float64).reshape(len(cells), len(breakage.fines.masses))}
     if breakage.B is not None:
         arrays.update((f"B.{name}", a) for name, a in read(breakage.B, *breakage.B.group.names).items())
     return arrays
@@ -79,6 +85,11 @@ def load_state(breakage, arrays, source="checkpoint") -> None:
         raise ValueError(f"{source}: breakage fines sieve series differs from the scene's "
                          "(the checkpoint was made from another scene)")
     breakage.fines.masses = np.array(arrays["fines.masses"], dtype=np.float64)
+    breakage.fines_by_cell = {}
+    for cell, masses in zip(np.asarray(arrays.get("fines.cells", ())).tolist(),
+                            np.asarray(arrays.get("fines.cell_masses", np.zeros((0, 0))))):
+        breakage.fines_by_cell[int(cell)] = FinesAccumulator(breakage.fines.sieves)
+        breakage.fines_by_cell[int(cell)].masses = np.array(masses, dtype=np.float64)
     for name in HOST_VALUES:
         setattr(breakage, name, host[name])
     breakage.event_log = [BreakageEvent(**{k: (tuple(v) if k in _TUPLE_FIELDS else v) for k, v in e.items()})

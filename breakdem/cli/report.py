@@ -18,8 +18,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     """Handler of ``breakdem report``; returns the exit code."""
+    from breakdem.output.campaign_report import is_campaign, make_campaign_report
     from breakdem.output.report import make_report
 
+    if is_campaign(args.directory):        # a campaign folder: its checks against the model
+        report = make_campaign_report(args.directory, args.out)
+        for path in report.plots.values():
+            print(f"wrote {path}")
+        for name, verdict in report.verdicts.items():
+            print(f"{name}: {verdict}")
+        print(f"index: {report.index}")
+        return 0
     try:
         report = make_report(args.directory, args.out)
     except FileNotFoundError as exc:

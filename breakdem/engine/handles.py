@@ -39,6 +39,14 @@ class Box:
     body: Body
 
 
+@dataclass(frozen=True)
+class CellPlanes:
+    """Handle of ``add_cell_planes``: one wall, one body per isolation cell (bodies consecutive)."""
+    wall: int
+    first_body: int
+    cells: int
+
+
 def as_vec3(value, name):
     """``value`` as a float array of shape (3,); a ValueError naming ``name`` if it is not 3 finite numbers."""
     a = np.asarray(value, dtype=float).reshape(-1)

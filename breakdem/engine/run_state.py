@@ -57,4 +57,5 @@ class SceneSetup:
     box_bounds: list = field(default_factory=list)       # (lower, upper) per add_box [m]
     mesh_surfaces: list = field(default_factory=list)    # (TriangleMesh, first wall, slots) per add_mesh
     sphere_surfaces: list = field(default_factory=list)  # (wall, centre, radius) per add_sphere
+    cell_planes: list = field(default_factory=list)      # (wall, first body, cells) per add_cell_planes
     host_tables: dict | None = None                      # host copy of the pair tables (f64)

@@ -44,6 +44,7 @@ from breakdem.engine.handles import (
     Body,
     Box,
     CapacityError,
+    CellPlanes,
     SimulationUnstable,
     Wall,
     as_vec3,
@@ -171,7 +172,7 @@ class Simulation:
     def __init__(self, arch="cpu", precision="f64", gravity=(0.0, 0.0, -9.81), capacity=1000, dt=None,
                  dt_safety=0.2, seed=0, *, skin=None, max_overlap_fraction=0.1, max_dt_fraction=0.3,
                  domain=None, normal_force_clip=False, check_interval=1000, list_capacity_per_particle=16,
-                 max_walls=8, pair_blocks=None, serial_max_particles=SERIAL_MAX_PARTICLES):
+                 max_walls=8, pair_blocks=None, serial_max_particles=SERIAL_MAX_PARTICLES, max_bodies=16):
         self._ti = backend.init(arch, precision)
 
         cpu_wait.policy()  # (a bad BREAKDEM_CPU_WAIT is refused here, before any step)
@@ -216,7 +217,9 @@ class Simulation:
 
         self.C = self._take(RunControl)
         self.T = self._take(ContactTable, MAX_MATERIALS)
-        self.S = self._take(WallSet, max_walls, 16)
+        if isinstance(max_bodies, bool) or not isinstance(max_bodies, (int, np.integer)) or max_bodies < 1:
+            raise ValueError(f"max_bodies must be an integer >= 1, got {max_bodies!r}")
+        self.S = self._take(WallSet, max_walls, int(max_bodies))
         self.C.gravity[None] = self.gravity.tolist()
         self.C.max_overlap_fraction[None] = float(max_overlap_fraction)
         self.C.clip_normal_force[None] = int(self.normal_force_clip)
@@ -406,8 +409,13 @@ class Simulation:
     # ------------------------------------------------------------------
     # particles
     # ------------------------------------------------------------------
-    def add_particles(self, position, radius, material, velocity=None, angular_velocity=None):
-        """Add spheres: position (N,3) [m], radius (N,) [m], material id or (N,) ids; returns their ids."""
+    def add_particles(self, position, radius, material, velocity=None, angular_velocity=None, cell=None):
+        """Add spheres: position (N,3) [m], radius (N,) [m], material id or (N,) ids; returns their ids.
+
+        ``cell`` (int or (N,) ints >= 0, default 0): the isolation cell of each
+        (:mod:`breakdem.kernels.particles`): particles of different cells never
+        touch; a per-cell wall (:meth:`add_cell_planes`) acts on each through its
+        own cell's body."""
         position = np.atleast_2d(np.asarray(position, dtype=float))
         n_new = position.shape[0]
         if position.shape != (n_new, 3) or not np.all(np.isfinite(position)):
@@ -423,6 +431,9 @@ class Simulation:
         velocity = np.zeros((n_new, 3)) if velocity is None else np.asarray(velocity, float).reshape(n_new, 3)
         angular_velocity = (np.zeros((n_new, 3)) if angular_velocity is None
                             else np.asarray(angular_velocity, float).reshape(n_new, 3))
+        cell = np.broadcast_to(np.asarray(0 if cell is None else cell), (n_new,))
+        if not np.issubdtype(cell.dtype, np.integer) or np.any(cell < 0):
+            raise ValueError("cell must be an integer >= 0 for every particle")
 
         n = self.P.n_live[None]
         if n + n_new > self.capacity:
@@ -434,8 +445,9 @@ class Simulation:
         P = self.P
         values = {"id": ids, "alive": 1, "material": material, "radius": radius, "mass": mass,
                   "inertia": 0.4 * mass * radius ** 2, "v": velocity, "w": angular_velocity, "force": 0.0,
-                  "torque": 0.0, "normal_work_loading": 0.0, "fracture_energy": 0.0, "damage": 0.0,
-                  "pending_surface_loss": 0.0, "generation": 0, "parent_id": -1, "family": 0, "x_build": position,
+                  "torque": 0.0, "normal_work_loading": 0.0, "normal_work_net": 0.0, "fracture_energy": 0.0, "damage": 0.0,
+                  "pending_surface_loss": 0.0, "generation": 0, "parent_id": -1, "family": 0, "cell": cell,
+                  "x_build": position,
                   "overlap_step": NO_EVENT, "nonfinite_step": NO_EVENT, "outside_step": NO_EVENT}
         slotted = {"x": position, "vh": velocity, "wh": angular_velocity}  # (parity slot, particle)
         arrays = read(P, *values, *slotted)
@@ -698,6 +710,93 @@ class Simulation:
         self.state.setup_pending = True
         return Wall(w, handle)
 
+    def add_cell_planes(self, points, normal, material, masses, free_axes=(0, 0, 1), velocities=None):
+        """One plane per isolation cell, each on a rigid body of its own (the strikers of a campaign).
+
+        ``points`` (C, 3) [m]: a point of cell c's plane (its body's position);
+        ``normal``: the unit normal of every copy, into the domain; ``masses``
+        (C,) [kg] of the bodies, which move under gravity and the contact
+        forces along ``free_axes``; ``velocities`` (C, 3) [m/s], default 0.
+        Cell c's particles (``add_particles(cell=...)``) meet only cell c's
+        copy.  Returns the :class:`~breakdem.engine.handles.CellPlanes` handle
+        (its bodies are consecutive: ``first_body`` .. ``first_body + cells - 1``).
+        """
+        self.check_material(material)
+        points = np.asarray(points, dtype=float)
+        if points.ndim != 2 or points.shape[1] != 3 or not len(points) or not np.all(np.isfinite(points)):
+            raise ValueError(f"add_cell_planes: points must be a finite (C, 3) array in m, got shape {points.shape}")
+        cells = len(points)
+        masses = np.broadcast_to(np.asarray(masses, dtype=float), (cells,))
+        if not np.all((masses > 0.0) & np.isfinite(masses)):
+            raise ValueError("add_cell_planes: every mass must be finite and > 0 kg")
+        normal = as_vec3(normal, "normal")
+        if np.linalg.norm(normal) == 0.0:
+            raise ValueError("normal must be a non-zero vector")
+        normal = normal / np.linalg.norm(normal)
+        first = self.S.n_bodies[None]
+        if first + cells > self.S.max_bodies:
+            raise ValueError(f"add_cell_planes: {cells} bodies do not fit: at most {self.S.max_bodies} bodies "
+                             f"({first} in use); pass a larger Simulation(max_bodies=...)")
+        free = np.asarray(free_axes, dtype=float).reshape(3)
+        velocities = np.zeros((cells, 3)) if velocities is None else np.asarray(velocities, float).reshape(cells, 3)
+        S = self.S
+        arrays = read(S, "body_kind", "body_mass", "body_free_axes", "velocity", "velocity_half", "displacement")
+        body = slice(first, first + cells)
+        arrays["body_kind"][body] = RIGID
+        arrays["body_mass"][body] = masses
+        arrays["body_free_axes"][body] = free
+        arrays["velocity"][body] = velocities
+        arrays["velocity_half"][body] = velocities
+        arrays["displacement"][body] = points
+        write(S, arrays)
+        S.n_bodies[None] = first + cells
+        self.setup.bodies.extend(_BodyInfo("rigid", float(m)) for m in masses)
+        w = S.n_walls[None]
+        if w >= S.max_walls:
+            self.grow_walls()
+            S = self.S
+        S.wall_kind[w] = PLANE
+        S.wall_body[w] = first
+        S.wall_per_cell[w] = 1
+        S.wall_material[w] = int(material)
+        S.plane_point[w] = [0.0, 0.0, 0.0]
+        S.plane_normal[w] = normal.tolist()
+        S.n_walls[None] = w + 1
+        self.setup.wall_materials.append(int(material))
+        self.setup.cell_planes.append((w, first, cells))
+        self.state.setup_pending = True
+        return CellPlanes(w, first, cells)
+
+    def cell_bodies(self, handle):
+        """Position [m] (C, 3), velocity [m/s] (C, 3) and force [N] (C, 3) of the bodies of a
+        :class:`~breakdem.engine.handles.CellPlanes` (the force the particles exert on each)."""
+        if not self._in_host_view:
+            self._sum_body_forces()
+        arrays = read(self.S, "displacement", "velocity", "force")
+        body = slice(handle.first_body, handle.first_body + handle.cells)
+        return {"position": arrays["displacement"][body].copy(), "velocity": arrays["velocity"][body].copy(),
+                "force": arrays["force"][body].copy()}
+
+    def set_cell_bodies(self, handle, positions=None, velocities=None, free_axes=None, cells=None):
+        """Between steps, move the bodies of a ``CellPlanes`` handle: ``positions`` (K, 3) [m],
+        ``velocities`` (K, 3) [m/s], ``free_axes`` (K, 3) of 0/1 (all 0 holds a body still: a parked
+        striker), for the cells ``cells`` (K,) (default all, in order)."""
+        cells = np.arange(handle.cells) if cells is None else np.asarray(cells, dtype=np.int64).reshape(-1)
+        if cells.size and (cells.min() < 0 or cells.max() >= handle.cells):
+            raise ValueError(f"set_cell_bodies: cells must lie in [0, {handle.cells})")
+        body = handle.first_body + cells
+        arrays = read(self.S, "displacement", "velocity", "velocity_half", "body_free_axes")
+        if positions is not None:
+            arrays["displacement"][body] = np.asarray(positions, float).reshape(len(cells), 3)
+        if velocities is not None:
+            v = np.asarray(velocities, float).reshape(len(cells), 3)
+            arrays["velocity"][body] = v
+            arrays["velocity_half"][body] = v
+        if free_axes is not None:
+            arrays["body_free_axes"][body] = np.asarray(free_axes, float).reshape(len(cells), 3)
+        write(self.S, arrays)
+        self.mark_particles_changed()
+
     def add_box(self, lower, upper, material, velocity=None, body=None, kinematics=None, mass=None,
                 free_axes=None):
         """Six inward-facing planes bounding [lower, upper] [m], on one body; returns a Box."""
@@ -770,6 +869,14 @@ class Simulation:
 
     def _set_up(self):
         radius, material, position = self._host_particles()
+        if self.setup.cell_planes:
+            n = self.P.n_live[None]
+            arrays = read(self.P, "alive", "cell")
+            cells = arrays["cell"][:n][arrays["alive"][:n] == 1]
+            fewest = min(count for _, _, count in self.setup.cell_planes)
+            if cells.size and cells.max() >= fewest:
+                raise ValueError(f"a particle of isolation cell {int(cells.max())} meets a per-cell wall of "
+                                 f"{fewest} cells (add_cell_planes): give every cell its body")
         used, counts = np.unique(material, return_counts=True)
         used = used.tolist()
         # pairs that can meet: particle materials among themselves (a lone particle needs no
@@ -1077,14 +1184,16 @@ class Simulation:
         """Live particles as numpy arrays (engine slot order; ``id`` is stable). SI units.
 
         Keys: id, position, velocity, angular_velocity, radius, mass, material,
-        force (sum of contact forces, N), torque, normal_work_loading (J),
-        fracture_energy, damage, generation, parent_id, family.
+        force (sum of contact forces, N), torque, normal_work_loading (J: the largest value of
+        normal_work_net, the running sum of its share of the signed contact work, since its last
+        stressing event ended), fracture_energy, damage, generation, parent_id, family, cell.
         """
 
         return particle_arrays(self)
 
     def reset_normal_work_loading(self, ids=None):
-        """Set ``normal_work_loading`` to 0 (of the given ids, or of all particles).
+        """Set ``normal_work_loading`` and its running sum ``normal_work_net`` to 0 (of the given ids,
+        or of all particles).
 
         With breakage attached, the stressing events of those particles are closed too (not
         evaluated): an open event always has W > 0, which the step's check relies on
@@ -1093,14 +1202,15 @@ class Simulation:
         hook = self._breakage_hook()
         if hook is not None:
             hook.close_events(ids)
-        arrays = read(self.P, "normal_work_loading", "id")
-        a = arrays["normal_work_loading"]
-        if ids is None:
-            a[:] = 0.0
-        else:
-            n = self.P.n_live[None]
-            a[:n][np.isin(arrays["id"][:n], np.asarray(ids))] = 0.0
-        write(self.P, {"normal_work_loading": a})
+        arrays = read(self.P, "normal_work_loading", "normal_work_net", "id")
+        for name in ("normal_work_loading", "normal_work_net"):
+            a = arrays[name]
+            if ids is None:
+                a[:] = 0.0
+            else:
+                n = self.P.n_live[None]
+                a[:n][np.isin(arrays["id"][:n], np.asarray(ids))] = 0.0
+        write(self.P, {name: arrays[name] for name in ("normal_work_loading", "normal_work_net")})
 
     def contacts(self):
         """Active contacts (overlap > 0), pairs once: see :func:`breakdem.engine.views.contact_arrays`."""

@@ -52,7 +52,9 @@ DERIVED = ("G.cell_rank",)  # the brick-order bucket table (breakdem/engine/cell
 # what a kernel reports to the host right after it runs, read at once: not state
 SCRATCH = ("C.steps_taken", "C.parity_now")
 # fields added after format 3, with the value that reproduces what states saved before them did
-ADDED_LATER = {"G.brick_width": 2 ** 30}  # (≥ the grid: row-by-row cell order)
+ADDED_LATER = {"G.brick_width": 2 ** 30,   # (≥ the grid: row-by-row cell order)
+               "P.cell": 0, "S.wall_per_cell": 0,   # (one isolation cell, no per-cell walls)
+               "P.normal_work_net": 0.0}   # (restarts the running sum: an open event keeps its W)
 # the run's scalars: every field of RunState with a ``saved_as`` key (breakdem/engine/run_state.py)
 HOST_SCALARS = tuple(f for f in fields(RunState) if "saved_as" in f.metadata)
 FORMAT = 3  # 2: pending_surface_loss moved from the breakage state (per id) to the particles (per slot)
@@ -67,6 +69,7 @@ def _scene_signature(sim) -> dict:
             "bodies": [[b.kind, b.mass] for b in sim.setup.bodies],
             "meshes": len(sim.setup.mesh_surfaces),
             "spheres": len(sim.setup.sphere_surfaces),
+            "cell_planes": [list(entry) for entry in sim.setup.cell_planes],
             "precision": sim.precision}
 
 

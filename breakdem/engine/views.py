@@ -21,9 +21,10 @@ from breakdem.kernels.field_group import read, read_one
 # Simulation.particles() keys and the particle fields they come from
 PARTICLE_KEYS = (("velocity", "v"), ("angular_velocity", "w"), ("radius", "radius"), ("mass", "mass"),
                  ("material", "material"), ("force", "force"), ("torque", "torque"),
-                 ("normal_work_loading", "normal_work_loading"), ("fracture_energy", "fracture_energy"),
+                 ("normal_work_loading", "normal_work_loading"), ("normal_work_net", "normal_work_net"),
+                 ("fracture_energy", "fracture_energy"),
                  ("damage", "damage"), ("generation", "generation"), ("parent_id", "parent_id"),
-                 ("family", "family"))
+                 ("family", "family"), ("cell", "cell"))
 
 
 def _live(sim, *names):

@@ -21,8 +21,8 @@ Modules, one concept each:
 - :mod:`~breakdem.model.sieves` sieve series and size classes
 """
 
-from breakdem.model.batch import (StressingEventResult, distribution_matrix, single_stressing_event,
-                                  stressing_event_product)
+from breakdem.model.batch import (StressingEventResult, distribution_matrix, per_particle_product,
+                                  single_stressing_event, stressing_event_product)
 from breakdem.model.damage import (DAMAGE_MAX_ITERATIONS, DAMAGE_TOLERANCE, damage, damage_after_impact,
                                    damage_fixed_point, fracture_energy_before_impact,
                                    proportion_broken_repeated_impacts, stress_particles,

@@ -29,11 +29,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from breakdem.model._checks import as_array, fraction, non_negative
-from breakdem.model.fracture_energy import energy_share, fracture_energy_cdf, median_fracture_energy
+from breakdem.model.fracture_energy import (
+    energy_share,
+    fracture_energy_cdf,
+    fracture_energy_inverse_cdf,
+    median_fracture_energy,
+)
 from breakdem.model.progeny import progeny_cdf
 from breakdem.model.sieves import SizeClasses
 from breakdem.model.surface_breakage import surface_mass_loss, surface_products_cdf
-from breakdem.model.t10 import median_fracture_energy_of_broken, t10_continuum
+from breakdem.model.t10 import eq21_k, median_fracture_energy_of_broken, t10_continuum, t10_particle
 
 
 def distribution_matrix(cumulative_passing):
@@ -160,3 +165,45 @@ def single_stressing_event(material, size_classes: SizeClasses, weights, specifi
     w_star = stressing_event_product(w, pad(p), pad(xi), body, surface)
     return StressingEventResult(size_classes, ek, absorbed, pad(e50), pad(p), pad(e50b), pad(t10),
                                 pad(xi), body, surface, w, w_star)
+
+
+def per_particle_product(material, diameter, sieves, absorbed_specific_energy, E50, *, nodes=4000,
+                         t10_of=None, broken_only=False):
+    """Eq. 23 for particles of one size that break with their own t10 (Eq. 21): passing each sieve.
+
+    The product a DEM with per-particle breakage reproduces in expectation:
+    a particle of fracture energy E ≤ eEk breaks (probability P, Eqs. 7-8)
+    into B(s/d; t10) with t10 = A [1 − exp(−b' k eEk/E)] (Eq. 21, k from
+    :func:`breakdem.model.eq21_k`: consistent with Eq. 20 unless the material
+    fixes it); the others lose ξ of Eq. 15 as products of Eq. 19 and pass a
+    sieve s when d (1 − ξ)^(1/3) ≤ s.  Averaged over the broken particles'
+    E by the midpoint rule on u = F(E) in (0, P) (``nodes`` points; B is
+    smooth in u, so the rule's error is far below 1e-6).  ``diameter`` d [m],
+    ``sieves`` [m], eEk and E50 [J/kg].  ``t10_of(E)`` replaces Eq. 21;
+    ``broken_only``: the mean product of the broken alone, E[B | E ≤ eEk].
+    Differs from :func:`single_stressing_event` (Eq. 20's t10 at E50b for
+    all broken) because B is not linear in t10.
+    """
+    sigma, emax_ratio, A, b_prime, kappa = material.require("sigma", "Emax_over_E50", "A", "b_prime", "kappa")
+    tn = dict(n=np.array(material.tn_n), alpha=np.array(material.tn_alpha), beta=np.array(material.tn_beta))
+    sieves = np.asarray(sieves, dtype=float)
+    d, absorbed, e50 = float(diameter), float(absorbed_specific_energy), float(E50)
+    p = float(fracture_energy_cdf(absorbed, e50, sigma, emax_ratio))
+    u = (np.arange(nodes) + 0.5) / nodes * p
+    E = fracture_energy_inverse_cdf(u, e50, sigma, emax_ratio)
+    if t10_of is None:
+        k = float(eq21_k(absorbed, e50, sigma, emax_ratio, b_prime=b_prime, k=material.k))
+        t10 = t10_particle(absorbed, E, A, b_prime, k)
+    else:
+        t10 = t10_of(E)
+    non_normalizable = {}
+    if material.D_star is not None and material.eta is not None:
+        non_normalizable = dict(parent_size=d, D_star=material.D_star, eta=material.eta)
+    broken = np.mean(progeny_cdf(sieves[None, :] / d, t10[:, None], **non_normalizable, **tn), axis=0) \
+        if p > 0 else np.zeros_like(sieves)
+    if broken_only:
+        return broken
+    xi = float(surface_mass_loss(d, absorbed, kappa))
+    surface = surface_products_cdf(sieves, *material.require("dA", "lambda_")) if kappa > 0 else 0.0
+    resolved = np.where(d * (1 - xi) ** (1 / 3) <= sieves, 1.0 - xi, 0.0)
+    return p * broken + (1 - p) * (xi * surface + resolved)

@@ -19,6 +19,10 @@ Tables of a run (column names carry units):
   total_mass_kg: the mass balance, constant to round-off
 - ``breakage_events.csv``: the breakage event log (columns in EVENT_COLUMNS)
 - ``feed_outcomes.csv``: one row per feed particle, broken or not (OUTCOME_COLUMNS), rewritten whole
+- a campaign's ``tests.csv``: one row per test (TEST_COLUMNS: the test's size class and nominal
+  energy, then its particle's outcome), and ``campaign_products.csv``: the product of each
+  (size class, energy) series, fraction passing each sieve (PRODUCT_COLUMNS, then the sieves),
+  and ``test_products.csv``: each test's own product (test, then the sieves); all rewritten whole
 """
 
 from __future__ import annotations
@@ -38,6 +42,10 @@ EVENT_COLUMNS = ("time_s", "particle_id", "parent_id", "generation", "diameter_m
 OUTCOME_COLUMNS = ("particle_id", "outcome", "stressing_events", "last_specific_energy_J_kg",
                    "fracture_energy_J_kg", "damage", "sampled_fracture_energy_J_kg", "diameter_m", "time_s",
                    "t10", "progeny_count", "fines_mass_kg", "surface_mass_lost_kg")
+TEST_COLUMNS = ("test", "size_class", "sieve_upper_mm", "sieve_lower_mm", "specific_energy_J_kg", "replicate",
+                "broken_at_impact") + OUTCOME_COLUMNS
+PRODUCT_COLUMNS = ("size_class", "sieve_upper_mm", "sieve_lower_mm", "specific_energy_J_kg", "tests", "broken",
+                   "feed_mass_kg")
 MASS_COLUMNS = ("time_s", "resolved_mass_kg", "body_fines_mass_kg", "surface_fines_mass_kg", "total_mass_kg")
 STRIKER_COLUMNS = ("time_s", "position_z_m", "velocity_z_m_s", "force_z_N")
 
@@ -122,7 +130,7 @@ def read_header(path) -> tuple[str, ...]:
 
 def sieve_columns(sieves_m) -> tuple[str, ...]:
     """Column names of the size-distribution table for sieves given in m."""
-    return ("time_s",) + tuple(f"passing_{s * 1e3:.6g}_mm" for s in sieves_m)
+    return ("time_s",) + tuple(f"passing_{s * 1e3:.10g}_mm" for s in sieves_m)   # (10 digits: the sieves back)
 
 
 def passing_fractions(diameters_m, masses_kg, sieves_m, fines=None) -> list[float]:

@@ -33,12 +33,13 @@ PARTICLE_ARRAYS = {
     "generation": ("generation", 0),
     "parent_id": ("parent_id", -1),
     "family": ("family", 0),
+    "cell": ("cell", 0),     # the test of a campaign (isolation cell)
     "material": ("material", 0),
     "id": ("id", None),
     "mass": ("mass_kg", np.nan),
 }
 VECTOR_ARRAYS = {"velocity", "angular_velocity"}
-INTEGER_ARRAYS = {"generation", "parent_id", "family", "material", "id"}
+INTEGER_ARRAYS = {"generation", "parent_id", "family", "cell", "material", "id"}
 
 
 def particle_mesh(particles: dict) -> meshio.Mesh:

@@ -42,6 +42,9 @@ SNAPSHOT_TABLES = ("energy", "size_distribution", "mass")
 PVD_REWRITE_INTERVAL_S = 1.0
 TABLES = SNAPSHOT_TABLES + ("striker", "breakage_events")
 FEED_OUTCOMES = "feed_outcomes.csv"   # rewritten whole at every checkpoint and at the end
+CAMPAIGN_TESTS = "tests.csv"            # a campaign's, likewise
+CAMPAIGN_PRODUCTS = "campaign_products.csv"
+TEST_PRODUCTS = "test_products.csv"
 
 
 class RunOutput:
@@ -183,6 +186,19 @@ class RunOutput:
         """``feed_outcomes.csv``, whole (dicts with the keys of tables.OUTCOME_COLUMNS): one row per
         feed particle, broken or not, as it stands now."""
         tables.write_whole(self.directory / FEED_OUTCOMES, tables.OUTCOME_COLUMNS, rows)
+
+    def write_campaign(self, tests, products, sieves_m, test_passing) -> None:
+        """A campaign's tables, whole: ``tests.csv`` (dicts with the keys of tables.TEST_COLUMNS),
+        ``campaign_products.csv`` (tables.PRODUCT_COLUMNS and ``passing``, the fraction passing
+        each of ``sieves_m``) and ``test_products.csv`` (test, then each test's own product
+        passing each sieve: ``test_passing`` (tests, sieves))."""
+        tables.write_whole(self.directory / CAMPAIGN_TESTS, tables.TEST_COLUMNS, tests)
+        sieve_names = tables.sieve_columns(sieves_m)[1:]
+        rows = [{c: row[c] for c in tables.PRODUCT_COLUMNS} | dict(zip(sieve_names, row["passing"]))
+                for row in products]
+        tables.write_whole(self.directory / CAMPAIGN_PRODUCTS, tables.PRODUCT_COLUMNS + sieve_names, rows)
+        rows = [{"test": c} | dict(zip(sieve_names, passing)) for c, passing in enumerate(test_passing)]
+        tables.write_whole(self.directory / TEST_PRODUCTS, ("test",) + sieve_names, rows)
 
     def flush(self) -> None:
         """Rewrite every ``.pvd`` that has entries its file does not list yet."""

@@ -12,6 +12,12 @@ every population (:mod:`breakdem.scene.placement`), and the walls:
   plane facing down; added by :meth:`BuiltScene.launch_striker` (after a bed
   has settled) just above the highest particle with its impact speed (Eq. 2).
 
+A ``[campaign]`` (:mod:`breakdem.scene.campaign`) builds one test per
+isolation cell: the particles with their cells, the anvil or target plane
+z = 0, and for drop weights one striker per cell.  The strikers of every
+scene are :class:`Strikers`: per-cell planes (``Simulation.add_cell_planes``),
+one cell for an ordinary scene.
+
 It also knows how to draw the walls (:meth:`BuiltScene.surfaces`) for the
 VTK output.  Nothing here steps the simulation; :mod:`breakdem.run.runner` does.
 """
@@ -19,6 +25,7 @@ VTK output.  Nothing here steps the simulation; :mod:`breakdem.run.runner` does.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -27,6 +34,7 @@ from breakdem.breakage.coupling import from_scene
 from breakdem.engine.simulation import Simulation
 from breakdem.materials import MaterialError
 from breakdem.output import vtk
+from breakdem.scene import campaign as campaign_tests
 from breakdem.scene import devices, model, plausibility
 from breakdem.scene.placement import PlacedParticles
 
@@ -41,6 +49,71 @@ WALL_DENSITY_PLACEHOLDER = 1000.0
 
 
 @dataclass
+class Strikers:
+    """The drop weights of a run, one per isolation cell (one cell in an ordinary scene).
+
+    Each cell's net drop height h (Eq. 2) and start gap are fixed at the
+    first launch and kept for every later impact (the same weight from the
+    same height on the survivors).
+    """
+
+    centre: np.ndarray            # (C, 2) x, y of each striker's face [m] (where it is drawn)
+    mass: np.ndarray              # (C,) kg
+    drop_height: np.ndarray       # (C,) net drop height h [m]
+    gap: np.ndarray               # (C,) start gap above the cell's highest particle top [m]
+    specific_energy: np.ndarray   # (C,) Ek of Eq. 2 [J/kg]
+    size: float                   # side of the square face drawn in the output [m]
+    material: int
+    handle: object = None         # the engine's CellPlanes, once launched
+
+    @property
+    def cells(self) -> int:
+        return len(self.mass)
+
+    def impact_speed(self, g: float) -> np.ndarray:
+        """sqrt(2 g h) [m/s] per cell."""
+        return np.sqrt(2.0 * g * self.drop_height)
+
+    def _tops(self, sim) -> np.ndarray:
+        """The highest particle top of each cell [m] (−inf where a cell has no particle left)."""
+        p = sim.particles()
+        tops = np.full(self.cells, -np.inf)
+        np.maximum.at(tops, p["cell"], p["position"][:, 2] + p["radius"])
+        return tops
+
+    def launch(self, sim, g: float) -> None:
+        """Every striker just above its cell's particles, with the start speed that makes it reach
+        them at sqrt(2 g h) after falling the gap (the first call adds the bodies)."""
+        tops = self._tops(sim)
+        gap = np.minimum(self.gap, self.drop_height)     # never start above the drop height
+        face = np.where(np.isfinite(tops), tops, 0.0) + gap
+        start = np.sqrt(np.maximum(2.0 * g * (self.drop_height - gap), 0.0))
+        points = np.c_[self.centre, face]
+        velocity = np.c_[np.zeros((self.cells, 2)), -start]
+        if self.handle is None:
+            self.handle = sim.add_cell_planes(points, (0.0, 0.0, -1.0), self.material, self.mass,
+                                              free_axes=(0, 0, 1), velocities=velocity)
+        else:
+            sim.set_cell_bodies(self.handle, positions=points, velocities=velocity,
+                                free_axes=np.tile([0.0, 0.0, 1.0], (self.cells, 1)))
+
+    def park(self, sim, cells, height_above: float) -> None:
+        """Hold the strikers of ``cells`` still, ``height_above`` [m] over their cells' particles."""
+        cells = np.asarray(cells, dtype=np.int64)
+        tops = self._tops(sim)[cells]
+        face = np.where(np.isfinite(tops), tops, 0.0) + height_above
+        sim.set_cell_bodies(self.handle, positions=np.c_[self.centre[cells], face],
+                            velocities=np.zeros((len(cells), 3)), free_axes=np.zeros((len(cells), 3)),
+                            cells=cells)
+
+    def state(self, sim) -> dict:
+        """Per cell: face height z [m], velocity v_z [m/s], force F_z [N] the particles exert."""
+        bodies = sim.cell_bodies(self.handle)
+        return {"z": bodies["position"][:, 2], "velocity": bodies["velocity"][:, 2],
+                "force": bodies["force"][:, 2], "kinetic": 0.5 * self.mass * np.sum(bodies["velocity"] ** 2, axis=1)}
+
+
+@dataclass
 class BuiltScene:
     """A Simulation built from a scene, with what the runner and the output need to know."""
 
@@ -50,40 +123,57 @@ class BuiltScene:
     placed: PlacedParticles
     domain: tuple[np.ndarray, np.ndarray]
     walls: list = field(default_factory=list)      # (geometry index, scene entry, engine handle)
-    striker_handle: object = None
-    striker_start: devices.StrikerStart | None = None
+    strikers: Strikers | None = None
+    grid: campaign_tests.TestGrid | None = None    # the tests of a [campaign], in cell order
+    feed_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))   # ids of placed
     breakage: object = None       # breakdem.breakage.coupling.DemBreakage when [breakage] is enabled
 
     @property
-    def striker(self) -> model.Striker | None:
-        return self.scene.striker()
+    def striker_handle(self):
+        """The engine handle of the strikers once launched, else None."""
+        return None if self.strikers is None else self.strikers.handle
 
-    def launch_striker(self) -> devices.StrikerStart:
-        """Put the striker just above the highest particle with its impact speed (add it the first time).
+    @property
+    def feed_mass(self) -> np.ndarray:
+        """Mass [kg] of each placed particle (in a campaign: of each test's particle)."""
+        return self.placed.mass({n: m.density for n, m in self.scene.materials.items() if m.density})
 
-        The first call adds the striker body; later calls (repeated impacts)
-        move it back to the start with the start velocity.
-        """
-        striker = self.striker
+    @property
+    def impacts(self) -> int:
+        """Impacts per test: the striker's or the campaign's (1 without a striker)."""
+        if self.scene.campaign is not None:
+            return self.scene.campaign.impacts
+        striker = self.scene.striker()
+        return 1 if striker is None else striker.impacts
+
+    def launch_striker(self) -> None:
+        """Put every striker just above its cell's particles with its impact speed (add them the
+        first time; later calls, repeated impacts, move them back to the start)."""
+        g = -float(self.scene.simulation.gravity[2])
+        if self.strikers is None:
+            self.strikers = self._strikers(g)
+        self.strikers.launch(self.sim, g)
+
+    def _strikers(self, g: float) -> Strikers:
+        scene = self.scene
+        if scene.campaign is not None:
+            c, grid = scene.campaign, self.grid
+            heights = devices.drop_height_for_energy(grid.specific_energy, c.striker_mass, self.feed_mass, g)
+            return Strikers(centre=grid.centre, mass=np.full(len(grid), c.striker_mass), drop_height=heights,
+                            gap=campaign_tests.gap(c, grid.diameter / 2.0), specific_energy=grid.specific_energy,
+                            size=float(np.max(grid.diameter)), material=self.material_ids[c.device_material])
+        striker = scene.striker()
         p = self.sim.particles()
-        start = devices.striker_start(striker, p["position"], p["radius"], p["mass"],
-                                      self.scene.simulation.gravity)
-        material = self.material_ids[striker.material]
-        if self.striker_handle is None:
-            self.striker_handle = self.sim.add_plane(
-                (0.0, 0.0, start.face_height), (0.0, 0.0, -1.0), material, kinematics="rigid",
-                mass=striker.mass, free_axes=(0, 0, 1), velocity=(0.0, 0.0, start.velocity))
-        else:
-            set_body_state(self.sim, self.striker_handle, (0.0, 0.0, start.face_height),
-                           (0.0, 0.0, start.velocity))
-        self.striker_start = start
-        return start
-
-    def park_striker(self, height_above: float) -> None:
-        """Hold the striker at rest ``height_above`` [m] above the particles (between repeated impacts)."""
-        p = self.sim.particles()
+        start = devices.striker_start(striker, p["position"], p["radius"], p["mass"], scene.simulation.gravity)
         top = float(np.max(p["position"][:, 2] + p["radius"]))
-        set_body_state(self.sim, self.striker_handle, (0.0, 0.0, top + height_above), (0.0, 0.0, 0.0))
+        return Strikers(centre=np.zeros((1, 2)), mass=np.array([striker.mass]),
+                        drop_height=np.array([start.drop_height]), gap=np.array([start.face_height - top]),
+                        specific_energy=np.array([start.specific_energy]), size=striker.size,
+                        material=self.material_ids[striker.material])
+
+    def park_striker(self, cells, height_above: float) -> None:
+        """Hold the strikers of ``cells`` at rest ``height_above`` [m] above their cells' particles."""
+        self.strikers.park(self.sim, cells, height_above)
 
     def surfaces(self) -> dict[str, list]:
         """The walls for a VTK snapshot: {"walls": [...], "striker": [...]} (Surface objects)."""
@@ -105,18 +195,16 @@ class BuiltScene:
                 # the engine's mesh handle carries the TriangleMesh (metres) and its body
                 moved = self.sim.body(handle.body)["displacement"]
                 walls.append(vtk.mesh_surface(handle.mesh.vertices + moved, handle.mesh.triangles, index))
+        if self.grid is not None:       # a campaign: each cell's anvil or target plate
+            size = float(np.max(self.grid.diameter)) * 2.0
+            walls.extend(vtk.square((x, y, 0.0), (0.0, 0.0, 1.0), size, 0) for x, y in self.grid.centre)
         striker = []
         if self.striker_handle is not None:
-            index = next(i for i, g in enumerate(self.scene.geometry) if isinstance(g, model.Striker))
-            z = float(self.sim.body(self.striker_handle)["position"][2])
-            striker.append(vtk.square((0.0, 0.0, z), (0.0, 0.0, -1.0), self.striker.size, index))
+            index = next((i for i, g in enumerate(self.scene.geometry) if isinstance(g, model.Striker)), 0)
+            z = self.strikers.state(self.sim)["z"]
+            striker.extend(vtk.square((x, y, zc), (0.0, 0.0, -1.0), self.strikers.size, index)
+                           for (x, y), zc in zip(self.strikers.centre, z))
         return {"walls": walls, "striker": striker}
-
-
-def set_body_state(sim, handle, position, velocity) -> None:
-    """Move a body to ``position`` [m] (its reference point) with ``velocity`` [m/s], between steps
-    (:meth:`breakdem.engine.simulation.Simulation.set_body_state`; the next step runs a set-up)."""
-    sim.set_body_state(handle, position=position, velocity=velocity)
 
 
 def scene_domain(scene: model.Scene, placed: PlacedParticles) -> tuple[np.ndarray, np.ndarray]:
@@ -154,10 +242,13 @@ def build_simulation(scene: model.Scene, arch: str | None = None) -> BuiltScene:
     engine_domain = None
     if scene.domain is not None:
         engine_domain = (scene.domain.lower, scene.domain.upper)
+    # room for the bodies: the walls' and one striker per cell (a campaign) or one
+    cells = len(placed.grid) if placed.grid is not None else 1
     sim = Simulation(arch=arch or settings.backend, precision=settings.precision,
                      gravity=settings.gravity, capacity=capacity, dt=settings.dt,
                      dt_safety=settings.dt_safety, seed=settings.seed, domain=engine_domain,
-                     normal_force_clip=scene.contact_model.damping == "tsuji_clipped")
+                     normal_force_clip=scene.contact_model.damping == "tsuji_clipped",
+                     max_bodies=max(16, 1 << math.ceil(math.log2(cells + 8))))
     material_ids = {}
     for name, spec in scene.materials.items():
         density = spec.density if spec.density is not None else WALL_DENSITY_PLACEHOLDER
@@ -172,13 +263,16 @@ def build_simulation(scene: model.Scene, arch: str | None = None) -> BuiltScene:
     target = scene.target()
     if target is not None:
         velocity[:] = devices.target_velocity(target)
+    feed_ids = np.zeros(0, dtype=np.int64)
     if len(placed):
-        sim.add_particles(position=placed.position, radius=placed.radius,
-                          material=np.array([material_ids[m] for m in placed.material]),
-                          velocity=velocity, angular_velocity=placed.angular_velocity)
+        feed_ids = sim.add_particles(position=placed.position, radius=placed.radius,
+                                     material=np.array([material_ids[m] for m in placed.material]),
+                                     velocity=velocity, angular_velocity=placed.angular_velocity, cell=placed.cell)
 
     built = BuiltScene(scene=scene, sim=sim, material_ids=material_ids, placed=placed,
-                       domain=scene_domain(scene, placed))
+                       domain=scene_domain(scene, placed), grid=placed.grid, feed_ids=feed_ids)
+    if scene.campaign is not None:     # every cell's anvil or target: the plane z = 0, facing +z
+        sim.add_plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), material_ids[scene.campaign.device_material])
     for index, entry in enumerate(scene.geometry):
         material = material_ids.get(entry.material)
         if isinstance(entry, model.Plane):

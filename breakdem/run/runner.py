@@ -60,7 +60,7 @@ from breakdem.output.run_folder import (
     write_status,
 )
 from breakdem.output.run_info import REFERENCES, scene_from_jsonable
-from breakdem.run import checkpoint
+from breakdem.run import campaign_results, checkpoint
 from breakdem.run.build import RunSetupError, build_simulation  # noqa: F401 (RunSetupError re-exported)
 from breakdem.scene import load_scene, scene_from_dict
 
@@ -97,13 +97,20 @@ class LoopState:
     next_snapshot: float = 0.0
     next_table: float = 0.0
     next_checkpoint: float = 0.0
-    impacts_done: int = 0
-    in_impact: bool = False
-    striker_parked: bool = False
+    impacts_done: int = 0             # impacts every striker has completed (the fewest over the cells)
+    cell_impacts: list = field(default_factory=list)    # per cell: impacts completed
+    cell_in_impact: list = field(default_factory=list)  # per cell: its striker is being pushed up
+    cell_parked: list = field(default_factory=list)     # per cell: its striker is held still
+    launch_times: list = field(default_factory=list)    # simulated times [s] the strikers were launched
     rest_since: float | None = None   # time from which everything has been slower than rest_speed
     events: int = 0
     striker_log: list = field(default_factory=list)
     last_snapshot_time: float | None = None   # of the last scheduled snapshot (the resume cut)
+
+    @property
+    def striker_parked(self) -> bool:
+        """Every striker held still (between repeated impacts, or after the last)."""
+        return bool(self.cell_parked) and all(self.cell_parked)
 
 
 class _Interrupt:
@@ -261,9 +268,7 @@ class Runner:
         if breakage is not None:   # outside "total": the energy the fractures consumed so far
             energy = dict(energy, released_at_replacement=breakage.elastic_energy_released())
         if self.built.striker_handle is not None:
-            body = sim.body(self.built.striker_handle)
-            v = body["velocity"]
-            energy = dict(energy, striker_kinetic=0.5 * body["mass"] * float(v @ v))
+            energy = dict(energy, striker_kinetic=math.fsum(self.built.strikers.state(sim)["kinetic"]))
         self.output.record_energy(sim.time, energy)
 
     def table_row(self):
@@ -272,10 +277,11 @@ class Runner:
         if sim.time == getattr(self, "_last_table_time", None):
             return
         self._last_table_time = sim.time
-        if self.built.striker_handle is not None:
-            body = sim.body(self.built.striker_handle)
-            v = body["velocity"]
-            self.output.record_striker(sim.time, body["position"][2], v[2], body["force"][2])
+        strikers = self.built.strikers
+        if strikers is not None and strikers.handle is not None and strikers.cells == 1:
+            # (a campaign's strikers are summed up per test in tests.csv instead)
+            state = strikers.state(sim)
+            self.output.record_striker(sim.time, state["z"][0], state["velocity"][0], state["force"][0])
 
     def checkpoint(self):
         """Engine, breakage and loop state in one file (atomic), and a readable copy of the loop's."""
@@ -289,9 +295,19 @@ class Runner:
         write_text_atomic(directory / RUN_STATE, json.dumps(record, indent=1))
 
     def _write_feed_outcomes(self):
-        """With breakage: every feed particle's outcome so far (``feed_outcomes.csv``, rewritten whole)."""
-        if self.built.breakage is not None:
-            self.output.write_feed_outcomes(self.built.breakage.feed_outcomes())
+        """With breakage: every feed particle's outcome so far (``feed_outcomes.csv``, rewritten whole);
+        in a campaign also its tests and products (:mod:`breakdem.run.campaign_results`)."""
+        if self.built.breakage is None:
+            return
+        self.output.write_feed_outcomes(self.built.breakage.feed_outcomes())
+        if self.built.grid is not None:
+            tests = campaign_results.test_rows(self.built, self.state.launch_times)
+            sieves, products, per_test = campaign_results.product_rows(self.built, tests)
+            self.output.write_campaign(tests, products, sieves, per_test)
+
+    def _has_strikers(self) -> bool:
+        campaign = self.scene.campaign
+        return self.scene.striker() is not None or (campaign is not None and campaign.test == "drop_weight")
 
     # -- conditions ----------------------------------------------------------
     def _particles_at_rest(self) -> bool:
@@ -313,33 +329,66 @@ class Runner:
         window = max(4.0 * 2.0 * stop.rest_speed / g if g > 0 else 0.0, 5.0 * check_interval)
         return self.sim.time - st.rest_since >= window
 
+    def _launch_strikers(self):
+        """Start (or restart) every striker and note the time (the impacts of tests.csv)."""
+        self.built.launch_striker()
+        cells = self.built.strikers.cells
+        st = self.state
+        if not st.cell_impacts:
+            st.cell_impacts = [0] * cells
+        st.cell_in_impact, st.cell_parked = [False] * cells, [False] * cells
+        st.launch_times.append(self.sim.time)
+        st.rest_since = None
+
     def _watch_striker(self) -> str | None:
-        """Follow impacts and rebounds; return a stop reason or None."""
+        """Follow each striker's impact and rebound; return a stop reason or None.
+
+        An impact of a cell begins when its particles push its striker up
+        (F_z > 0) and ends with its rebound (v_z > 0).  A rebounded striker is
+        parked (held still above its cell); once every striker is parked and
+        every particle at rest, all are launched again until each test has
+        had its impacts.  One cell in an ordinary scene, one per test in a
+        campaign.
+        """
         st, stop = self.state, self.scene.stop
-        striker = self.scene.striker()
-        if self.built.striker_handle is None or striker is None:
+        if self.built.striker_handle is None:
             if stop.until_rest and self.sim.step_count > 0 and self._particles_at_rest():
                 return "everything at rest"
             return None
-        body = self.sim.body(self.built.striker_handle)
+        impacts = self.built.impacts
         if st.striker_parked:
-            if st.impacts_done < striker.impacts and self._particles_at_rest():
-                self.built.launch_striker()
-                st.striker_parked = False
-                st.rest_since = None
-            elif st.impacts_done >= striker.impacts and stop.until_rest and self._particles_at_rest():
+            if st.impacts_done < impacts and self._particles_at_rest():
+                self._launch_strikers()
+            elif st.impacts_done >= impacts and stop.until_rest and self._particles_at_rest():
                 return f"striker rebounded {st.impacts_done} time(s) and everything is at rest"
             return None
-        if body["force"][2] > 0.0:
-            st.in_impact = True
-        elif st.in_impact and body["velocity"][2] > 0.0:
-            st.in_impact = False
-            st.impacts_done += 1
-            if st.impacts_done >= striker.impacts and stop.until_striker_rebound:
-                return f"striker rebounded ({st.impacts_done} impact(s))"
-            diameter = float(np.min(2 * self.sim.particles()["radius"]))
-            self.built.park_striker(PARK_DIAMETERS * diameter)
-            st.striker_parked = True
+        state = self.built.strikers.state(self.sim)
+        cells = self.built.strikers.cells
+        occupied = np.zeros(cells, dtype=bool)
+        occupied[self.sim.particles()["cell"]] = True
+        rebounded = []
+        for c in range(cells):
+            if st.cell_parked[c]:
+                continue
+            if state["force"][c] > 0.0:
+                st.cell_in_impact[c] = True
+            # the impact ends with the rebound, or when nothing is left under the striker: its cell
+            # has no particle (all fines) or its face reached the anvil (z = 0)
+            elif (st.cell_in_impact[c] and state["velocity"][c] > 0.0) or not occupied[c] or state["z"][c] <= 0.0:
+                st.cell_in_impact[c] = False
+                st.cell_impacts[c] += 1
+                rebounded.append(c)
+        if not rebounded:
+            return None
+        st.impacts_done = min(st.cell_impacts)
+        if st.impacts_done >= impacts and stop.until_striker_rebound and len(st.cell_impacts) == 1:
+            return f"striker rebounded ({st.impacts_done} impact(s))"
+        for c in rebounded:
+            st.cell_parked[c] = True
+        if st.impacts_done >= impacts and stop.until_striker_rebound and all(st.cell_parked):
+            return f"every striker rebounded ({st.impacts_done} impact(s) per test)"
+        diameter = float(np.min(2 * self.sim.particles()["radius"]))
+        self.built.park_striker(rebounded, PARK_DIAMETERS * diameter)
         return None
 
     # -- loop ----------------------------------------------------------------
@@ -396,8 +445,8 @@ class Runner:
         snap_dt, table_dt, ckpt_dt = self._intervals()
         settle = self._settle_time()
         if st.phase == "start":
-            if settle <= 0.0 and self.scene.striker() is not None:
-                self.built.launch_striker()
+            if settle <= 0.0 and self._has_strikers():
+                self._launch_strikers()
             st.phase = "settle" if settle > 0.0 else "main"
             self.snapshot()
             st.last_snapshot_time = sim.time
@@ -425,8 +474,8 @@ class Runner:
             half = 0.5 * sim.dt
             if st.phase == "settle" and sim.time >= settle - half:
                 st.phase = "main"
-                if self.scene.striker() is not None:
-                    self.built.launch_striker()
+                if self._has_strikers():
+                    self._launch_strikers()
             if sim.time >= st.next_table - half:
                 self.table_row()
                 st.next_table += table_dt
@@ -587,7 +636,7 @@ def resume_run(directory, progress=True, interrupt_at_time=None) -> RunResult:
         built = build_simulation(scene, arch=record.get("arch_argument"))
         interrupt.stop_if_requested()
         if saved["striker_launched"]:
-            built.launch_striker()
+            built.launch_striker()      # (the bodies, to be overwritten with the saved state)
         try:
             checkpoint.load_into(built.sim, directory / CHECKPOINT, breakage=built.breakage, arrays=arrays)
         except ValueError as exc:

@@ -174,6 +174,21 @@ class Target:
 
 
 @dataclass(frozen=True)
+class Campaign:
+    test: str                                    # "drop_weight" | "impact"
+    material: str
+    device_material: str
+    size_classes: tuple[tuple[float, float], ...]   # (upper, lower) sieves [m]
+    sizing: str
+    specific_energies: tuple[float, ...]         # J/kg
+    replicates: int
+    impacts: int
+    striker_mass: float | None                   # kg
+    gap: float | None                            # m
+    cell_pitch: float                            # diameters of the largest class
+
+
+@dataclass(frozen=True)
 class Breakage:
     enabled: bool
     model: str
@@ -222,6 +237,7 @@ class Scene:
     contacts: tuple[ContactPair, ...]
     particles: tuple
     geometry: tuple
+    campaign: Campaign | None
     breakage: Breakage
     stop: Stop
     output: Output
@@ -246,6 +262,13 @@ class Scene:
                      ((chosen.restitution, d.restitution), (chosen.friction, d.friction),
                       (chosen.rolling_friction, d.rolling_friction)))
 
+    def particle_materials(self) -> list[str]:
+        """The names of the particles' materials (populations and campaign), sorted."""
+        names = {population.material for population in self.particles}
+        if self.campaign is not None:
+            names.add(self.campaign.material)
+        return sorted(names)
+
     def striker(self) -> Striker | None:
         return next((g for g in self.geometry if isinstance(g, Striker)), None)
 
@@ -255,7 +278,8 @@ class Scene:
 
 TABLE_CLASSES = {
     "scene": SceneInfo, "simulation": SimulationSettings, "domain": Domain,
-    "contact_model": ContactModel, "contacts": ContactPair, "breakage": Breakage, "stop": Stop,
+    "contact_model": ContactModel, "contacts": ContactPair, "campaign": Campaign, "breakage": Breakage,
+    "stop": Stop,
     "output": Output, "small": Small,
 }
 PARTICLE_CLASSES = {"single": SingleParticle, "size_class": SizeClassParticles, "bed": Bed}
@@ -279,6 +303,8 @@ def _to_si(key: schema.Key, value, scene_dir: pathlib.Path):
         return tuple(v / norm for v in scaled)
     if key.type == schema.MATERIAL_PAIR:
         return tuple(value)
+    if key.type == schema.SIZE_CLASSES:
+        return tuple((float(upper) * key.to_si, float(lower) * key.to_si) for upper, lower in value)
     if key.type == schema.MESH_FILE:
         return str((scene_dir / value).resolve())
     if key.type == schema.FLOAT:
@@ -301,7 +327,7 @@ def from_checked(checked: dict, resolved_materials: dict, source_file: str,
         spec = schema.TABLES_BY_NAME[name]
         if spec.array:
             parts[name] = tuple(_build(cls, spec, None, e, scene_dir) for e in checked[name])
-        elif name == "domain" and name not in raw:
+        elif name in ("domain", "campaign") and name not in raw:
             parts[name] = None
         else:
             parts[name] = _build(cls, spec, None, checked[name], scene_dir)

@@ -9,6 +9,8 @@ the same scene and seed give the same particles.
 - ``size_class``: ``count`` diameters (the class's geometric mean, or
   uniform between the sieves), placed by random sequential addition without
   overlap inside the region.
+- a ``[campaign]``: one particle per test, each in its own isolation cell
+  (:func:`breakdem.scene.campaign.particle_start`).
 - ``bed``: diameters drawn so that the expected mass in each class is its
   mass fraction (a particle of class i is drawn with probability
   proportional to w_i / d_i³, d_i the class's geometric mean; its diameter
@@ -24,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from breakdem.scene import campaign
 from breakdem.scene.model import Bed, Scene, SingleParticle, SizeClassParticles
 
 # Random sequential addition gives up after this many tries per particle: a
@@ -47,7 +50,9 @@ class PlacedParticles:
     velocity: np.ndarray          # (N, 3) m/s
     angular_velocity: np.ndarray  # (N, 3) rad/s
     material: list                # (N,) material names
-    population: np.ndarray        # (N,) index of the [[particles]] entry
+    population: np.ndarray        # (N,) index of the [[particles]] entry (0 in a campaign)
+    cell: np.ndarray | None = None    # (N,) isolation cell (a campaign's test), None: all in cell 0
+    grid: object = None               # a campaign's breakdem.scene.campaign.TestGrid
 
     def __len__(self) -> int:
         return len(self.radius)
@@ -121,6 +126,8 @@ def _bed_diameters(bed: Bed, density: float, rng) -> np.ndarray:
 def place_particles(scene: Scene, rng: np.random.Generator | None = None) -> PlacedParticles:
     """The initial particles of every population of ``scene``, non-overlapping, in SI."""
     rng = rng if rng is not None else np.random.default_rng(scene.simulation.seed)
+    if scene.campaign is not None:
+        return _campaign_particles(scene, rng)
     positions, radii, velocities, spins, materials, populations = [], [], [], [], [], []
     all_pos = np.zeros((0, 3))
     all_rad = np.zeros(0)
@@ -165,3 +172,13 @@ def place_particles(scene: Scene, rng: np.random.Generator | None = None) -> Pla
         velocity=np.concatenate(velocities).astype(float),
         angular_velocity=np.concatenate(spins).astype(float),
         material=materials, population=np.concatenate(populations))
+
+
+def _campaign_particles(scene: Scene, rng: np.random.Generator) -> PlacedParticles:
+    """One particle per test of the campaign, in its own cell (:mod:`breakdem.scene.campaign`)."""
+    grid = campaign.test_grid(scene.campaign, rng)
+    position, velocity = campaign.particle_start(scene.campaign, grid)
+    count = len(grid)
+    return PlacedParticles(position=position, radius=grid.diameter / 2.0, velocity=velocity,
+                           angular_velocity=np.zeros((count, 3)), material=[scene.campaign.material] * count,
+                           population=np.zeros(count, dtype=int), cell=np.arange(count), grid=grid)

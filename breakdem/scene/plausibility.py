@@ -284,7 +284,28 @@ def value_problems(scene: model.Scene) -> list[SceneProblem]:
                           "soft gels have about 1 kPa, diamond 1.2 TPa")
     _particle_value_problems(scene, report)
     _geometry_value_problems(scene, report)
+    if scene.campaign is not None:
+        _campaign_value_problems(scene.campaign, report)
     return report.findings.problems
+
+
+def _campaign_value_problems(c: model.Campaign, report: _Report) -> None:
+    low, high = PARTICLE_RADIUS_M
+    for k, (upper, lower) in enumerate(c.size_classes):
+        for size in (upper, lower):
+            report.within(f"campaign.size_classes_mm[{k}]", size, 2 * low, 2 * high, "a particle size", "mm",
+                          _RADIUS_WHY, per_si=1e3)
+    for energy in c.specific_energies:
+        report.at_most("campaign.specific_energies_J_kg", energy, MAX_SPECIFIC_ENERGY_J_KG,
+                       "a specific impact energy", "J/kg", f"that of an impact at {MAX_SPEED_M_S:g} m/s")
+    tests = len(c.size_classes) * len(c.specific_energies) * c.replicates
+    report.at_most("campaign.replicates", tests, MAX_PARTICLES, "a number of tests", "tests",
+                   "laboratory campaigns have hundreds; see scenes/README.md")
+    if c.striker_mass is not None:
+        report.within("campaign.striker_mass_kg", c.striker_mass, *STRIKER_MASS_KG, "a striker mass", "kg",
+                      "drop-weight testers use 0.1-50 kg, drop towers a few hundred kg")
+    if c.gap is not None:
+        report.length("campaign.gap_m", c.gap)
 
 
 # -- where the particles are ---------------------------------------------------------------
@@ -488,6 +509,8 @@ def _impacts(scene, placed, masses) -> list[_Impact]:
     bounds (two particles meeting, a particle and a moving wall, a fall across the particles)."""
     impacts = []
     gravity = scene.simulation.gravity
+    if scene.campaign is not None:
+        return _campaign_impacts(scene, placed, masses)
     target = scene.target()
     for index, entry in enumerate(scene.geometry):
         if isinstance(entry, model.Target):
@@ -515,6 +538,22 @@ def _impacts(scene, placed, masses) -> list[_Impact]:
     impacts.append(_Impact(math.sqrt(2.0 * math.hypot(*gravity) * height), "simulation.gravity_m_s2",
                            "a fall across the height of the particles"))
     return [impact for impact in impacts if impact.speed > 0.0]
+
+
+def _campaign_impacts(scene, placed, masses) -> list[_Impact]:
+    """The fastest impact of a campaign, on its striker (Eq. 2: v² = 2 Ek m_p / m) or target (Eq. 1)."""
+    c = scene.campaign
+    energies = placed.grid.specific_energy
+    if c.test == "drop_weight":
+        speed = float(np.max(np.sqrt(2.0 * energies * masses / c.striker_mass)))
+        wall = model.Striker("striker", c.device_material, c.striker_mass, None, None, "mean_particle", c.gap,
+                             c.impacts, 0.0)
+        source = "the fastest striker's impact, sqrt(2 g h)"
+    else:
+        speed = float(np.sqrt(2.0 * np.max(energies)))
+        wall = model.Target("target", c.device_material, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), speed, None, 0.0)
+        source = "the fastest impact on the target"
+    return [_Impact(speed, "campaign.specific_energies_J_kg", source, wall)]
 
 
 @dataclass(frozen=True)

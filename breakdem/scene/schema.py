@@ -38,6 +38,7 @@ MATERIAL_PAIR = "material_pair"  # two material names
 PATH = "path"              # a file path, relative to the scene file's folder
 MESH_FILE = "mesh_file"    # a path to a surface mesh meshio can read (STL, OBJ, VTU, ...)
 NUMBER_TABLE = "number_table"  # an inline table of name = number
+SIZE_CLASSES = "size_classes"  # a list of [upper, lower] sieve pairs, upper > lower
 
 INF = float("inf")
 
@@ -81,6 +82,7 @@ class Key:
             FLOAT_LIST: "a list of numbers", STR_LIST: "a list of strings", MATERIAL: "the name of a material in [[materials]]",
             MATERIAL_PAIR: "a list of 2 material names", PATH: "a file path",
             MESH_FILE: "a mesh file path", NUMBER_TABLE: "a table of name = number",
+            SIZE_CLASSES: "a list of [upper, lower] sieve pairs",
         }[self.type]
         if self.choices:
             words = "one of " + ", ".join(repr(c) for c in self.choices)
@@ -369,6 +371,45 @@ GEOMETRY = TableSpec(
     },
 )
 
+CAMPAIGN = TableSpec(
+    "campaign", "A campaign of single-particle tests side by side in one run: one test per cell of "
+    "a grid of size classes × specific energies × replicates, each cell its own device (a "
+    "drop weight: anvil and striker; an impact: the particle projected onto a target), so no test "
+    "touches another (particles of different cells never meet; each striker acts on its own "
+    "cell). The campaign places the particles and the devices: a campaign scene has no "
+    "[[particles]] nor [[geometry]]. Each test's row is in `tests.csv`, the product of each "
+    "(size class, energy) in `campaign_products.csv`; `breakdem report` holds them to the model.",
+    (
+        Key("test", STR, "the test of every cell: 'drop_weight' (the particle rests on the anvil, "
+            "the striker starts just above it with the speed of the drop height of Tavares 2022, "
+            "Eq. 2, for the cell's specific energy and its particle's mass) or 'impact' (the "
+            "particle starts just above a target plate moving at v = sqrt(2 Ek), Eq. 1)",
+            required=True, choices=("drop_weight", "impact")),
+        _material("material of the tested particles"),
+        Key("device_material", MATERIAL, "material of the anvil, striker and target", required=True),
+        Key("size_classes_mm", SIZE_CLASSES, "the size classes, each as its [upper, lower] sieves, "
+            "e.g. [[31.5, 26.5], [22.4, 19.0]]", unit="mm", to_si=1e-3, required=True, minimum=0.0,
+            exclusive_minimum=True),
+        Key("sizing", STR, "diameters within a class: 'geometric_mean' (every particle the "
+            "representative size sqrt(upper·lower), Eq. 10's d) or 'uniform' (drawn uniformly "
+            "between the sieves)", default="geometric_mean", choices=("geometric_mean", "uniform")),
+        Key("specific_energies_J_kg", FLOAT_LIST, "the nominal specific impact energies Ek of the "
+            "series (each size class is tested at each)", unit="J/kg", required=True, minimum=0.0,
+            exclusive_minimum=True),
+        Key("replicates", INT, "tests per (size class, energy)", required=True, minimum=1),
+        Key("impacts", INT, "impacts per test (drop weight): after each rebound, once everything is "
+            "at rest, every striker starts again just above its cell's particles (repeated impacts "
+            "on the survivors and the fragments)", default=1, minimum=1),
+        Key("striker_mass_kg", FLOAT, "mass of each drop weight (test = 'drop_weight')", unit="kg",
+            minimum=0.0, exclusive_minimum=True),
+        Key("gap_m", FLOAT, "start gap between the particle and the striker face or target; when "
+            "not set, 1 % of the particle radius", unit="m", minimum=0.0),
+        Key("cell_pitch", FLOAT, "distance between neighbouring cells, in diameters of the largest "
+            "class (cells are isolated whatever the pitch; it sets how the run looks in ParaView)",
+            default=2.5, minimum=1.0),
+    ),
+)
+
 BREAKAGE = TableSpec(
     "breakage", "Particle breakage (Tavares UFRJ model) inside the DEM: stressing events, damage "
     "(Eqs. 11-12), surface breakage (Eq. 15) and replacement of broken particles by progeny "
@@ -452,5 +493,5 @@ SMALL = TableSpec(
 )
 
 TABLES: tuple[TableSpec, ...] = (SCENE, SIMULATION, DOMAIN, MATERIALS, CONTACT_MODEL, CONTACTS,
-                                 PARTICLES, GEOMETRY, BREAKAGE, STOP, OUTPUT, SMALL)
+                                 PARTICLES, GEOMETRY, CAMPAIGN, BREAKAGE, STOP, OUTPUT, SMALL)
 TABLES_BY_NAME = {t.name: t for t in TABLES}

@@ -97,6 +97,12 @@ def _type_problem(key: Key, value) -> str | None:
     elif t == schema.FLOAT_LIST:
         if not isinstance(value, list) or not value or not all(is_finite_real(v) for v in value):
             return f"expected a non-empty list of finite numbers, got {shown(value)}"
+    elif t == schema.SIZE_CLASSES:
+        if not isinstance(value, list) or not value or not all(
+                isinstance(v, list) and len(v) == 2 and all(is_finite_real(x) for x in v) for v in value):
+            return f"expected a non-empty list of [upper, lower] pairs of finite numbers, got {shown(value)}"
+        if any(upper <= lower for upper, lower in value):
+            return f"expected every size class as [upper, lower] with upper > lower, got {shown(value)}"
     elif t == schema.STR_LIST:
         if not isinstance(value, list) or not all(isinstance(v, str) and "\x00" not in v for v in value):
             return f"expected a list of strings, got {shown(value)}"
@@ -120,6 +126,8 @@ def _range_problem(key: Key, value) -> str | None:
         values = [value]
     elif key.type == schema.FLOAT_LIST:
         values = list(value)
+    elif key.type == schema.SIZE_CLASSES:
+        values = [x for pair in value for x in pair]
     else:
         return None
     for v in values:
@@ -226,6 +234,10 @@ def _check_entry(spec: TableSpec, entry: Any, path: str, out: _Collector) -> dic
     return filled
 
 
+# what [campaign] makes in place of these tables
+CAMPAIGN_MAKES = {"particles": "particles (one per cell)", "geometry": "anvil, strikers or target"}
+
+
 def check_structure(raw: dict, file: str) -> tuple[list[SceneProblem], dict]:
     """Check every table of a parsed scene against the schema (no cross-table checks).
 
@@ -238,10 +250,20 @@ def check_structure(raw: dict, file: str) -> tuple[list[SceneProblem], dict]:
             out.add(name, f"unknown table {name!r}" + _suggest(name, schema.TABLES_BY_NAME))
     for spec in schema.TABLES:
         value = raw.get(spec.name, _MISSING)
+        if spec.name in CAMPAIGN_MAKES and "campaign" in raw:
+            # a campaign places its own particles and devices (schema.CAMPAIGN)
+            if value is not _MISSING:
+                out.add(spec.name, f"a campaign scene has no [[{spec.name}]]: [campaign] places the "
+                                   f"{CAMPAIGN_MAKES[spec.name]}; remove the [[{spec.name}]] entries")
+            filled[spec.name] = []
+            continue
         if value is _MISSING:
             if spec.required:
                 out.add(spec.name, f"missing required {'[[' if spec.array else '['}{spec.name}"
                                    f"{']]' if spec.array else ']'} table: {spec.doc.split('.')[0]}")
+            if spec.name == "campaign":
+                filled[spec.name] = {}      # no campaign (its keys have no defaults to fill)
+                continue
             filled[spec.name] = [] if spec.array else _check_entry(spec, {}, spec.name, _Collector(file))
             continue
         if spec.array:
@@ -267,7 +289,7 @@ def check_breakage_models(scene) -> list[SceneProblem]:
     if not scene.breakage.enabled:
         return out.problems
     index = {name: i for i, name in enumerate(scene.materials)}
-    used = sorted({population.material for population in scene.particles})
+    used = scene.particle_materials()
     breakable = [name for name in used if scene.materials[name].model is not None]
     if not breakable:
         out.add("breakage.enabled", "breakage.enabled = true but no particle material has a breakage "
@@ -311,27 +333,41 @@ def check_references(filled: dict, file: str, scene_dir: pathlib.Path) -> list[S
         for i, entry in enumerate(filled.get(table, [])):
             if entry and isinstance(entry.get("material"), str):
                 check_material(f"{table}[{i}].material", entry["material"])
+    campaign = filled.get("campaign") or {}
+    for key in ("material", "device_material"):
+        if isinstance(campaign.get(key), str):
+            check_material(f"campaign.{key}", campaign[key])
     for i, entry in enumerate(filled.get("contacts", [])):
         if entry and isinstance(entry.get("materials"), list):
             for j, name in enumerate(entry["materials"]):
                 check_material(f"contacts[{i}].materials[{j}]", name)
 
     # Particle materials must give what the DEM needs, finite.
-    for i, entry in enumerate(filled.get("particles", [])):
-        if not entry or entry.get("material") not in resolved:
+    particle_materials = [(f"particles[{i}].material", entry.get("material"))
+                          for i, entry in enumerate(filled.get("particles", [])) if entry]
+    if campaign:
+        particle_materials.append(("campaign.material", campaign.get("material")))
+    for path, name in particle_materials:
+        if name not in resolved:
             continue
-        props = resolved[entry["material"]]
+        props = resolved[name]
         for prop, unit_key in (("density", "density_kg_m3"), ("young_modulus", "young_modulus_Pa"),
                                ("poisson_ratio", "poisson_ratio")):
             value = getattr(props, prop)
             if value is None:
-                out.add(f"particles[{i}].material",
-                        f"material {entry['material']!r} has no {unit_key}: particles need it "
-                        f"(set it in its [[materials]] entry)")
+                out.add(path, f"material {name!r} has no {unit_key}: particles need it "
+                              f"(set it in its [[materials]] entry)")
             elif not math.isfinite(value):
-                out.add(f"particles[{i}].material",
-                        f"material {entry['material']!r} has {unit_key} = {value}: particles need "
-                        "a finite value (only walls may be rigid)")
+                out.add(path, f"material {name!r} has {unit_key} = {value}: particles need "
+                              "a finite value (only walls may be rigid)")
+    if campaign and campaign.get("device_material") in resolved:
+        props = resolved[campaign["device_material"]]
+        for prop in ("young_modulus", "poisson_ratio"):
+            if getattr(props, prop) is None:
+                out.add("campaign.device_material", f"material {campaign['device_material']!r} has no "
+                        f"{prop}: walls need it (young_modulus_Pa = inf for a rigid wall)")
+    if campaign:
+        _check_campaign(campaign, filled, out)
 
     for i, entry in enumerate(filled.get("geometry", [])):
         if entry and entry.get("kind") == "mesh" and isinstance(entry.get("file"), str):
@@ -354,6 +390,33 @@ def check_references(filled: dict, file: str, scene_dir: pathlib.Path) -> list[S
         out.add("simulation.gravity_m_s2", f"a drop-weight striker falls along -z: expected a "
                                            f"negative z component, got {shown(gravity)}")
     return out.problems
+
+
+def _check_campaign(campaign: dict, filled: dict, out: _Collector) -> None:
+    """What a campaign's test needs: a drop weight a striker mass and gravity along −z; an impact
+    test one impact (a projected particle is not shot again)."""
+    test = campaign.get("test")
+    if test == "drop_weight":
+        if campaign.get("striker_mass_kg") is None:
+            out.add("campaign.striker_mass_kg", "missing required value for test = 'drop_weight': "
+                                                "the mass of each drop weight [kg]")
+        gravity = (filled.get("simulation") or {}).get("gravity_m_s2")
+        if isinstance(gravity, list) and len(gravity) == 3 and not gravity[2] < 0:
+            out.add("simulation.gravity_m_s2", f"a drop-weight striker falls along -z: expected a "
+                                               f"negative z component, got {shown(gravity)}")
+    elif test == "impact":
+        if campaign.get("striker_mass_kg") is not None:
+            out.add("campaign.striker_mass_kg", "an impact test has no striker (test = 'impact')")
+        if (campaign.get("impacts") or 1) != 1:
+            out.add("campaign.impacts", "expected 1 for test = 'impact' (repeated impacts are "
+                                        "drop-weight tests here), got " + shown(campaign.get("impacts")))
+    if not (filled.get("breakage") or {}).get("enabled"):
+        out.add("breakage.enabled", "a campaign measures breakage (eEk, E, t10 per test): expected "
+                                    "breakage.enabled = true")
+    stop = filled.get("stop") or {}
+    if test == "impact" and stop.get("until_striker_rebound"):
+        out.add("stop.until_striker_rebound", "an impact test has no striker (test = 'impact'): "
+                                              "stop it with duration_s or until_rest")
 
 
 def _mesh_problem(path: pathlib.Path, scale: float = 1.0) -> str | None:

@@ -42,7 +42,9 @@ import numpy as np
 import pytest
 from support.benchmark_modules import load_benchmark
 from support.breakage_scenes import (
-    RADIUS, broken_parents, cpu_only, granulite, impact_scene, median_energy, settings)
+    POISSON, RADIUS, SHARE, YOUNG, broken_parents, cpu_only, granulite, impact_scene, median_energy, settings)
+from support.loading_work import peak_sampling_bound
+from support.materials import STEEL
 
 from breakdem import model
 
@@ -79,6 +81,7 @@ def batch_run():
     sim, breakage, ids = impact_scene(material, [1.5 * e50] * COUNT,
                                       settings(min_resolved_diameter=d_min, sieves=sieves,
                                                max_progeny_per_parent=cap, replace_at="end_of_loading"))
+    dt_impact = sim.dt      # (the fragments' set-ups shorten it later)
     breakage.step(400)
     broken = broken_parents(breakage, ids)
     table = breakage.event_table()
@@ -115,7 +118,7 @@ def batch_run():
     rows = np.array(rows)
     energy = np.concatenate([table["energy"], measured])
     _, passing = breakage.product_size_distribution()
-    _RUN.update(material=material, d=d, e50=e50, sieves=sieves, rows=rows, energy=float(np.mean(energy)),
+    _RUN.update(material=material, d=d, e50=e50, sieves=sieves, rows=rows, energy=float(np.mean(energy)), dt=dt_impact,
                 passing=passing, breakage=breakage, broken=broken)
     return _RUN
 
@@ -154,8 +157,13 @@ def test_batch_one_impact_each_reproduces_eq23_within_statistical_error(ti_arch)
     # parents' products (equal masses): the per-parent fractions the SE comes from are the product's
     np.testing.assert_allclose(run["rows"].mean(axis=0), run["passing"], rtol=0, atol=1e-12)
     assert abs(run["breakage"].total_mass() - run["breakage"].initial_mass) <= 1e-13 * run["breakage"].initial_mass
-    # eEk of the events: e v²/2, the kinetic energy each contact took (to round-off: one contact each)
-    assert run["energy"] == pytest.approx(1.5 * run["e50"], rel=1e-9)
+    # eEk of the events: e v²/2, the kinetic energy each contact took, less at most the kinetic
+    # energy of the sample nearest the peak (one contact each: tests/support/loading_work.py)
+    mass = 4 / 3 * math.pi * RADIUS ** 3 * run["material"].density
+    speed = math.sqrt(2.0 * 1.5 * run["e50"] / SHARE)
+    bound = peak_sampling_bound(YOUNG, POISSON, STEEL[2], STEEL[3], RADIUS, mass, speed, run["dt"])
+    assert 1.5 * run["e50"] * (1 - bound) <= run["energy"] <= 1.5 * run["e50"] * (1 + 1e-9), \
+        (run["energy"] / (1.5 * run["e50"]) - 1, bound)
     expected = expected_product(run)
     z, mean, se, informative = z_scores(run, expected)
     assert np.all(np.abs(z) <= Z), (z, mean, expected, se)

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from support.loading_work import peak_sampling_bound
 
 
 def _bouncing_sphere(ti_arch, dt_safety):
@@ -88,8 +89,8 @@ def test_head_on_impact_loading_work_split_and_stored_energy(ti_arch):
 @pytest.mark.taichi
 def test_per_particle_loading_work_sums_to_the_contacts_work(ti_arch):
     """A column of three spheres settling onto a rigid plane (contacts never open, e = 0.1):
-    Σ particles normal_work_loading = Σ contacts work (particle–particle split ½/½, a rigid wall
-    gives the particle all), to rounding."""
+    Σ particles normal_work_net = Σ contacts work (particle–particle split ½/½, a rigid wall
+    gives the particle all), to rounding; each particle's loading work is at least its sum."""
     from breakdem.engine.simulation import Simulation
 
     sim = Simulation(arch=ti_arch, capacity=4, gravity=(0, 0, -9.81), dt_safety=0.1)
@@ -106,11 +107,14 @@ def test_per_particle_loading_work_sums_to_the_contacts_work(ti_arch):
     p = sim.particles()
     total_contacts = float(np.sum(c["work"]))
     assert total_contacts > 0.0
-    np.testing.assert_allclose(np.sum(p["normal_work_loading"]), total_contacts, rtol=1e-12)
+    # the running sums are the contacts' work; the loading work of each is the largest its sum was
+    np.testing.assert_allclose(np.sum(p["normal_work_net"]), total_contacts, rtol=1e-12)
+    assert np.all(p["normal_work_loading"] >= p["normal_work_net"])
     np.testing.assert_allclose(np.sum(c["normal_work_loading_i"] + c["normal_work_loading_j"]), total_contacts,
                                rtol=1e-12)
     sim.reset_normal_work_loading()
-    assert np.all(sim.particles()["normal_work_loading"] == 0.0)
+    p = sim.particles()
+    assert np.all(p["normal_work_loading"] == 0.0) and np.all(p["normal_work_net"] == 0.0)
 
 
 @pytest.mark.taichi
@@ -119,10 +123,11 @@ def test_loading_work_of_an_impact_is_the_kinetic_energy_it_took(ti_arch, dt_saf
     """The normal loading work of an isolated impact (Tavares 2022, Eq. 5 counterpart: what a particle
     absorbs, eEk = e W / m) equals the relative normal kinetic energy ½ m* v0² the contact took, at
     the default step (0.2 T_R: ~20 steps per contact) and the largest (0.3 T_R), whatever the phase
-    of first touch within a step (four offsets), elastic or damped (e = 0.5): to 1e-9 relative (the
-    kernels' increments are the scheme's kinetic energy changes, exact to round-off for one contact;
-    kernels/contact_response.py).  Spheres on a rigid-steel plane (m* = m) and two unequal spheres
-    head-on (m* = m1 m2 / (m1 + m2)), no gravity."""
+    of first touch within a step (four offsets), damped (e = 0.5): never more (to 1e-9: the
+    kernels' increments are the scheme's kinetic energy changes, exact to round-off for one
+    contact; kernels/contact_response.py), and less by at most the kinetic energy of the sample
+    nearest the peak (tests/support/loading_work.py: 2e-4 to 2e-3 of it here).  Spheres on a
+    rigid-steel plane (m* = m) and two unequal spheres head-on (m* = m1 m2 / (m1 + m2)), no gravity."""
     from breakdem.engine.simulation import Simulation
 
     from breakdem.contact.timestep import rayleigh_time
@@ -147,8 +152,16 @@ def test_loading_work_of_an_impact_is_the_kinetic_energy_it_took(ti_arch, dt_saf
     work = dict(zip(p["id"], p["normal_work_loading"]))
     mass = dict(zip(p["id"], p["mass"]))
     share_wall = float(sim.setup.host_tables["energy_share"][rock, steel])
+    shortfall = []
     for pid in on_plane:
-        np.testing.assert_allclose(work[pid], share_wall * 0.5 * mass[pid] * v ** 2, rtol=1e-9)
+        expected = share_wall * 0.5 * mass[pid] * v ** 2
+        bound = peak_sampling_bound(E, nu, 2.1e11, 0.3, R, mass[pid], v, dt)
+        assert expected * (1 - bound) <= work[pid] <= expected * (1 + 1e-9), (work[pid] / expected - 1, bound)
+        shortfall.append(1 - work[pid] / expected)
     for big, small in pairs:
         m_eff = mass[big] * mass[small] / (mass[big] + mass[small])
-        np.testing.assert_allclose(work[big] + work[small], 0.5 * m_eff * v ** 2, rtol=1e-9)
+        expected = 0.5 * m_eff * v ** 2
+        bound = peak_sampling_bound(E, nu, E, nu, R * r2 / (R + r2), m_eff, v, dt)
+        assert expected * (1 - bound) <= work[big] + work[small] <= expected * (1 + 1e-9)
+        shortfall.append(1 - (work[big] + work[small]) / expected)
+    assert max(shortfall) > 1e-12        # the bound is not vacuous: some samples miss the peak

@@ -18,11 +18,12 @@ Checks, every step through the compression and the rebound:
   minus its Hertz part, ∫ F_damp dδ) equals its initial value.  At peak
   compression this says: stored energy = drop energy (initial kinetic
   energy + the weight's work) − dissipation − residual kinetic energy;
-- the particle's ``normal_work_loading`` equals the sum over its contacts of
-  share × the contact's loading work, and each contact's work equals the
-  kernels' loading work (kernels/contact_response.py, the kinetic energy the
-  contact takes in each step) computed here from the sampled forces,
-  overlaps and velocities.
+- the particle's ``normal_work_loading`` equals the largest value so far of
+  the sum over its contacts of share × the contact's normal work, each
+  contact's work equals the kernels' (kernels/contact_response.py, the
+  kinetic energy the contact takes in each step, signed) computed here from
+  the sampled forces, overlaps and velocities, and at the peak it is the
+  particle's share of the drop energy.
 """
 
 
@@ -40,21 +41,11 @@ SPECIFIC_ENERGY = 36.0  # J/kg (Tavares 2022, Eq. 2: E = M g h / m_p)
 G = 9.81
 
 
-def loading_work_increment(delta, delta_prev, fn, fn_prev, rate, m_eff, dt):
-    """The kernels' loading work of one step (kernels/contact_response.py), on the host."""
+def normal_work_increment(delta, delta_prev, fn, fn_prev, rate, m_eff, dt):
+    """The kernels' normal work of one step (kernels/contact_response.py), on the host."""
     force, force_prev = max(fn, 0.0), max(fn_prev, 0.0)
-    work = 0.0
-    if delta > delta_prev:
-        travel = max(dt * rate, delta) if delta_prev == 0.0 else delta - delta_prev
-        work = 0.5 * (force + force_prev) * travel - dt * dt * (force ** 2 - force_prev ** 2) / (8.0 * m_eff)
-        rate_end = rate - 0.5 * dt * force / m_eff
-        if rate_end < 0.0:
-            work += 0.5 * m_eff * rate_end ** 2
-    elif delta < delta_prev and delta_prev > 0.0:
-        rate_start = rate + 0.5 * dt * force_prev / m_eff
-        if rate_start > 0.0:
-            work = 0.5 * m_eff * rate_start ** 2
-    return max(work, 0.0)
+    travel = max(dt * rate, delta) if delta_prev == 0.0 else delta - delta_prev
+    return 0.5 * (force + force_prev) * travel - dt * dt * (force ** 2 - force_prev ** 2) / (8.0 * m_eff)
 
 
 @pytest.fixture(scope="module")
@@ -124,7 +115,7 @@ def drop(ti_arch):
             wall_half = striker_half.get(key[1], np.zeros(3))
             m_eff = m_i * STRIKER_MASS / (STRIKER_MASS + n[2] ** 2 * m_i) if key[1] in striker_half else m_i
             rate = -float((half[i] - wall_half) @ n)
-            host_work[key] = host_work.get(key, 0.0) + loading_work_increment(delta, d0, fn, f0, rate, m_eff, dt)
+            host_work[key] = host_work.get(key, 0.0) + normal_work_increment(delta, d0, fn, f0, rate, m_eff, dt)
             previous[key] = (delta, fn, f_damp)
         for key in set(previous) - {(int(p["id"][c["i"][k]]), int(c["j"][k])) for k in range(len(c["i"]))}:
             d0, f0, fd0 = previous.pop(key)  # contact ended: it unloaded to δ = 0 within this step
@@ -200,14 +191,16 @@ def test_energy_balance_with_damping(drop):
 def test_normal_work_bookkeeping_sums_to_the_contact_work(drop):
     rows = drop["rows"]
     checked = 0
+    running = np.zeros(3)
     for r in rows:
         if r["contact_counts"].sum() == 0:
             continue
-        # the engine's per-particle total equals the sum of share × contact work
-        # of the contacts alive now, as long as no contact has ended (the anvil and
-        # striker contacts persist through the compression)
+        # the engine's per-particle loading work is the largest sum so far of share × contact work
+        # of the contacts alive now, as long as no contact has ended (the anvil and striker
+        # contacts persist through the compression)
         if r["contact_counts"].min() == 2:
-            np.testing.assert_allclose(r["normal_work_loading"], r["contact_work_sum"], rtol=1e-12, atol=1e-15)
+            running = np.maximum(running, r["contact_work_sum"])
+            np.testing.assert_allclose(r["normal_work_loading"], running, rtol=1e-12, atol=1e-15)
             checked += 1
         # each contact's loading work equals the kernels' formula on the sampled forces and velocities
         for key, work in r["engine_work"].items():
@@ -215,3 +208,18 @@ def test_normal_work_bookkeeping_sums_to_the_contact_work(drop):
     assert checked > 20
     # the share is the particle's compliance fraction, (1-ν²)/E of granulite over the sum
     assert 0.5 < drop["share"] < 1.0
+
+
+@pytest.mark.taichi
+def test_the_loading_work_of_the_drop_is_the_particles_share_of_its_energy(drop):
+    """The particle, squeezed between striker and anvil, absorbs at the peak of its loading the
+    drop energy (½ M v², plus the weight's work down to the peak, 2e-4 of it here) less the
+    kinetic energy left in the particle and striker at that moment, split by the compliance
+    share: eEk = e Ek within 2.5 % at dt = 0.3 T_R (measured −0.7 % to −0.9 % over the three
+    strikers; the shortfall is second order in dt: −0.9 % at 0.2 T_R, −0.06 % at 0.05 T_R
+    between flat planes, benchmarks/results_loading_work.md).  Summing only the loading steps
+    of each contact would count the load the two contacts pass back and forth again and again."""
+    rows = drop["rows"]
+    peak = np.max([r["normal_work_loading"] for r in rows], axis=0)
+    expected = drop["share"] * SPECIFIC_ENERGY * drop["particle_mass"]
+    np.testing.assert_allclose(peak, expected, rtol=2.5e-2)

@@ -302,42 +302,85 @@ def assert_mass_conserved(directory, body_fines=False, surface_fines=False):
     return parts[-1]
 
 
-def test_repeated_impact_control_parks_and_relaunches_the_striker():
-    """The run-loop logic of repeated impacts on scripted striker/particle states (no Taichi):
-    impact (force up) -> rebound (moving up, no force) -> parked -> particles at rest for the rest
-    window -> relaunched; after the last rebound the run stops."""
+class _ScriptedStrikers:
+    """Strikers whose state a test sets (no Taichi): per cell z, v_z and F_z."""
+
+    def __init__(self, cells):
+        self.cells = cells
+        self.handle = "strikers"
+        self.z, self.velocity, self.force = np.ones(cells), np.zeros(cells), np.zeros(cells)
+
+    def state(self, sim):
+        return {"z": self.z.copy(), "velocity": self.velocity.copy(), "force": self.force.copy(),
+                "kinetic": np.zeros(self.cells)}
+
+
+def _scripted_runner(scene, cells, impacts):
+    """A Runner on scripted striker and particle states: returns (runner, sim, strikers, calls)."""
     from types import SimpleNamespace
 
     from breakdem.run.runner import LoopState, Runner
 
+    calls = []
+    sim = SimpleNamespace(time=0.0, step_count=1, dt=1e-5, particle_speed=1.0)
+    sim.particles = lambda: {"velocity": np.tile([0.0, 0.0, sim.particle_speed], (cells, 1)),
+                             "radius": np.full(cells, 0.01), "cell": np.arange(cells)}
+    strikers = _ScriptedStrikers(cells)
+    built = SimpleNamespace(sim=sim, scene=scene, strikers=strikers, striker_handle="strikers", impacts=impacts,
+                            launch_striker=lambda: calls.append(("launch", sim.time)),
+                            park_striker=lambda which, height: calls.append(("park", sim.time, list(which))))
+    runner = Runner(built, output=None, state=LoopState(phase="main"))
+    runner._launch_strikers()
+    return runner, sim, strikers, calls
+
+
+def test_repeated_impact_control_parks_and_relaunches_the_striker():
+    """The run-loop logic of repeated impacts on scripted striker/particle states (no Taichi):
+    impact (force up) -> rebound (moving up, no force) -> parked -> particles at rest for the rest
+    window -> relaunched; after the last rebound the run stops."""
     scene = load_scene(ROOT / "scenes" / "repeated_impacts.toml",
                        overrides=["geometry[1].impacts=2", "stop.until_rest=false",
                                   "stop.until_striker_rebound=true", "output.table_interval_s=1e-3"])
-    calls = []
-    sim = SimpleNamespace(time=0.0, step_count=1, dt=1e-5, body_state=None, particle_speed=1.0)
-    sim.body = lambda handle: sim.body_state
-    sim.particles = lambda: {"velocity": np.array([[0.0, 0.0, sim.particle_speed]]),
-                             "radius": np.array([0.01])}
-    built = SimpleNamespace(sim=sim, scene=scene, striker_handle="striker",
-                            launch_striker=lambda: calls.append(("launch", sim.time)),
-                            park_striker=lambda height: calls.append(("park", sim.time)))
-    runner = Runner(built, output=None, state=LoopState(phase="main"))
+    runner, sim, strikers, calls = _scripted_runner(scene, cells=1, impacts=2)
 
     def at(t, force, velocity, speed=1.0):
-        sim.time, sim.body_state, sim.particle_speed = t, {"force": [0, 0, force],
-                                                           "velocity": [0, 0, velocity]}, speed
+        sim.time, sim.particle_speed = t, speed
+        strikers.force[:], strikers.velocity[:] = force, velocity
         return runner._watch_striker()
 
     assert at(0.001, 0.0, -0.8) is None                  # falling, no contact
-    assert at(0.002, 500.0, -0.5) is None and runner.state.in_impact
+    assert at(0.002, 500.0, -0.5) is None and runner.state.cell_in_impact == [True]
     assert at(0.003, 10.0, 0.3) is None                   # moving up but still in contact
-    assert at(0.004, 0.0, 0.6) is None and calls == [("park", 0.004)]
+    assert at(0.004, 0.0, 0.6) is None and calls[1:] == [("park", 0.004, [0])]
     assert at(0.005, 0.0, 0.0, speed=0.5) is None          # particle still moving: wait
     # the rest window: the longer of 8 v_rest / g (8.2 ms) and 5 table intervals (5 ms)
     window = max(8 * scene.stop.rest_speed / 9.81, 5 * 1e-3)
     assert at(0.006, 0.0, 0.0, speed=1e-3) is None         # slow from now on ...
-    assert at(0.006 + 0.5 * window, 0.0, 0.0, speed=1e-3) is None and len(calls) == 1
+    assert at(0.006 + 0.5 * window, 0.0, 0.0, speed=1e-3) is None and len(calls) == 2
     assert at(0.006 + window, 0.0, 0.0, speed=1e-3) is None   # ... for the whole window: launch
     assert calls[-1] == ("launch", 0.006 + window) and not runner.state.striker_parked
+    assert runner.state.launch_times == [0.0, 0.006 + window]
     assert at(0.02, 400.0, -0.4) is None
     assert at(0.021, 0.0, 0.5) == "striker rebounded (2 impact(s))"
+
+
+def test_campaign_strikers_rebound_one_by_one_and_the_run_stops_after_the_last():
+    """Per-cell impacts (no Taichi): each striker is parked at its own rebound; the run stops when
+    every one has rebounded; a striker with nothing under it (face at the anvil) counts as done."""
+    scene = load_scene(ROOT / "scenes" / "drop_weight_campaign.toml", small=True)
+    runner, sim, strikers, calls = _scripted_runner(scene, cells=3, impacts=1)
+
+    def at(t, force, velocity, z=(1.0, 1.0, 1.0)):
+        sim.time = t
+        strikers.force[:], strikers.velocity[:], strikers.z[:] = force, velocity, z
+        return runner._watch_striker()
+
+    assert at(0.001, [0, 0, 0], [-1, -1, -1]) is None
+    assert at(0.002, [50, 60, 70], [-0.5, -0.5, -0.5]) is None
+    assert at(0.003, [0, 10, 0], [0.2, 0.1, -0.3]) is None and calls[1:] == [("park", 0.003, [0])]
+    assert runner.state.cell_impacts == [1, 0, 0] and runner.state.impacts_done == 0
+    assert at(0.004, [0, 0, 0], [0.2, 0.3, -0.5]) is None and calls[-1] == ("park", 0.004, [1])
+    # the third striker's particle is gone from under it: its face reaches the anvil
+    assert at(0.005, [0, 0, 0], [0.2, 0.3, -0.6], z=(1.0, 1.0, 0.0)) == \
+        "every striker rebounded (1 impact(s) per test)"
+    assert runner.state.cell_impacts == [1, 1, 1]

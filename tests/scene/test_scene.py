@@ -1,10 +1,12 @@
 """Scene files: the bundled scenes load, bad scenes are refused with the key path and what was
 expected (all problems at once), overrides, SI conversion, the generated format reference."""
 
+import math
 import subprocess
 import sys
 import tomllib
 
+import numpy as np
 import pytest
 
 from breakdem.scene import SceneError, apply_overrides, load_scene, schema, validate_file
@@ -475,3 +477,62 @@ def test_a_breakable_material_without_what_the_dem_coupling_needs_is_refused_bef
     assert problem.path == "materials[0]" and "gamma" in problem.message and "'granulite'" in problem.message
     # breakage off: the same material is a valid (unbreakable) DEM material
     load_scene(ROOT / "scenes" / "drop_weight_single.toml", ["materials[0].breakage={}", "breakage.enabled=false"])
+
+
+# -- campaigns -------------------------------------------------------------------------
+
+CAMPAIGN = ROOT / "scenes" / "drop_weight_campaign.toml"
+
+
+def test_a_campaign_places_one_particle_per_test_in_its_own_cell():
+    from breakdem.scene.placement import place_particles
+
+    scene = load_scene(CAMPAIGN, overrides=["campaign.size_classes_mm = [[31.5, 26.5], [22.4, 19.0]]",
+                                            "campaign.replicates = 3"])
+    placed = place_particles(scene)
+    grid = placed.grid
+    assert len(placed) == len(grid) == 2 * 3 * 3
+    np.testing.assert_array_equal(placed.cell, np.arange(18))
+    # cell order: size class, then energy, then replicate
+    np.testing.assert_array_equal(grid.size_class, np.repeat([0, 1], 9))
+    np.testing.assert_array_equal(grid.specific_energy[:9], np.repeat([60.0, 120.0, 250.0], 3))
+    np.testing.assert_array_equal(grid.replicate[:3], [0, 1, 2])
+    np.testing.assert_allclose(placed.radius[:9], 0.5e-3 * math.sqrt(31.5 * 26.5), rtol=1e-15)
+    np.testing.assert_allclose(placed.radius[9:], 0.5e-3 * math.sqrt(22.4 * 19.0), rtol=1e-15)
+    # drop weight: resting on the anvil z = 0, at rest; cells 2.5 largest diameters apart
+    np.testing.assert_allclose(placed.position[:, 2], placed.radius, rtol=1e-15)
+    assert not placed.velocity.any()
+    pitch = np.diff(np.unique(placed.position[:, 0]))
+    np.testing.assert_allclose(pitch, 2.5 * 31.5e-3, rtol=1e-12)
+
+
+def test_an_impact_campaign_starts_each_particle_at_its_energys_speed(tmp_path):
+    from breakdem.scene.placement import place_particles
+
+    text = CAMPAIGN.read_text().replace('test = "drop_weight"', 'test = "impact"').replace(
+        "striker_mass_kg = 5.0", "gap_m = 1.0e-4").replace("until_striker_rebound = true", "duration_s = 1.0e-3")
+    path = tmp_path / "impact.toml"
+    path.write_text(text)
+    placed = place_particles(load_scene(path))
+    np.testing.assert_allclose(placed.position[:, 2], placed.radius + 1e-4, rtol=1e-15)
+    speed = -placed.velocity[:, 2]
+    np.testing.assert_allclose(speed, np.sqrt(2.0 * placed.grid.specific_energy), rtol=1e-15)
+
+
+@pytest.mark.parametrize("change, key, words", [
+    (('striker_mass_kg = 5.0', ''), "campaign.striker_mass_kg", "missing required value for test = 'drop_weight'"),
+    (("size_classes_mm = [[31.5, 26.5]]", "size_classes_mm = [[26.5, 31.5]]"), "campaign.size_classes_mm",
+     "upper > lower"),
+    (("size_classes_mm = [[31.5, 26.5]]", "size_classes_mm = [31.5, 26.5]"), "campaign.size_classes_mm",
+     "[upper, lower] pairs"),
+    (("replicates = 200", "replicates = 0"), "campaign.replicates", ">= 1"),
+    (('material = "granulite"\ndevice', 'material = "granit"\ndevice'), "campaign.material", "did you mean"),
+    (("enabled = true", "enabled = false"), "breakage.enabled", "a campaign measures breakage"),
+    (("[campaign]", '[[particles]]\nkind = "single"\nmaterial = "granulite"\nposition_m = [0, 0, 0.01]\n'
+                    'radius_m = 0.01\n\n[campaign]'), "particles", "a campaign scene has no [[particles]]"),
+])
+def test_a_bad_campaign_is_refused_with_path_and_expectation(tmp_path, change, key, words):
+    text = CAMPAIGN.read_text()
+    assert change[0] in text
+    problems = _problems_of(text.replace(change[0], change[1], 1), tmp_path)
+    assert any(p.path == key and words in p.message for p in problems), [str(p) for p in problems]

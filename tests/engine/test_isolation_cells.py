@@ -1,0 +1,104 @@
+"""Isolation cells: independent tests side by side in one simulation (kernels/particles.py, bodies.py).
+
+Two checks: particles of different cells never touch, even when they
+overlap in space; and a campaign of per-cell strikers (``add_cell_planes``)
+reproduces, cell by cell, the same drop weights simulated one at a time.
+The second is an identity of the physics, not an approximation: each cell
+sees exactly the forces of its own test.  The arithmetic differs only in
+where a plane's point is stored (its body's displacement instead of the
+wall's point), so the tolerance is round-off: 1e-12 relative in f64 after
+hundreds of steps; 1e-5 in f32.
+"""
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.taichi
+
+R = 0.01
+
+
+def _rtol():
+    import os
+
+    return 1e-5 if os.environ.get("BREAKDEM_TEST_PRECISION", "f64") == "f32" else 1e-12
+
+
+def _simulation(ti_arch, max_bodies=16):
+    from breakdem.engine.simulation import Simulation
+
+    sim = Simulation(arch=ti_arch, gravity=(0, 0, -9.81), capacity=16, dt_safety=0.2, seed=1,
+                     max_bodies=max_bodies)
+    rock = sim.add_material("rock", 2700.0, 7.0e10, 0.25)
+    steel = sim.add_material("steel", 7850.0, 2.08e11, 0.3)
+    for a, b in ((rock, rock), (rock, steel), (steel, steel)):
+        sim.set_contact(a, b, restitution=0.5, friction=0.5)
+    sim.add_plane((0, 0, 0), (0, 0, 1), steel)   # the anvil of every cell
+    return sim, rock, steel
+
+
+def test_particles_of_different_cells_do_not_touch(ti_arch):
+    sim, rock, _ = _simulation(ti_arch)
+    # two spheres overlapping by 5 % of a radius, at rest above the anvil
+    sim.add_particles([[0.0, 0.0, 0.05], [0.0, 0.0, 0.05 + 1.95 * R]], R, rock, cell=[0, 1])
+    sim.step(1)
+    assert len(sim.contacts()["i"]) == 0
+    force = sim.particles()["force"]
+    np.testing.assert_allclose(force[:, :2], 0.0, atol=0.0)
+    # in one cell the same two spheres push each other apart
+    same, rock2, _ = _simulation(ti_arch)
+    same.add_particles([[0.0, 0.0, 0.05], [0.0, 0.0, 0.05 + 1.95 * R]], R, rock2)
+    same.step(1)
+    assert len(same.contacts()["i"]) == 1
+
+
+def test_per_cell_strikers_reproduce_the_tests_run_one_at_a_time(ti_arch):
+    speeds = (-2.0, -3.0, -1.2)
+    face = 2 * R + 1e-5
+    campaign, rock, steel = _simulation(ti_arch)
+    # every cell at the same place: only the cells keep the tests apart
+    campaign.add_particles(np.tile([0.0, 0.0, R], (3, 1)), R, rock, cell=[0, 1, 2])
+    strikers = campaign.add_cell_planes(np.tile([0.0, 0.0, face], (3, 1)), (0, 0, -1), steel, [5.0, 5.0, 1.0],
+                                        velocities=[[0, 0, v] for v in speeds])
+    singles = []
+    for v, mass in zip(speeds, (5.0, 5.0, 1.0)):
+        sim, rock1, steel1 = _simulation(ti_arch)
+        sim.add_particles([[0.0, 0.0, R]], R, rock1)
+        singles.append((sim, sim.add_plane((0, 0, face), (0, 0, -1), steel1, kinematics="rigid", mass=mass,
+                                           free_axes=(0, 0, 1), velocity=(0, 0, v))))
+    peak = np.zeros(3)
+    for _ in range(8):
+        campaign.step(40)
+        for sim, _ in singles:
+            sim.step(40)
+        bodies = campaign.cell_bodies(strikers)
+        p = campaign.particles()
+        order = np.argsort(p["cell"])
+        for c, (sim, handle) in enumerate(singles):
+            one = sim.body(handle)
+            q = sim.particles()
+            np.testing.assert_allclose(p["position"][order][c], q["position"][0], rtol=_rtol(), atol=1e-15)
+            np.testing.assert_allclose(p["velocity"][order][c], q["velocity"][0], rtol=_rtol(), atol=1e-12)
+            np.testing.assert_allclose(bodies["velocity"][c], one["velocity"], rtol=_rtol(), atol=1e-12)
+            np.testing.assert_allclose(bodies["force"][c], one["force"], rtol=_rtol(), atol=1e-9)
+            peak[c] = max(peak[c], bodies["force"][c, 2])
+    assert np.all(peak > 0.0), peak                                    # every striker hit its particle
+    assert np.all(campaign.cell_bodies(strikers)["velocity"][:, 2] > 0.0)   # and rebounded
+
+
+def test_a_parked_striker_holds_still_and_a_cell_without_its_body_is_refused(ti_arch):
+    sim, rock, steel = _simulation(ti_arch)
+    sim.add_particles([[0.0, 0.0, R], [0.1, 0.0, R]], R, rock, cell=[0, 1])
+    strikers = sim.add_cell_planes([[0.0, 0.0, 3 * R], [0.1, 0.0, 3 * R]], (0, 0, -1), steel, 2.0)
+    sim.set_cell_bodies(strikers, positions=[[0.1, 0.0, 5 * R]], velocities=[[0, 0, 0]],
+                        free_axes=[[0, 0, 0]], cells=[1])
+    sim.step(200)
+    z = sim.cell_bodies(strikers)["position"][:, 2]
+    assert z[0] < 3 * R and z[1] == 5 * R, z          # cell 0's striker falls, cell 1's is held
+    other, rock2, steel2 = _simulation(ti_arch)
+    other.add_particles([[0.0, 0.0, R]], R, rock2, cell=[2])
+    other.add_cell_planes([[0.0, 0.0, 3 * R]] * 2, (0, 0, -1), steel2, 2.0)
+    with pytest.raises(ValueError, match="isolation cell 2 meets a per-cell wall of 2 cells"):
+        other.step(1)
+    with pytest.raises(ValueError, match="at most 16 bodies"):
+        other.add_cell_planes(np.zeros((20, 3)), (0, 0, -1), steel2, 2.0)
