@@ -402,12 +402,13 @@ class DemBreakage:
             family = self._family(model, m_id, float(t10[k]), 2.0 * R, m, float(ratio[i]) * R, rng, cap)
             kin = fragment_velocities(v[i], w[i], m, R, family.offsets, family.masses, family.radii,
                                       family.fines_mass)
-            distribution = material_distribution(model.material, family.t10_family, 2.0 * R)
-            self.fines.add_family_fines(family, distribution)
+            family_fines = FinesAccumulator(self.fines.sieves)
+            family_fines.add_family_fines(family, material_distribution(model.material, family.t10_family, 2.0 * R))
+            self.fines.merge(family_fines)
             cell = int(parts["cell"][i])
             if cell not in self.fines_by_cell:
                 self.fines_by_cell[cell] = FinesAccumulator(self.fines.sieves)
-            self.fines_by_cell[cell].add_family_fines(family, distribution)
+            self.fines_by_cell[cell].merge(family_fines)
             self.fines_body_mass = math.fsum([self.fines_body_mass, family.fines_mass])
             live += family.count - 1
             n = family.count
@@ -442,12 +443,13 @@ class DemBreakage:
                 fields[name][sl] = value
             write(P, fields)
         start = 0
+        siblings = []      # (ids a, ids b, δ0) of every family, registered at once
         for family, pid, i, k, kin in families:
             n = family.count
             fragment_ids = new_ids[start:start + n]
             if family.sibling_pairs.size:
-                sim.add_sibling_overlaps(fragment_ids[family.sibling_pairs[:, 0]],
-                                         fragment_ids[family.sibling_pairs[:, 1]], family.sibling_overlaps)
+                siblings.append((fragment_ids[family.sibling_pairs[:, 0]], fragment_ids[family.sibling_pairs[:, 1]],
+                                 family.sibling_overlaps))
             start += n
             self.event_log.append(BreakageEvent(
                 time=sim.time, particle_id=pid, diameter=2.0 * float(radius[i]), mass=float(mass[i]),
@@ -459,6 +461,8 @@ class DemBreakage:
                 angular_velocity=tuple(w[i].tolist()), kinetic_energy_before=kin.kinetic_energy_before,
                 kinetic_energy_after=kin.kinetic_energy_after, elastic_energy_released=float(released[k]),
                 damage=float(parts["damage"][i]), cell=int(parts["cell"][i])))
+        if siblings:
+            sim.add_sibling_overlaps(*(np.concatenate(column) for column in zip(*siblings)))
         if total:
             # fragments can also overlap a former sibling of their parent (under its ratchet):
             # δ0 = the engine's δ for every overlap of the new ids, so none starts loaded

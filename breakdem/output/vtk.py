@@ -74,11 +74,19 @@ class Surface:
 
 def square(center, normal, size: float, body: int) -> Surface:
     """A square of side ``size`` centred at ``center`` in the plane of ``normal``."""
-    center = np.asarray(center, dtype=np.float64)
+    return squares(np.reshape(center, (1, 3)), normal, size, body)
+
+
+def squares(centers, normal, size: float, body: int) -> Surface:
+    """Squares of side ``size`` centred at ``centers`` (K, 3) [m], all in planes of ``normal``: one
+    surface of K quads (a campaign's anvils or strikers)."""
+    centers = np.asarray(centers, dtype=np.float64).reshape(-1, 3)
     u, v = _tangent_basis(normal)
     h = 0.5 * size
-    corners = [center + h * (su * u + sv * v) for su, sv in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
-    return Surface(body, np.array(corners), [("quad", np.array([[0, 1, 2, 3]]))])
+    offsets = np.array([h * (su * u + sv * v) for su, sv in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+    corners = (centers[:, None, :] + offsets[None, :, :]).reshape(-1, 3)
+    quads = np.arange(4 * len(centers), dtype=np.int64).reshape(-1, 4)
+    return Surface(body, corners, [("quad", quads)])
 
 
 def plane_in_box(point, normal, lower, upper, body: int) -> Surface | None:

@@ -197,13 +197,12 @@ class BuiltScene:
                 walls.append(vtk.mesh_surface(handle.mesh.vertices + moved, handle.mesh.triangles, index))
         if self.grid is not None:       # a campaign: each cell's anvil or target plate
             size = float(np.max(self.grid.diameter)) * 2.0
-            walls.extend(vtk.square((x, y, 0.0), (0.0, 0.0, 1.0), size, 0) for x, y in self.grid.centre)
+            walls.append(vtk.squares(np.c_[self.grid.centre, np.zeros(len(self.grid))], (0.0, 0.0, 1.0), size, 0))
         striker = []
         if self.striker_handle is not None:
             index = next((i for i, g in enumerate(self.scene.geometry) if isinstance(g, model.Striker)), 0)
             z = self.strikers.state(self.sim)["z"]
-            striker.extend(vtk.square((x, y, zc), (0.0, 0.0, -1.0), self.strikers.size, index)
-                           for (x, y), zc in zip(self.strikers.centre, z))
+            striker.append(vtk.squares(np.c_[self.strikers.centre, z], (0.0, 0.0, -1.0), self.strikers.size, index))
         return {"walls": walls, "striker": striker}
 
 

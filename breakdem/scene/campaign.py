@@ -50,10 +50,6 @@ class TestGrid:
         return len(self.diameter)
 
 
-def test_count(campaign: Campaign) -> int:
-    return len(campaign.size_classes) * len(campaign.specific_energies) * campaign.replicates
-
-
 def test_grid(campaign: Campaign, rng: np.random.Generator) -> TestGrid:
     """The campaign's tests in cell order (size class, then energy, then replicate).
 
@@ -93,7 +89,3 @@ def particle_start(campaign: Campaign, grid: TestGrid) -> tuple[np.ndarray, np.n
         velocity[:, 2] = -np.sqrt(2.0 * grid.specific_energy)        # Eq. 1: Ek = v² / 2
     return position, velocity
 
-
-def drop_heights(campaign: Campaign, grid: TestGrid, particle_mass: np.ndarray, g: float) -> np.ndarray:
-    """Net drop height h [m] of each cell's striker: Tavares 2022, Eq. 2, h = Ek m_p / (m g)."""
-    return grid.specific_energy * np.asarray(particle_mass, dtype=float) / (campaign.striker_mass * g)
