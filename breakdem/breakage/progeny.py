@@ -84,7 +84,11 @@ from breakdem.model.progeny import progeny_cdf
 
 CumulativePassing = Callable[[np.ndarray], np.ndarray]
 
-DEFAULT_BINS_PER_DECADE = 20
+# bins of the progeny size series per decade of size: the unbiased sizes' residual bias where B puts
+# most of the mass into the top bins (t10 ≲ 3 %) falls with finer bins: at t10 = 1.8 % +38 % of the
+# mass below 0.12 d with 20, +5 % with 80, for 2.6 and 5.8 ms per family
+# (benchmarks/analysis_family_bias.py, benchmarks/analysis_batch_eq23.md)
+DEFAULT_BINS_PER_DECADE = 80
 T10_SIEVE = 0.1     # relative size of the t10 sieve (d/10)
 ROUNDINGS = ("floor", "unbiased")
 SUBBINS = 8         # sub-intervals per bin of the unbiased scheme's size law
@@ -101,7 +105,10 @@ class FragmentSizes:
     ``carry`` [kg]: mass carried out of each bin (c_k above; ``carry[0]`` = 0
     at the parent size), ``fines_mass`` [kg] = parent mass − Σ masses,
     ``fines_lump_diameters``/``fines_lump_masses``: fines at a definite size,
-    ``fines_below_cut`` [kg] the rest, distributed as B below the cut.
+    ``fines_below_cut`` [kg] the rest, distributed as B below ``cut_diameter``
+    (the smallest edge resolved; for unbiased sizes the series' smallest edge,
+    d_min, also where the cap cut the family short: its lumps hold the bins
+    between).
     """
 
     parent_diameter: float
@@ -462,11 +469,13 @@ def unbiased_fragment_sizes(parent_diameter, parent_mass, cumulative_passing: Cu
     lump = min(math.fsum(lump_masses), fines)
     if lump < math.fsum(lump_masses):
         lump_masses = lump_masses * (lump / math.fsum(lump_masses))
+    # the rest is the fines target below the series' smallest edge (d_min): distributed as B there,
+    # also when the cap cut the family short (the bins between are the lumps)
     return FragmentSizes(
         parent_diameter=d, parent_mass=m, diameters=relative * d, masses=masses,
         bin_index=bin_index, edges=edges[:cut + 1] * d, carry=carry[:cut + 1],
         fines_mass=fines, fines_lump_diameters=lump_sizes, fines_lump_masses=lump_masses,
-        fines_below_cut=max(fines - lump, 0.0), cut_diameter=float(edges[cut] * d),
+        fines_below_cut=max(fines - lump, 0.0), cut_diameter=float(edges[-1] * d),
         cap_reached=cap_reached, max_sphere_mass=max_sphere[:cut + 1])
 
 

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from breakdem.breakage.progeny import DEFAULT_BINS_PER_DECADE
 from breakdem.model.fracture_energy import STEEL_POISSON_RATIO, STEEL_YOUNG_MODULUS
 
 REPLACE_AT = {"fracture": 0, "end_of_loading": 1}
@@ -43,7 +44,7 @@ class BreakageSettings:
     rounding: str = "unbiased"
     families: str = "table"
     t10_grid: np.ndarray | None = None
-    bins_per_decade: int = 20
+    bins_per_decade: int = DEFAULT_BINS_PER_DECADE
     sieves: np.ndarray | None = None
     test_surface: tuple = (STEEL_YOUNG_MODULUS, STEEL_POISSON_RATIO)
 

@@ -1,10 +1,10 @@
 """Breakage inside a run compiles nothing and allocates nothing once its kernels have run once.
 
-The bundled drop weight (realistic form, to 1 ms: the particle breaks at 0.31 ms, then its
-fragments break again): after the first replacement, every later one (more fragments added,
-parents removed, set-ups, the neighbour list rebuilt) instantiates no kernel and creates no
-field tree, because the particle capacity (``breakage.max_particles``) is allocated up front and
-the neighbour list and the breakage state grow only by doubling.  CPU backend (the scene's).
+The bundled drop-weight campaign (small form: 12 tests whose particles break at different
+times): after the first replacement, every later one (more fragments added, parents removed,
+set-ups, the neighbour list rebuilt) instantiates no kernel and creates no field tree, because
+the particle capacity (``breakage.max_particles``) is allocated up front and the neighbour list
+and the breakage state grow only by doubling.  CPU backend (the scene's).
 """
 
 import pytest
@@ -42,18 +42,19 @@ def test_later_breakage_events_instantiate_no_kernel_and_allocate_no_tree(ti_arc
 
     monkeypatch.setattr(kernel_impl.Kernel, "materialize", counting_materialize)
     monkeypatch.setattr(field_group.FieldGroup, "finalize", counting_finalize)
-    built = build_simulation(load_scene(SCENES / "drop_weight_single.toml"))
+    built = build_simulation(load_scene(SCENES / "drop_weight_campaign.toml", small=True))
     built.launch_striker()
     sim, breakage = built.sim, built.breakage
     while not breakage.event_log and sim.time < 1e-3:
         breakage.step(50)
-    assert breakage.event_log, "seed 1 breaks the particle at 0.31 ms"
+    assert breakage.event_log, "seed 1 breaks a particle before 1 ms"
     breakage.step(50)   # the set-up after the first replacement
     after_first = dict(counts)
     first = len(compiled)
+    events = len(breakage.event_log)
     capacity = sim.capacity
     while sim.time < 1e-3:
         breakage.step(200)
-    assert len(breakage.event_log) >= 3, "the fragments break again before 1 ms (seed 1)"
+    assert len(breakage.event_log) >= events + 2, "more particles break later (seed 1)"
     assert sim.capacity == capacity
     assert counts == after_first, f"instantiated after the first replacement: {compiled[first:]}"

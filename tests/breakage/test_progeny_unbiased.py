@@ -16,7 +16,9 @@ import numpy as np
 import pytest
 
 from breakdem import materials
-from breakdem.breakage.progeny import family_passing, fragment_sizes, material_distribution
+from breakdem.breakage.fines import FinesAccumulator
+from breakdem.breakage.progeny import (DEFAULT_BINS_PER_DECADE, family_passing, fragment_sizes,
+                                      material_distribution, relative_edges)
 
 Z = 3.29
 D = 0.01
@@ -78,7 +80,34 @@ def test_each_family_conserves_mass_and_respects_the_limits():
         np.testing.assert_allclose(sizes.masses, MASS * (sizes.diameters / D) ** 3, rtol=1e-12)
         lumps = math.fsum(sizes.fines_lump_masses)
         assert lumps + sizes.fines_below_cut == pytest.approx(sizes.fines_mass, rel=1e-12, abs=1e-18)
-        assert np.all(sizes.fines_lump_diameters <= sizes.cut_diameter * (1 + 1e-12))
+        # lumps: the bins the cap turned into fines, between the smallest resolved edge and d_min;
+        # below d_min (cut_diameter) the rest is distributed as B
+        assert sizes.cut_diameter == pytest.approx(relative_edges(d_min / D, DEFAULT_BINS_PER_DECADE)[-1] * D,
+                                                   rel=1e-12)
+        assert np.all(sizes.fines_lump_diameters >= sizes.cut_diameter * (1 - 1e-12))
+        assert np.all(sizes.fines_lump_diameters <= sizes.edges[-1] * (1 + 1e-12))
+
+
+def test_a_family_cut_short_by_the_cap_keeps_the_fines_below_d_min_unbiased():
+    """Where the cap stops a family, the mass it did not resolve is fines: its bins' targets as
+    lumps at their sizes, and below d_min the fines target distributed as B.  Over many families
+    (t10 = 3 %, cap 20: most reach it) the mean mass passing d_min and d_min/2 is m·B there, within
+    3.29 standard errors (distributing the fines as B below the last resolved edge instead, which
+    the lumps already fill, put 6-7 % too little below d_min: z ≈ −9 at 1500 families)."""
+    B = material_distribution(granulite(), 0.03, D)
+    d_min = 0.07 * D
+    sieves = np.array([d_min, 0.5 * d_min])
+    rows, capped = [], 0
+    for i in range(600):
+        sizes = fragment_sizes(D, MASS, B, d_min, 20, rounding="unbiased", rng=np.random.default_rng([5, i]))
+        capped += sizes.cap_reached
+        fines = FinesAccumulator(np.r_[D * (1 + 1e-9), sieves])
+        fines.add_family_fines(sizes, B)
+        rows.append(fines.product_size_distribution(sizes.diameters, sizes.masses)[1][1:])
+    rows = np.array(rows)
+    assert capped > 300                     # the case is the cap's
+    z = (rows.mean(axis=0) - B(sieves / D)) / (rows.std(axis=0, ddof=1) / math.sqrt(len(rows)))
+    assert np.all(np.abs(z) <= 3.29), z
 
 
 def test_same_rng_same_family_and_an_rng_is_required():

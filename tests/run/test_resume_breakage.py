@@ -4,7 +4,7 @@ The scene: the bundled projectile-target scene with breakage on, four
 particles at 300 J/kg (Eq. 1; P ≈ 82 % by Eq. 7 for 4.75-4.0 mm granulite)
 at different distances from the target, so that body-breakage events (of
 the feed and of its progeny, generations 0-3) happen both before and after
-the interruption (nine events at 0.15-0.37 ms when this was written; the
+the interruptions (nine events at 0.15-0.31 ms when this was written; the
 test checks that some fall in each part), with up to 8 resolved fragments
 per parent (their sibling overlaps under the engine's δ0 ratchet, so the
 pending sibling records and the ratchet's δ0 cross the checkpoint too).
@@ -52,9 +52,9 @@ def test_a_breakage_run_interrupted_twice_and_resumed_equals_the_uninterrupted_r
     whole = run_scene(SCENE, out=tmp_path / "whole", progress=False, overrides=OVERRIDES)
     # interrupted off the snapshot times (the stop snapshot must not stay in the output) ...
     first = run_scene(SCENE, out=tmp_path / "part", progress=False, overrides=OVERRIDES,
-                      interrupt_at_time=2.3e-4)
+                      interrupt_at_time=1.8e-4)
     assert first.interrupted
-    second = resume_run(tmp_path / "part", progress=False, interrupt_at_time=3.3e-4)   # ... twice
+    second = resume_run(tmp_path / "part", progress=False, interrupt_at_time=2.1e-4)   # ... twice
     assert second.interrupted
     resumed = resume_run(tmp_path / "part", progress=False)
     assert not resumed.interrupted and (resumed.steps, resumed.time) == (whole.steps, whole.time)
