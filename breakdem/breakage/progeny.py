@@ -85,8 +85,8 @@ from breakdem.model.progeny import progeny_cdf
 CumulativePassing = Callable[[np.ndarray], np.ndarray]
 
 # bins of the progeny size series per decade of size: the unbiased sizes' residual bias where B puts
-# most of the mass into the top bins (t10 ≲ 3 %) falls with finer bins: at t10 = 1.8 % +38 % of the
-# mass below 0.12 d with 20, +5 % with 80, for 2.6 and 5.8 ms per family
+# most of the mass into the top bins (t10 ≲ 3 %) falls with finer bins: at t10 = 1.8 % the mass
+# below 0.06 d is +42 % of B's with 20, +5 % with 80, for about 3 and 6 ms per family
 # (benchmarks/analysis_family_bias.py, benchmarks/analysis_batch_eq23.md)
 DEFAULT_BINS_PER_DECADE = 80
 T10_SIEVE = 0.1     # relative size of the t10 sieve (d/10)
