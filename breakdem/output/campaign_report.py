@@ -2,7 +2,7 @@
 
 ``breakdem report DIR`` on a campaign folder (``tests.csv``, written by
 :mod:`breakdem.run.campaign_results`) writes, per (size class, energy)
-series of the first impact:
+series (checks 1-3 of the first impact):
 
 1. **Proportion broken** against Eqs. 7-8 at the series' measured eEk, E50
    of Eq. 10 for the class's representative size and the particle's
@@ -12,13 +12,17 @@ series of the first impact:
    with E50 and σ changed by 10 %, to show whether the campaign is large
    enough to tell them apart (its power).
 2. **t10 of the broken** particles: their mean against Eq. 20 at the
-   series' eEk (t10 at E50b, Eq. 19's median of the broken), within 3
+   series' eEk (t10 at E50b, the median fracture energy of the broken), within 3
    standard errors of the mean (SE = sd/√Nb).
 3. **Product** (fraction passing each sieve, all the series' mass together)
    against Eq. 23 for particles that break with their own t10
    (:func:`breakdem.model.per_particle_product`), z = (F − F₂₃)/SE at every
    sieve with SE = sd(F_i)/√N of the tests' own products; |z| ≤ 3.29 at
    every sieve (two-sided 0.1 % per sieve).
+4. **Repeated impacts** (``impacts`` > 1): the cumulative proportion
+   broken after each impact against Eqs. 13-14 (damage by Eq. 12 with the
+   material's γ) at the series' eEk, in the Eq. 4 interval at 99 % at every
+   impact; and whether γ 25 % higher would be rejected.
 
 The series' eEk: the absorbed energy of the stressing events that ended in
 the first impact, averaged over its tests — every test of a series is the
@@ -36,6 +40,7 @@ Each check ends with a verdict line (PASS / FAIL / NOT APPLICABLE) in
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import pathlib
@@ -64,6 +69,7 @@ class Series:
     tests: np.ndarray                # row indices into tests.csv
     broken: np.ndarray               # (N,) bool: broke at the first impact
     absorbed: float                  # measured eEk of the series [J/kg]
+    broken_at: np.ndarray            # (N,) the impact at which each test's particle broke (NaN: never)
     t10: np.ndarray                  # t10 of the broken (fraction)
     products: np.ndarray             # (N, sieves) the tests' own products, fraction passing
     passing: np.ndarray              # the series' product, fraction passing
@@ -96,7 +102,8 @@ def load_series(directory, scene):
     per_test = np.column_stack([products[n] for n in products if n.startswith("passing_")])
     mode = scene.breakage.replace_at
     broken = np.array([str(o) == "body_breakage" for o in tests["outcome"]])
-    first = broken & (_numbers(tests["broken_at_impact"]) == 1)
+    broken_at = _numbers(tests["broken_at_impact"])
+    first = broken & (broken_at == 1)
     energy = _numbers(tests["last_specific_energy_J_kg"])
     events = _numbers(tests["stressing_events"])
     t10 = _numbers(tests["t10"])
@@ -108,7 +115,8 @@ def load_series(directory, scene):
         absorbed = float(np.mean(energy[measuring])) if len(measuring) else math.nan
         upper, lower = float(tests["sieve_upper_mm"][rows[0]]) * 1e-3, float(tests["sieve_lower_mm"][rows[0]]) * 1e-3
         series.append(Series(size_class=int(key[0]), sieves=(upper, lower), diameter=math.sqrt(upper * lower),
-                             energy=float(key[1]), tests=rows, broken=first[rows], absorbed=absorbed,
+                             energy=float(key[1]), tests=rows, broken=first[rows], broken_at=broken_at[rows],
+                             absorbed=absorbed,
                              t10=t10[rows][first[rows]], products=per_test[rows],
                              passing=per_test[rows].mean(axis=0)))
     return series, sieves
@@ -189,6 +197,41 @@ def product_checks(series, sieves, material, spec, mode):
                 z = 0.0 if abs(difference) <= 1e-12 else math.inf * np.sign(difference)
             rows.append(base | dict(sieve_mm=sieve * 1e3, passing_dem=s.passing[k], passing_eq23=expected[k],
                                     se=se[k], z=z, verdict="PASS" if abs(z) <= Z_PRODUCT else "FAIL"))
+    return rows
+
+
+def _fracture_energy_cdf(energy, E50, material):
+    """Eqs. 7-8 of ``material`` at median ``E50`` [J/kg]."""
+    return model.fracture_energy_cdf(energy, E50, material.sigma, material.Emax_over_E50)
+
+
+def repeated_impact_checks(series, material, spec, impacts):
+    """Check 4: the cumulative proportion broken after each impact against Eqs. 13-14 at the series'
+    eEk (the same at every impact: the same drop), 99 % interval of Eq. 4 at each; and whether the
+    same test would reject γ 25 % higher."""
+    rows = []
+    for s in series:
+        base = dict(check="repeated_impacts", size_class=s.size_class, energy_J_kg=s.energy, N=len(s.broken),
+                    eEk_J_kg=s.absorbed)
+        if impacts < 2:
+            rows.append(base | dict(verdict="NOT APPLICABLE: one impact per test"))
+            continue
+        if not math.isfinite(s.absorbed):
+            rows.append(base | dict(verdict="NOT APPLICABLE: no stressing event measured the impact's eEk"))
+            continue
+        e50 = _median_energy(material, spec, s.diameter)
+        cdf = functools.partial(_fracture_energy_cdf, E50=e50, material=material)
+        expected = model.proportion_broken_repeated_impacts(impacts, s.absorbed, cdf, material.gamma)
+        changed = model.proportion_broken_repeated_impacts(impacts, s.absorbed, cdf, 1.25 * material.gamma)
+        n = len(s.broken)
+        for k in range(1, impacts + 1):
+            p_dem = float(np.mean(s.broken_at <= k))
+            p, q = float(expected[k - 1]), float(changed[k - 1])
+            half = Z_PROPORTION * math.sqrt(p * (1.0 - p) / n)
+            rows.append(base | dict(impact=k, P_dem=p_dem, P_model=p, half_width=half,
+                                    **{"P_model_gamma+25%": q,
+                                       "rejects_gamma+25%": abs(p_dem - q) > Z_PROPORTION * math.sqrt(q * (1 - q) / n)},
+                                    verdict="PASS" if abs(p_dem - p) <= half else "FAIL"))
     return rows
 
 
@@ -286,7 +329,8 @@ def make_campaign_report(directory, out=None) -> CampaignReport:
     series, sieves = load_series(directory, scene)
     checks = {"proportion_broken": proportion_checks(series, material, spec),
               "t10": t10_checks(series, material, spec, mode),
-              "product": product_checks(series, sieves, material, spec, mode)}
+              "product": product_checks(series, sieves, material, spec, mode),
+              "repeated_impacts": repeated_impact_checks(series, material, spec, campaign.impacts)}
     plots = {"campaign_proportion_broken": plot_proportion(series, material, spec, out / "campaign_proportion_broken.png"),
              "campaign_t10": plot_t10(series, material, spec, out / "campaign_t10.png"),
              "campaign_products": plot_products(series, sieves, material, spec, out / "campaign_products.png")}
@@ -327,6 +371,11 @@ def _write_index(out, directory, scene, series, checks, verdicts, plots):
                 ("size_class", "energy_J_kg", "broken", "eEk_J_kg", "t10_dem", "t10_se", "t10_eq20", "z", "verdict")),
         "product": ("Product against Eq. 23 with Eq. 21 per particle, z per sieve (|z| ≤ 3.29)",
                     ("size_class", "energy_J_kg", "sieve_mm", "passing_dem", "passing_eq23", "se", "z", "verdict")),
+        "repeated_impacts": (("Cumulative proportion broken after each impact against Eqs. 13-14 at the measured "
+                              "eEk (99 % interval of Eq. 4); the last column: would the same test reject "
+                              "γ 25 % higher?"),
+                             ("size_class", "energy_J_kg", "impact", "N", "eEk_J_kg", "P_dem", "P_model",
+                              "half_width", "verdict", "rejects_gamma+25%")),
     }
     for name, (caption, columns) in tables.items():
         lines += ["", f"## {name}", "", caption, "", "| " + " | ".join(columns) + " |",

@@ -17,8 +17,13 @@ import pytest
 
 from breakdem import materials
 from breakdem.breakage.fines import FinesAccumulator
-from breakdem.breakage.progeny import (DEFAULT_BINS_PER_DECADE, family_passing, fragment_sizes,
-                                      material_distribution, relative_edges)
+from breakdem.breakage.progeny import (
+    DEFAULT_BINS_PER_DECADE,
+    family_passing,
+    fragment_sizes,
+    material_distribution,
+    relative_edges,
+)
 
 Z = 3.29
 D = 0.01

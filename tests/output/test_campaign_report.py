@@ -7,11 +7,13 @@ Eq. 15 as products of Eq. 19.  Drawn from the model, the three checks must
 pass (their levels: 1 % for the proportion, 3 SE, and 0.1 % per sieve, so
 a seeded draw passes unless it is one of the rare tails; the seed is fixed);
 drawn from a model with E50 25 % higher, the proportion check must fail;
-with b' 50 % higher, the t10 and product checks must.  N = 1000 tests per
-energy (the size the issue asks of a campaign).
+with b' 50 % higher, the t10 and product checks must; with 4 impacts the
+repeated-impact check must pass, and fail with γ 60 % higher.  N = 1000
+tests per energy (the size the issue asks of a campaign).
 """
 
 import csv
+import itertools
 import json
 import math
 
@@ -29,8 +31,8 @@ SCENE = REPO / "scenes" / "drop_weight_campaign.toml"
 N = 1000
 
 
-def _write_campaign(directory, seed, E50_factor=1.0, b_prime_factor=1.0):
-    scene = load_scene(SCENE, overrides=[f"campaign.replicates = {N}"])
+def _write_campaign(directory, seed, E50_factor=1.0, b_prime_factor=1.0, impacts=1, gamma_factor=1.0):
+    scene = load_scene(SCENE, overrides=[f"campaign.replicates = {N}", f"campaign.impacts = {impacts}"])
     directory.mkdir(parents=True, exist_ok=True)
     record = run_record(scene, backend="cpu", taichi_arch="x64", precision="f64", seed=1,
                         extra={"scene_dir": str(SCENE.parent)})
@@ -53,8 +55,16 @@ def _write_campaign(directory, seed, E50_factor=1.0, b_prime_factor=1.0):
                                k=material.k))
         xi = float(model.surface_mass_loss(d, absorbed, material.kappa))
         surface = model.surface_products_cdf(sieves, material.dA, material.lambda_)
+        gamma = gamma_factor * material.gamma
         for r in range(N):
-            broken = E[r] <= absorbed
+            # repeated impacts at the same eEk: a survivor's E falls by Eqs. 11-12 at each
+            fracture, survived = E[r], 0
+            while fracture > absorbed and survived < impacts:
+                fracture *= 1.0 - float(model.damage(absorbed / fracture, gamma))
+                survived += 1
+            broken = survived < impacts
+            impact = survived + 1 if broken else ""
+            E[r] = fracture if broken else E[r]
             t10 = float(model.t10_particle(absorbed, E[r], material.A, b_prime, k)) if broken else ""
             if broken:
                 passing = model.progeny_cdf(sieves / d, t10, parent_size=d, D_star=material.D_star, eta=material.eta)
@@ -62,9 +72,9 @@ def _write_campaign(directory, seed, E50_factor=1.0, b_prime_factor=1.0):
                 passing = xi * surface + np.where(d * (1 - xi) ** (1 / 3) <= sieves, 1 - xi, 0.0)
             products.append(passing)
             rows.append(dict(test=len(rows), size_class=0, sieve_upper_mm=31.5, sieve_lower_mm=26.5,
-                             specific_energy_J_kg=energy, replicate=r, broken_at_impact=1 if broken else "",
+                             specific_energy_J_kg=energy, replicate=r, broken_at_impact=impact,
                              particle_id=len(rows), outcome="body_breakage" if broken else "unbroken",
-                             stressing_events=1, last_specific_energy_J_kg=absorbed,
+                             stressing_events=survived + int(broken), last_specific_energy_J_kg=absorbed,
                              fracture_energy_J_kg=E[r], damage=0.0, sampled_fracture_energy_J_kg=E[r],
                              diameter_m=d, time_s="", t10=t10, progeny_count="", fines_mass_kg="",
                              surface_mass_lost_kg=""))
@@ -79,14 +89,28 @@ def _write_campaign(directory, seed, E50_factor=1.0, b_prime_factor=1.0):
 def reports(tmp_path_factory):
     base = tmp_path_factory.mktemp("campaigns")
     out = {}
-    for name, factors in (("model", {}), ("E50+25%", dict(E50_factor=1.25)), ("b'+50%", dict(b_prime_factor=1.5))):
-        folder = _write_campaign(base / name.replace("'", "p").replace("%", "pc"), seed=7, **factors)
+    for name, factors in (("model", {}), ("E50+25%", {"E50_factor": 1.25}), ("b'+50%", {"b_prime_factor": 1.5}),
+                          ("4 impacts", {"impacts": 4}), ("4 impacts, gamma x1.6", {"impacts": 4, "gamma_factor": 1.6})):
+        folder = _write_campaign(base / "".join(c if c.isalnum() else "_" for c in name), seed=7, **factors)
         out[name] = make_campaign_report(folder)
     return out
 
 
 def test_a_campaign_drawn_from_the_model_passes_every_check(reports):
-    assert reports["model"].verdicts == {"proportion_broken": "PASS", "t10": "PASS", "product": "PASS"}
+    assert reports["model"].verdicts == {"proportion_broken": "PASS", "t10": "PASS", "product": "PASS",
+                                         "repeated_impacts": "NOT APPLICABLE: one impact per test"}
+
+
+def test_repeated_impacts_follow_eqs_13_14_and_a_wrong_gamma_fails(reports):
+    """Survivors damaged by Eq. 12 at each of 4 impacts: the cumulative proportion broken is Eqs. 13-14's
+    (the model's closed form, a numpy function of its own) within the 99 % interval at every impact;
+    drawn with γ 60 % higher, the later impacts break fewer and the check fails."""
+    assert reports["4 impacts"].verdicts["repeated_impacts"] == "PASS"
+    assert reports["4 impacts"].verdicts["proportion_broken"] == "PASS"    # the first impact is as before
+    assert reports["4 impacts, gamma x1.6"].verdicts["repeated_impacts"].startswith("FAIL")
+    rows = [r for r in reports["4 impacts"].checks if r["check"] == "repeated_impacts"]
+    assert [r["impact"] for r in rows] == [1, 2, 3, 4] * 3
+    assert all(a["P_dem"] <= b["P_dem"] for a, b in itertools.pairwise(rows) if b["impact"] > 1)
 
 
 def test_a_wrong_median_fracture_energy_fails_the_proportion_check(reports):
