@@ -25,6 +25,8 @@ def run(args) -> int:
         report = make_campaign_report(args.directory, args.out)
         for path in report.plots.values():
             print(f"wrote {path}")
+        for name, reason in report.skipped.items():
+            print(f"skipped {name}: {reason}")
         for name, verdict in report.verdicts.items():
             print(f"{name}: {verdict}")
         print(f"index: {report.index}")

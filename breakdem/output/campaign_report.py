@@ -34,7 +34,9 @@ checks 2 and 3 do not apply (the fragments take the rest of the load and
 break again: the product is not Eq. 23's single event).
 
 Each check ends with a verdict line (PASS / FAIL / NOT APPLICABLE) in
-``report.md``; ``campaign_checks.csv`` has every number.  Imports no Taichi.
+``report.md``; ``campaign_checks.csv`` has every number; the plots show the
+checks, and a rendered 3-D view (pyvista, off-screen) one broken test before
+and after.  Imports no Taichi.
 """
 
 from __future__ import annotations
@@ -45,10 +47,13 @@ import json
 import math
 import pathlib
 
+import meshio
 import numpy as np
+import pyvista
 from scipy.special import ndtri
 
 from breakdem import model
+from breakdem.output.pvd import read_pvd
 from breakdem.output.report import _pyplot, _save, read_table, scene_of_record
 from breakdem.output.tables import write_whole
 
@@ -82,6 +87,7 @@ class CampaignReport:
     checks: list                     # dicts, one per (check, series[, sieve]) with the numbers
     verdicts: dict                   # check name -> "PASS" | "FAIL" | "NOT APPLICABLE: ..."
     index: pathlib.Path
+    skipped: dict = dataclasses.field(default_factory=dict)    # plot name -> why it was not made
 
 
 def is_campaign(directory) -> bool:
@@ -314,6 +320,38 @@ def plot_products(series, sieves, material, spec, path):
     return _save(fig, path)
 
 
+def render_test(directory, tests_table, path):
+    """A rendered 3-D view (pyvista, off-screen) of one broken test before and after (the one with the
+    most resolved progeny): its particle at the first snapshot and its fragments at the last, spheres
+    coloured by generation.  Returns the PNG path, or None when the run broke nothing or has no
+    snapshots."""
+    directory = pathlib.Path(directory)
+    broken = [(float(n), int(t)) for t, o, n in zip(tests_table["test"], tests_table["outcome"],
+                                                   tests_table["progeny_count"]) if str(o) == "body_breakage"]
+    pvd = directory / "particles.pvd"
+    if not broken or not pvd.is_file():
+        return None
+    entries = read_pvd(pvd)
+    cell = max(broken)[1]          # the broken test with the most resolved progeny
+    plotter = pyvista.Plotter(off_screen=True, shape=(1, 2), window_size=(1000, 480))
+    for column, (label, (time, name)) in enumerate((("before", entries[0]), ("after", entries[-1]))):
+        mesh = meshio.read(directory / name)
+        mine = np.asarray(mesh.point_data["cell"]) == cell
+        points = pyvista.PolyData(np.asarray(mesh.points)[mine])
+        points["radius"] = np.asarray(mesh.point_data["radius_m"])[mine]
+        points["generation"] = np.asarray(mesh.point_data["generation"])[mine].astype(float)
+        spheres = points.glyph(scale="radius", geom=pyvista.Sphere(radius=1.0, theta_resolution=24,
+                                                                    phi_resolution=24), orient=False)
+        plotter.subplot(0, column)
+        plotter.add_mesh(spheres, scalars="generation", clim=(0, 3), cmap="viridis", show_scalar_bar=column == 1)
+        plotter.add_text(f"test {cell} {label}, t = {time * 1e3:.3g} ms", font_size=10)
+        plotter.view_isometric()
+    plotter.link_views()
+    plotter.screenshot(str(path))
+    plotter.close()
+    return path
+
+
 def make_campaign_report(directory, out=None) -> CampaignReport:
     """Write the checks, plots and ``report.md`` of the campaign in ``directory`` into ``out``
     (default DIR/report); returns what was written (module docstring)."""
@@ -334,12 +372,20 @@ def make_campaign_report(directory, out=None) -> CampaignReport:
     plots = {"campaign_proportion_broken": plot_proportion(series, material, spec, out / "campaign_proportion_broken.png"),
              "campaign_t10": plot_t10(series, material, spec, out / "campaign_t10.png"),
              "campaign_products": plot_products(series, sieves, material, spec, out / "campaign_products.png")}
+    skipped = {}
+    try:
+        plots["campaign_test_view"] = render_test(directory, read_table(directory / "tests.csv"),
+                                                  out / "campaign_test_view.png")
+    except Exception as exc:      # an off-screen renderer may be missing: the report says so, the checks stand
+        skipped["campaign_test_view"] = f"no off-screen rendering here ({type(exc).__name__}: {exc})"
+    skipped |= {k: "nothing to draw (no broken test, no snapshot or no measured eEk)"
+                for k, v in plots.items() if v is None and k not in skipped}
     plots = {k: v for k, v in plots.items() if v is not None}
     verdicts = {name: _verdict(rows) for name, rows in checks.items()}
     rows = [row for name in checks for row in checks[name]]
     _write_checks(out / "campaign_checks.csv", rows)
-    index = _write_index(out, directory, scene, series, checks, verdicts, plots)
-    return CampaignReport(out, plots, rows, verdicts, index)
+    index = _write_index(out, directory, scene, series, checks, verdicts, plots, skipped)
+    return CampaignReport(out, plots, rows, verdicts, index, skipped)
 
 
 def _write_checks(path, rows):
@@ -353,7 +399,7 @@ def _cell(value):
     return str(value)
 
 
-def _write_index(out, directory, scene, series, checks, verdicts, plots):
+def _write_index(out, directory, scene, series, checks, verdicts, plots, skipped):
     c = scene.campaign
     lines = [f"# Campaign report of {directory}", "",
              (f"{c.test} campaign of `{c.material}`: {len(c.size_classes)} size class(es) × "
@@ -382,6 +428,7 @@ def _write_index(out, directory, scene, series, checks, verdicts, plots):
                   "|" + "---|" * len(columns)]
         lines += ["| " + " | ".join(_cell(row.get(k, "")) for k in columns) + " |" for row in checks[name]]
     lines += ["", "## Plots", ""] + [f"- [{p.name}]({p.name})" for p in plots.values()]
+    lines += [f"- {name}: skipped, {reason}" for name, reason in skipped.items()]
     lines += ["", "All numbers: campaign_checks.csv."]
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -96,4 +96,5 @@ def test_the_report_of_a_campaign_has_a_verdict_per_check(campaign, tmp_path):
     proportion = [r for r in checks if r["check"] == "proportion_broken"]
     assert len(proportion) == 3 and all(float(r["P_dem"]) == int(r["broken"]) / 4 for r in proportion)
     assert (tmp_path / "campaign_proportion_broken.png").is_file()
+    assert (tmp_path / "campaign_test_view.png").stat().st_size > 10_000     # the rendered before/after view
     assert math.isfinite(float(proportion[0]["eEk_J_kg"]))
