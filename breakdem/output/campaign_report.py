@@ -13,12 +13,15 @@ series (checks 1-3 of the first impact):
    enough to tell them apart (its power).
 2. **t10 of the broken** particles: their mean against Eq. 20 at the
    series' eEk (t10 at E50b, the median fracture energy of the broken), within 3
-   standard errors of the mean (SE = sd/√Nb).
+   standard errors of the mean (SE = sd/√Nb; for a few broken the bound is
+   Student's t at the same two-sided level, 0.27 %, with Nb − 1 degrees of
+   freedom: the SE is itself estimated).
 3. **Product** (fraction passing each sieve, all the series' mass together)
    against Eq. 23 for particles that break with their own t10
    (:func:`breakdem.model.per_particle_product`), z = (F − F₂₃)/SE at every
    sieve with SE = sd(F_i)/√N of the tests' own products; |z| ≤ 3.29 at
-   every sieve (two-sided 0.1 % per sieve).
+   every sieve (two-sided 0.1 % per sieve; Student's t with N − 1 degrees of
+   freedom for a few tests).
 4. **Repeated impacts** (``impacts`` > 1): the cumulative proportion
    broken after each impact against Eqs. 13-14 (damage by Eq. 12 with the
    material's γ) at the series' eEk, in the Eq. 4 interval at 99 % at every
@@ -51,6 +54,8 @@ import meshio
 import numpy as np
 import pyvista
 from scipy.special import ndtri
+from scipy.stats import norm as normal
+from scipy.stats import t as student_t
 
 from breakdem import model
 from breakdem.output.pvd import read_pvd
@@ -58,8 +63,15 @@ from breakdem.output.report import _pyplot, _save, read_table, scene_of_record
 from breakdem.output.tables import write_whole
 
 Z_PROPORTION = float(ndtri(0.995))   # Eq. 4 at 99 %
-Z_T10 = 3.0
-Z_PRODUCT = 3.29                     # two-sided α = 0.001 per sieve
+Z_T10 = 3.0                          # 3 SE: two-sided 0.27 % for a large sample
+Z_PRODUCT = 3.29                     # two-sided α = 0.001 per sieve for a large sample
+
+
+def _limit(z, samples):
+    """The bound on |mean − expected| / SE with SE estimated from ``samples`` values: Student's t with
+    samples − 1 degrees of freedom at the two-sided level of ``z`` (→ z for large samples; a few
+    tests have a heavy-tailed SE)."""
+    return float(student_t.ppf(1.0 - float(normal.sf(z)), max(samples - 1, 1)))
 SENSITIVITY = 0.10                   # the model changes the proportion check should reject
 
 
@@ -174,8 +186,9 @@ def t10_checks(series, material, spec, mode):
         expected = float(model.t10_continuum(s.absorbed, e50b, material.A, material.b_prime))
         mean, se = float(np.mean(s.t10)), float(np.std(s.t10, ddof=1) / math.sqrt(len(s.t10)))
         z = (mean - expected) / se if se > 0 else math.inf * np.sign(mean - expected)
-        rows.append(row | dict(t10_dem=mean, t10_se=se, t10_eq20=expected, E50b_J_kg=e50b, z=z,
-                               verdict="PASS" if abs(z) <= Z_T10 else "FAIL"))
+        limit = _limit(Z_T10, len(s.t10))
+        rows.append(row | dict(t10_dem=mean, t10_se=se, t10_eq20=expected, E50b_J_kg=e50b, z=z, limit=limit,
+                               verdict="PASS" if abs(z) <= limit else "FAIL"))
     return rows
 
 
@@ -195,6 +208,7 @@ def product_checks(series, sieves, material, spec, mode):
                                               _median_energy(material, spec, s.diameter))
         se = np.std(s.products, axis=0, ddof=1) / math.sqrt(len(s.broken)) if len(s.broken) > 1 \
             else np.zeros(len(sieves))
+        limit = _limit(Z_PRODUCT, len(s.broken))
         for k, sieve in enumerate(sieves):
             difference = s.passing[k] - expected[k]
             if se[k] > 0:
@@ -202,7 +216,7 @@ def product_checks(series, sieves, material, spec, mode):
             else:
                 z = 0.0 if abs(difference) <= 1e-12 else math.inf * np.sign(difference)
             rows.append(base | dict(sieve_mm=sieve * 1e3, passing_dem=s.passing[k], passing_eq23=expected[k],
-                                    se=se[k], z=z, verdict="PASS" if abs(z) <= Z_PRODUCT else "FAIL"))
+                                    se=se[k], z=z, limit=limit, verdict="PASS" if abs(z) <= limit else "FAIL"))
     return rows
 
 
@@ -413,10 +427,14 @@ def _write_index(out, directory, scene, series, checks, verdicts, plots, skipped
                                "same test reject the model with E50 or σ 10 % higher (the campaign's power)?"),
                               ("size_class", "energy_J_kg", "N", "broken", "eEk_J_kg", "P_dem", "P_model",
                                "half_width", "verdict", "rejects_E50+10%", "rejects_sigma+10%")),
-        "t10": ("Mean t10 of the broken against Eq. 20 at the measured eEk (within 3 SE)",
-                ("size_class", "energy_J_kg", "broken", "eEk_J_kg", "t10_dem", "t10_se", "t10_eq20", "z", "verdict")),
-        "product": ("Product against Eq. 23 with Eq. 21 per particle, z per sieve (|z| ≤ 3.29)",
-                    ("size_class", "energy_J_kg", "sieve_mm", "passing_dem", "passing_eq23", "se", "z", "verdict")),
+        "t10": ("Mean t10 of the broken against Eq. 20 at the measured eEk (|z| within the limit: 3, or Student's "
+                "t at that level for a few broken)",
+                ("size_class", "energy_J_kg", "broken", "eEk_J_kg", "t10_dem", "t10_se", "t10_eq20", "z", "limit",
+                 "verdict")),
+        "product": ("Product against Eq. 23 with Eq. 21 per particle, z per sieve (|z| within the limit: 3.29, or "
+                    "Student's t at that level for a few tests)",
+                    ("size_class", "energy_J_kg", "sieve_mm", "passing_dem", "passing_eq23", "se", "z", "limit",
+                     "verdict")),
         "repeated_impacts": (("Cumulative proportion broken after each impact against Eqs. 13-14 at the measured "
                               "eEk (99 % interval of Eq. 4); the last column: would the same test reject "
                               "γ 25 % higher?"),
