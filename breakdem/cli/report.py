@@ -21,24 +21,19 @@ def run(args) -> int:
     from breakdem.output.campaign_report import is_campaign, make_campaign_report
     from breakdem.output.report import make_report
 
-    if is_campaign(args.directory):        # a campaign folder: its checks against the model
-        report = make_campaign_report(args.directory, args.out)
-        for path in report.plots.values():
-            print(f"wrote {path}")
-        for name, reason in report.skipped.items():
-            print(f"skipped {name}: {reason}")
-        for name, verdict in report.verdicts.items():
-            print(f"{name}: {verdict}")
-        print(f"index: {report.index}")
-        return 0
     try:
-        report = make_report(args.directory, args.out)
+        if is_campaign(args.directory):        # a campaign folder: its checks against the model
+            report = make_campaign_report(args.directory, args.out)
+        else:
+            report = make_report(args.directory, args.out)
     except FileNotFoundError as exc:
         print(f"breakdem report: error: {exc}", file=sys.stderr)
         return 2
-    for name, path in report.plots.items():
+    for path in report.plots.values():
         print(f"wrote {path}")
     for name, reason in report.skipped.items():
         print(f"skipped {name}: {reason}")
+    for name, verdict in getattr(report, "verdicts", {}).items():
+        print(f"{name}: {verdict}")
     print(f"index: {report.index}")
     return 0
