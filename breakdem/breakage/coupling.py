@@ -578,7 +578,7 @@ class DemBreakage:
         if self.B is not None:
             n = int(self.sim.P.next_id[None])
             arrays = read(self.B, "surface_mass_lost", "material_of_id")
-            lost, material, cell = arrays["surface_mass_lost"][:n], arrays["material_of_id"][:n], self.cell_of_ids()
+            lost, material, cell = arrays["surface_mass_lost"][:n], arrays["material_of_id"][:n], self.cell_of_ids(parts)
             for m in self.models:
                 mine = (material == m) & (lost > 0)
                 if not np.any(mine):
@@ -588,13 +588,14 @@ class DemBreakage:
                 np.add.at(masses, cell[mine], lost[mine, None] * share.masses[None, :])
         return masses
 
-    def cell_of_ids(self):
-        """The isolation cell of every particle id so far (live ones, and broken ones by their event)."""
+    def cell_of_ids(self, parts=None):
+        """The isolation cell of every particle id so far (live ones, and broken ones by their event);
+        ``parts``: ``sim.particles()`` when the caller has read them already."""
         n = int(self.sim.P.next_id[None])
         cell = np.zeros(n, dtype=np.int64)
         for e in self.event_log:
             cell[e.particle_id] = e.cell
-        parts = self.sim.particles()
+        parts = self.sim.particles() if parts is None else parts
         cell[parts["id"]] = parts["cell"]
         return cell
 

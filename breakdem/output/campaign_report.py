@@ -80,7 +80,6 @@ class Series:
     """One (size class, energy) series of the campaign, first impact."""
 
     size_class: int
-    sieves: tuple                    # (upper, lower) [m]
     diameter: float                  # representative size sqrt(upper·lower) [m]
     energy: float                    # nominal Ek [J/kg]
     tests: np.ndarray                # row indices into tests.csv
@@ -132,7 +131,7 @@ def load_series(directory, scene):
         measuring = rows[(~broken[rows] & (events[rows] == 1)) | (first[rows] if mode == "end_of_loading" else False)]
         absorbed = float(np.mean(energy[measuring])) if len(measuring) else math.nan
         upper, lower = float(tests["sieve_upper_mm"][rows[0]]) * 1e-3, float(tests["sieve_lower_mm"][rows[0]]) * 1e-3
-        series.append(Series(size_class=int(key[0]), sieves=(upper, lower), diameter=math.sqrt(upper * lower),
+        series.append(Series(size_class=int(key[0]), diameter=math.sqrt(upper * lower),
                              energy=float(key[1]), tests=rows, broken=first[rows], broken_at=broken_at[rows],
                              absorbed=absorbed,
                              t10=t10[rows][first[rows]], products=per_test[rows],

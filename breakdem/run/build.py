@@ -61,7 +61,6 @@ class Strikers:
     mass: np.ndarray              # (C,) kg
     drop_height: np.ndarray       # (C,) net drop height h [m]
     gap: np.ndarray               # (C,) start gap above the cell's highest particle top [m]
-    specific_energy: np.ndarray   # (C,) Ek of Eq. 2 [J/kg]
     size: float                   # side of the square face drawn in the output [m]
     material: int
     handle: object = None         # the engine's CellPlanes, once launched
@@ -69,10 +68,6 @@ class Strikers:
     @property
     def cells(self) -> int:
         return len(self.mass)
-
-    def impact_speed(self, g: float) -> np.ndarray:
-        """sqrt(2 g h) [m/s] per cell."""
-        return np.sqrt(2.0 * g * self.drop_height)
 
     def _tops(self, sim) -> np.ndarray:
         """The highest particle top of each cell [m] (−inf where a cell has no particle left)."""
@@ -160,15 +155,14 @@ class BuiltScene:
             c, grid = scene.campaign, self.grid
             heights = devices.drop_height_for_energy(grid.specific_energy, c.striker_mass, self.feed_mass, g)
             return Strikers(centre=grid.centre, mass=np.full(len(grid), c.striker_mass), drop_height=heights,
-                            gap=campaign_tests.gap(c, grid.diameter / 2.0), specific_energy=grid.specific_energy,
-                            size=float(np.max(grid.diameter)), material=self.material_ids[c.device_material])
+                            gap=campaign_tests.gap(c, grid.diameter / 2.0), size=float(np.max(grid.diameter)), material=self.material_ids[c.device_material])
         striker = scene.striker()
         p = self.sim.particles()
         start = devices.striker_start(striker, p["position"], p["radius"], p["mass"], scene.simulation.gravity)
         top = float(np.max(p["position"][:, 2] + p["radius"]))
         return Strikers(centre=np.zeros((1, 2)), mass=np.array([striker.mass]),
                         drop_height=np.array([start.drop_height]), gap=np.array([start.face_height - top]),
-                        specific_energy=np.array([start.specific_energy]), size=striker.size,
+                        size=striker.size,
                         material=self.material_ids[striker.material])
 
     def park_striker(self, cells, height_above: float) -> None:
