@@ -122,8 +122,13 @@ from breakdem.breakage.events import BreakageEvent
 from breakdem.breakage.family_table import ProgenyFamilyTable, ScaledFamily
 from breakdem.breakage.fines import FinesAccumulator
 from breakdem.breakage.kinematics import fragment_velocities
-from breakdem.breakage.placement import place_fragments, sibling_overlaps
-from breakdem.breakage.progeny import fragment_sizes, material_distribution
+from breakdem.breakage.placement import place_families, sibling_overlaps
+from breakdem.breakage.progeny import (
+    fragment_sizes,
+    material_distribution,
+    material_distributions,
+    unbiased_family_sizes,
+)
 from breakdem.breakage.settings import (
     REPLACE_AT,
     BreakageSettings,
@@ -320,47 +325,87 @@ class DemBreakage:
             self._ensure_state()      # room for the fragments' ids
 
     # ------------------------------------------------------------------
-    def _family(self, model, material_id, t10, parent_diameter, parent_mass, margin, rng, cap):
-        """The progeny of one parent (a :class:`ScaledFamily`), sizes by ``settings.rounding``.
+    def _families(self, model, t10, diameters, masses, margins, rngs, caps):
+        """The progeny of parents of one material (a :class:`ScaledFamily` each, in their order),
+        sizes by ``settings.rounding``.
 
-        "unbiased" (the default of ``BreakageSettings.rounding``): sizes drawn per parent for the exact t10 with ``rng``
-        (:func:`breakdem.breakage.progeny.unbiased_fragment_sizes`: the expected
-        mass of a batch's progeny passing every sieve is B of Eqs. 16-18, so a
-        batch reproduces Eq. 23 with Eq. 21's t10, ``tests/breakage/test_breakage_batch.py``),
-        placed here whatever ``families`` says (a table cannot hold them).
-        "floor": the deterministic families (table or on the fly), each within
-        one sphere of B but finer than B on average.
+        ``t10`` (fractions), ``diameters`` d [m], ``masses`` [kg], ``margins`` [m] (the parents'
+        deepest overlaps), ``rngs`` (each parent's own generator: rotation, sizes, placement) and
+        ``caps`` one per parent.
+        "unbiased" (the default of ``BreakageSettings.rounding``): sizes drawn per parent for the
+        exact t10 (:func:`breakdem.breakage.progeny.unbiased_family_sizes`: the expected mass of a
+        batch's progeny passing every sieve is B of Eqs. 16-18, so a batch reproduces Eq. 23 with
+        Eq. 21's t10, ``tests/breakage/test_breakage_batch.py``), placed here whatever ``families``
+        says (a table cannot hold them); the parents of one step are sized and placed together.
+        "floor": the deterministic families (table or on the fly), each within one sphere of B but
+        finer than B on average.
         """
         s = self.settings
-        d, m = parent_diameter, parent_mass
-        rotation = _random_rotation(rng)
-        rounding = s.rounding
-        if s.families == "table" and rounding == "floor":
-            plain = model.table.scaled(t10, d, m, s.min_resolved_diameter, max_fragments=cap)
-            if plain.count:
-                margin = min(margin, 0.5 * d - float(plain.radii.max()))
-            return model.table.scaled(t10, d, m, s.min_resolved_diameter, margin=max(margin, 0.0),
-                                      rotation=rotation, max_fragments=cap)
-        distribution = material_distribution(model.material, t10, d)
-        # unbiased sizes reach up to x = 1: keep the largest inside the parent shrunk by its overlap
-        largest = min(max(1.0 - 2.0 * margin / d, 0.5), 1.0)
-        sizes = fragment_sizes(d, m, distribution, s.min_resolved_diameter, cap,
-                               bins_per_decade=s.bins_per_decade, rounding=rounding,
-                               rng=rng if rounding == "unbiased" else None, largest=largest)
-        radii = sizes.diameters / 2.0
-        if radii.size:
-            margin = min(margin, 0.5 * d - float(radii.max()))
-            offsets = place_fragments(radii, 0.5 * d, margin=max(margin, 0.0), rng=rng) @ rotation.T
+        rotations = [_random_rotation(rng) for rng in rngs]
+        if s.families == "table" and s.rounding == "floor":
+            out = []
+            for t, d, m, margin, rotation, cap in zip(t10, diameters, masses, margins, rotations, caps):
+                plain = model.table.scaled(t, d, m, s.min_resolved_diameter, max_fragments=cap)
+                if plain.count:
+                    margin = min(margin, 0.5 * d - float(plain.radii.max()))
+                out.append(model.table.scaled(t, d, m, s.min_resolved_diameter, margin=max(margin, 0.0),
+                                              rotation=rotation, max_fragments=cap))
+            return out
+        d = np.asarray(diameters, dtype=float)
+        if s.rounding == "unbiased":
+            # unbiased sizes reach up to x = 1: keep the largest inside the parent shrunk by its overlap
+            largest = np.clip(1.0 - 2.0 * np.asarray(margins) / d, 0.5, 1.0)
+            sizes = unbiased_family_sizes(d, masses, material_distributions(model.material, t10, d),
+                                          s.min_resolved_diameter, caps, rngs,
+                                          bins_per_decade=s.bins_per_decade, largest=largest)
         else:
-            offsets = np.zeros((0, 3))
-        pairs, overlaps = sibling_overlaps(offsets, radii) if radii.size else (np.zeros((0, 2), int), np.zeros(0))
-        return ScaledFamily(
-            parent_diameter=d, parent_mass=m, t10_requested=float(t10), t10_family=float(t10),
-            offsets=offsets, diameters=sizes.diameters, masses=sizes.masses, fines_mass=sizes.fines_mass,
-            fines_lump_diameters=sizes.fines_lump_diameters, fines_lump_masses=sizes.fines_lump_masses,
-            fines_below_cut=sizes.fines_below_cut, cut_diameter=sizes.cut_diameter, cut_raised=False,
-            built_on_the_fly=True, cap_reached=sizes.cap_reached, sibling_pairs=pairs,
-            sibling_overlaps=overlaps)
+            sizes = [fragment_sizes(size, m, material_distribution(model.material, t, size),
+                                    s.min_resolved_diameter, cap, bins_per_decade=s.bins_per_decade)
+                     for t, size, m, cap in zip(t10, d, masses, caps)]
+        radii = [z.diameters / 2.0 for z in sizes]
+        room = [max(min(margin, 0.5 * size - float(r.max())), 0.0) if r.size else 0.0
+                for margin, size, r in zip(margins, d, radii)]
+        centres = place_families(radii, 0.5 * d, margins=room, rngs=rngs)
+        out = []
+        for t, z, r, c, rotation in zip(t10, sizes, radii, centres, rotations):
+            offsets = c @ rotation.T if r.size else np.zeros((0, 3))
+            pairs, overlaps = sibling_overlaps(offsets, r) if r.size else (np.zeros((0, 2), int), np.zeros(0))
+            out.append(ScaledFamily(
+                parent_diameter=z.parent_diameter, parent_mass=z.parent_mass, t10_requested=float(t),
+                t10_family=float(t), offsets=offsets, diameters=z.diameters, masses=z.masses,
+                fines_mass=z.fines_mass, fines_lump_diameters=z.fines_lump_diameters,
+                fines_lump_masses=z.fines_lump_masses, fines_below_cut=z.fines_below_cut,
+                cut_diameter=z.cut_diameter, cut_raised=False, built_on_the_fly=True,
+                cap_reached=z.cap_reached, sibling_pairs=pairs, sibling_overlaps=overlaps))
+        return out
+
+    def _build_families(self, material, t10, radius, mass, ratio, pids, live):
+        """The families of the parents broken in one step (id order), within the particle cap.
+
+        Parents of one material are built together at the per-parent cap; a family that would
+        take the run past ``settings.max_particles`` (counting the families before it) is built
+        again with the room left.  Each parent draws from ``numpy.random.default_rng([seed, id])``."""
+        s = self.settings
+        cap = int(s.max_progeny_per_parent)
+        families = [None] * len(pids)
+        for m_id in np.unique(material):
+            mine = np.flatnonzero(material == m_id)
+            built = self._families(self.models[int(m_id)], t10[mine], 2.0 * radius[mine], mass[mine],
+                                   ratio[mine] * radius[mine],
+                                   [np.random.default_rng([self.seed, int(pid)]) for pid in pids[mine]],
+                                   [cap] * mine.size)
+            for k, family in zip(mine, built):
+                families[k] = family
+        if s.max_particles is not None:
+            for k, pid in enumerate(pids):
+                room = max(0, min(cap, int(s.max_particles) - (live - 1)))
+                if families[k].count > room:
+                    families[k] = self._families(self.models[int(material[k])], t10[k:k + 1],
+                                                 2.0 * radius[k:k + 1], mass[k:k + 1],
+                                                 ratio[k:k + 1] * radius[k:k + 1],
+                                                 [np.random.default_rng([self.seed, int(pid)])], [room])[0]
+                live += families[k].count - 1
+        return families
 
     def _replace(self, count):
         sim, B, P = self.sim, self.B, self.sim.P
@@ -384,44 +429,41 @@ class DemBreakage:
         own_parent = parts["parent_id"][:n_slots]
         radius = self._mass_equivalent_radius(mass, material)
         ratio = parts["max_overlap_ratio"][:n_slots]
-        live = sim.num_particles
-        cap_total = self.settings.max_particles
+        parent = slots[order]                   # the broken, in id order
+        families = self._build_families(material[parent], t10[order], radius[parent], mass[parent],
+                                        ratio[parent], ids[order], sim.num_particles)
+        t10_family = np.array([family.t10_family for family in families])
+        fines = np.zeros((len(families), len(self.fines.classes)))
+        for m_id in np.unique(material[parent]):
+            mine = np.flatnonzero(material[parent] == m_id)
+            fines[mine] = self.fines.family_fines(
+                [families[k] for k in mine],
+                material_distributions(self.models[int(m_id)].material, t10_family[mine], 2.0 * radius[parent][mine]))
         new = {k: [] for k in ("position", "radius", "mass", "velocity", "angular_velocity", "material",
                                "generation", "parent_id", "cell")}
-        families = []
-        for k in order:
-            i = int(slots[k])
-            pid = int(ids[k])
-            m_id = int(material[i])
-            model = self.models[m_id]
+        kinematics = []
+        for family, i, pid, family_fines in zip(families, parent, ids[order], fines):
+            i, pid = int(i), int(pid)
             R, m = float(radius[i]), float(mass[i])
-            cap = int(self.settings.max_progeny_per_parent)
-            if cap_total is not None:
-                cap = max(0, min(cap, int(cap_total) - (live - 1)))
-            rng = np.random.default_rng([self.seed, pid])
-            family = self._family(model, m_id, float(t10[k]), 2.0 * R, m, float(ratio[i]) * R, rng, cap)
             kin = fragment_velocities(v[i], w[i], m, R, family.offsets, family.masses, family.radii,
                                       family.fines_mass)
-            family_fines = FinesAccumulator(self.fines.sieves)
-            family_fines.add_family_fines(family, material_distribution(model.material, family.t10_family, 2.0 * R))
-            self.fines.merge(family_fines)
+            kinematics.append(kin)
             cell = int(parts["cell"][i])
+            self.fines.masses += family_fines
             if cell not in self.fines_by_cell:
                 self.fines_by_cell[cell] = FinesAccumulator(self.fines.sieves)
-            self.fines_by_cell[cell].merge(family_fines)
+            self.fines_by_cell[cell].masses += family_fines
             self.fines_body_mass = math.fsum([self.fines_body_mass, family.fines_mass])
-            live += family.count - 1
             n = family.count
             new["position"].append(x[i] + family.offsets)
             new["radius"].append(family.radii)     # true radii: sibling overlaps go to the δ0 ratchet
             new["mass"].append(family.masses)
             new["velocity"].append(kin.velocities)
             new["angular_velocity"].append(kin.angular_velocities)
-            new["material"].append(np.full(n, m_id))
+            new["material"].append(np.full(n, int(material[i])))
             new["generation"].append(np.full(n, int(generation[i]) + 1))
             new["parent_id"].append(np.full(n, pid))
-            new["cell"].append(np.full(n, int(parts["cell"][i])))    # fragments stay in their test's cell
-            families.append((family, pid, i, k, kin))
+            new["cell"].append(np.full(n, cell))    # fragments stay in their test's cell
         sim.remove_particles(ids[order])
         arrays = {key: np.concatenate(value) if value else np.zeros(0) for key, value in new.items()}
         total = arrays["radius"].size
@@ -444,7 +486,8 @@ class DemBreakage:
             write(P, fields)
         start = 0
         siblings = []      # (ids a, ids b, δ0) of every family, registered at once
-        for family, pid, i, k, kin in families:
+        for family, i, pid, k, kin in zip(families, parent, ids[order], order, kinematics):
+            i, pid = int(i), int(pid)
             n = family.count
             fragment_ids = new_ids[start:start + n]
             if family.sibling_pairs.size:

@@ -9,7 +9,7 @@ holds mass per size class of a sieve series
 (:class:`breakdem.model.sieves.SizeClasses`: class i passes sieve s_i and is
 retained on s_{i+1}, the last class is the pan) and takes
 
-- the fines of a broken parent (:meth:`add_family_fines`): the carry lump at
+- the fines of broken parents (:meth:`family_fines`, :meth:`add_family_fines`): the carry lump at
   the cut size, and the rest distributed as the progeny distribution B
   below the cut (Tavares 2022, Eqs. 16-18);
 - surface-breakage products (:meth:`add_surface_products`), distributed by
@@ -88,30 +88,57 @@ class FinesAccumulator:
         self.masses[-1] += max(m - math.fsum(shares), 0.0)
 
     def add_family_fines(self, family, cumulative_passing) -> None:
-        """Add the fines of one broken parent.
+        """Add the fines of one broken parent (:meth:`family_fines`; ``cumulative_passing`` B(x) of
+        that parent alone)."""
+        self.masses += self.family_fines(
+            [family], lambda x: np.asarray(cumulative_passing(x[0]), dtype=float)[None])[0]
 
-        ``family``: a :class:`breakdem.breakage.progeny.FragmentSizes` or a
-        scaled table family (anything with ``parent_diameter``,
+    def family_fines(self, families, cumulative_passing) -> np.ndarray:
+        """The fines of broken parents per size class [kg], one row per family (nothing is added).
+
+        ``families``: :class:`breakdem.breakage.progeny.FragmentSizes` or
+        scaled table families (anything with ``parent_diameter``,
         ``cut_diameter``, ``fines_lump_diameters``, ``fines_lump_masses``,
-        ``fines_below_cut``); ``cumulative_passing`` B(x) of that parent (x =
-        D/d; include Eq. 18 where the material has D*, e.g.
-        ``material_distribution(material, t10, parent_diameter=d)`` with the
-        t10 the family was built for, ``ScaledFamily.t10_family`` for a table
-        family).  The part below the cut is distributed as B(D/d)/B(x_cut)
-        below the cut.
+        ``fines_below_cut``); ``cumulative_passing(x)`` B of every parent at
+        once, x relative sizes D/d of shape (families, sizes), row p those of
+        family p (include Eq. 18 where the material has D*, e.g.
+        :func:`breakdem.breakage.progeny.material_distributions` with the t10
+        each family was built for, ``ScaledFamily.t10_family`` for a table
+        family).  A family's lumps go to the classes of their sizes; the part
+        below its cut is distributed as B(D/d)/B(x_cut) below the cut, its
+        pan taking the exact remainder.
         """
-        self.add_at_size(family.fines_lump_masses, family.fines_lump_diameters)
-        below = float(family.fines_below_cut)
-        if below == 0.0:
-            return
-        d = float(family.parent_diameter)
-        x_cut = float(family.cut_diameter) / d
-        at_cut = float(np.asarray(cumulative_passing(np.array([x_cut])))[0])
-        if not at_cut > 0.0:     # round-off mass with no distribution below the cut
-            self.add_at_size(below, family.cut_diameter)
-            return
-        self.add_distribution(
-            below, lambda D: np.minimum(np.asarray(cumulative_passing(D / d)) / at_cut, 1.0))
+        rows = np.zeros((len(families), len(self.classes)))
+        if not families:
+            return rows
+        for row, family in zip(rows, families):
+            lump_masses = self._check_mass(family.fines_lump_masses, "fines_lump_masses")
+            lump_sizes = np.asarray(family.fines_lump_diameters, dtype=float)
+            if lump_masses.size:
+                if np.any(lump_sizes > self.sieves[0]):
+                    raise ValueError(f"diameter {lump_sizes.max()!r} m is above the top sieve "
+                                     f"({self.sieves[0]!r} m) of the fines series: extend the series")
+                np.add.at(row, self.classes.class_of(np.maximum(lump_sizes, 1e-300)), lump_masses)
+        below = self._check_mass([float(f.fines_below_cut) for f in families], "fines_below_cut")
+        d = np.array([float(f.parent_diameter) for f in families])
+        cut = np.array([float(f.cut_diameter) for f in families])
+        relative = np.concatenate([(cut / d)[:, None], self.sieves[None, :] / d[:, None]], axis=1)
+        values = np.asarray(cumulative_passing(relative), dtype=float)
+        if values.shape != relative.shape or not np.all(np.isfinite(values)):
+            raise ValueError("cumulative_passing(x) must return one finite fraction per x")
+        at_cut = values[:, 0]
+        for p in np.flatnonzero(below > 0.0):
+            if not at_cut[p] > 0.0:     # round-off mass with no distribution below the cut
+                rows[p, self.classes.class_of(np.array([cut[p]]))[0]] += below[p]
+                continue
+            passing = np.minimum(values[p, 1:] / at_cut[p], 1.0)
+            if 1.0 - passing[0] > ABOVE_TOP_TOLERANCE:
+                raise ValueError(f"{1.0 - passing[0]:.3g} of the mass is coarser than the top sieve "
+                                 f"({self.sieves[0]!r} m): extend the fines series")
+            shares = below[p] * np.maximum(-np.diff(passing), 0.0)
+            rows[p, :-1] += shares
+            rows[p, -1] += max(below[p] - math.fsum(shares), 0.0)
+        return rows
 
     def add_surface_products(self, mass, dA, lambda_) -> None:
         """Add ``mass`` [kg] of surface-breakage products (Tavares 2022, Eq. 19; dA [m])."""

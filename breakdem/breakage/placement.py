@@ -114,29 +114,6 @@ def allowed_radius(radii, container_radius, margin=0.0) -> np.ndarray:
     return np.maximum(room, 0.0)
 
 
-def _project(positions, allowed):
-    """Pull every centre back into its ball |c| ≤ allowed."""
-    norm = np.linalg.norm(positions, axis=1)
-    outside = norm > allowed
-    if outside.any():
-        positions[outside] *= (allowed[outside] / norm[outside])[:, None]
-    return positions
-
-
-def _overlap_matrix(positions, radii):
-    difference = positions[:, None, :] - positions[None, :, :]
-    distance = np.linalg.norm(difference, axis=2)
-    overlap = radii[:, None] + radii[None, :] - distance
-    np.fill_diagonal(overlap, 0.0)
-    return difference, distance, np.maximum(overlap, 0.0)
-
-
-def overlap_energy(positions, radii) -> float:
-    """Σ over pairs of overlap² [m²], the quantity placement minimises."""
-    _, _, overlap = _overlap_matrix(np.asarray(positions, float), _radii_array(radii))
-    return 0.5 * float(np.sum(overlap ** 2))
-
-
 def place_fragments(radii, container_radius, *, margin=0.0, rng: np.random.Generator | None = None,
                     candidates: int = DEFAULT_CANDIDATES,
                     relaxation_iterations: int = DEFAULT_RELAXATION_ITERATIONS) -> np.ndarray:
@@ -148,72 +125,164 @@ def place_fragments(radii, container_radius, *, margin=0.0, rng: np.random.Gener
     ``rng`` seeds the candidate points (None: a fixed seed); same input and
     seed → same positions.  Returned in the order of ``radii``.
     """
-    r = _radii_array(radii)
-    allowed = allowed_radius(r, container_radius, margin)
+    generator = np.random.default_rng(DEFAULT_SEED) if rng is None else rng
+    return place_families([radii], [container_radius], margins=[margin], rngs=[generator],
+                          candidates=candidates, relaxation_iterations=relaxation_iterations)[0]
+
+
+def place_families(radii, container_radii, *, margins=None, rngs, candidates: int = DEFAULT_CANDIDATES,
+                   relaxation_iterations: int = DEFAULT_RELAXATION_ITERATIONS) -> list[np.ndarray]:
+    """:func:`place_fragments` for many families at once: a list of centres [m], one (N_p, 3) per family.
+
+    ``radii`` a list of per-family fragment radii [m], ``container_radii`` the
+    parents' radii R [m], ``margins`` [m] (default 0), ``rngs`` one seeded
+    ``numpy.random.Generator`` per family.  A family's centres depend on its
+    own arguments and generator only: the families are padded to a common
+    size and placed and relaxed together, one array operation per step for
+    the whole batch (families of similar size go together).
+    """
+    families = len(radii)
+    if len(container_radii) != families or len(rngs) != families:
+        raise ValueError(f"one container radius and one rng per family ({families}), "
+                         f"got {len(container_radii)} and {len(rngs)}")
     if int(candidates) < 1:
         raise ValueError(f"candidates must be ≥ 1, got {candidates!r}")
-    generator = np.random.default_rng(DEFAULT_SEED) if rng is None else rng
-    n = r.size
-    positions = np.zeros((n, 3))
-    if n == 0:
-        return positions
-    order = np.argsort(-r, kind="stable")
-    for placed, k in enumerate(order):
-        direction = generator.normal(size=(candidates, 3))
-        direction /= np.linalg.norm(direction, axis=1)[:, None]
-        radial = generator.random(candidates) ** (1.0 / 3.0)   # uniform in the ball …
-        radial[: candidates // 2] = 1.0                        # … and half on its surface
-        points = direction * (allowed[k] * radial)[:, None]
-        if placed == 0:
-            positions[k] = points[0]
+    margins = [0.0] * families if margins is None else list(margins)
+    r = [_radii_array(value) for value in radii]
+    allowed = [allowed_radius(value, R, margin) for value, R, margin in zip(r, container_radii, margins)]
+    out = [np.zeros((value.size, 3)) for value in r]
+    sizes = np.array([value.size for value in r])
+    # families of similar size together: 1, 2, 3-4, 5-8, … fragments
+    group = np.where(sizes > 0, np.ceil(np.log2(np.maximum(sizes, 1))).astype(int), -1)
+    for g in np.unique(group[group >= 0]):
+        members = np.flatnonzero(group == g)
+        placed = _place_padded([r[p] for p in members], [allowed[p] for p in members],
+                               [rngs[p] for p in members], int(candidates), int(relaxation_iterations))
+        for p, centres in zip(members, placed):
+            out[p] = centres
+    return out
+
+
+def _place_padded(radii, allowed, rngs, candidates, iterations):
+    """Greedy placement, relaxation and centring of families padded to one size (see module docstring)."""
+    families, n = len(radii), max(value.size for value in radii)
+    size = np.array([value.size for value in radii])
+    r, room = np.zeros((families, n)), np.zeros((families, n))
+    order = np.tile(np.arange(n), (families, 1))       # padding keeps its own slots
+    direction = np.zeros((families, n, candidates, 3))
+    radial = np.zeros((families, n, candidates))
+    for p, (value, ball, generator) in enumerate(zip(radii, allowed, rngs)):
+        r[p, :value.size], room[p, :value.size] = value, ball
+        order[p, :value.size] = np.argsort(-value, kind="stable")
+        for k in range(value.size):      # per fragment, largest first: candidate directions, then radii
+            direction[p, k] = generator.normal(size=(candidates, 3))
+            radial[p, k] = generator.random(candidates)
+    valid = np.arange(n)[None, :] < size[:, None]
+    direction /= np.where(valid[..., None, None], np.linalg.norm(direction, axis=3, keepdims=True), 1.0)
+    radial = radial ** (1.0 / 3.0)                       # uniform in the ball …
+    radial[..., : candidates // 2] = 1.0                 # … and half on its surface
+    rows = np.arange(families)
+    # largest first: fragment k goes to the candidate point with the least Σ overlap² with those placed
+    ranked = np.zeros((families, n, 3))                  # centres in the order of placement
+    ranked_r = np.take_along_axis(r, order, axis=1)
+    ranked_room = np.take_along_axis(room, order, axis=1)
+    for k in range(n):
+        points = direction[:, k] * (ranked_room[:, k, None] * radial[:, k])[..., None]     # (families, C, 3)
+        if k == 0:
+            ranked[:, 0] = points[:, 0]
             continue
-        others = order[:placed]
-        distance = np.linalg.norm(points[:, None, :] - positions[others][None, :, :], axis=2)
-        overlap = np.maximum(r[k] + r[others][None, :] - distance, 0.0)
-        energy = np.sum(overlap ** 2, axis=1)
-        best = np.lexsort((-np.linalg.norm(points, axis=1), energy))[0]
-        positions[k] = points[best]
-    positions = _relax(positions, r, allowed, int(relaxation_iterations), generator)
-    return _centre(positions, r, allowed)
+        distance = np.linalg.norm(points[:, :, None, :] - ranked[:, None, :k, :], axis=3)
+        overlap = np.maximum(ranked_r[:, k, None, None] + ranked_r[:, None, :k] - distance, 0.0)
+        energy = np.sum(overlap ** 2, axis=2)
+        # least energy; among equal energies the point farthest from the centre (then the first)
+        farthest = np.where(energy == energy.min(axis=1, keepdims=True), np.linalg.norm(points, axis=2), -np.inf)
+        best = np.argmax(farthest, axis=1)
+        ranked[:, k] = np.where((k < size)[:, None], points[rows, best], 0.0)
+    positions = np.zeros((families, n, 3))
+    np.put_along_axis(positions, order[..., None], ranked, axis=1)
+    positions = np.where(valid[..., None], positions, 0.0)
+    positions = _relax(positions, r, room, valid, iterations, rngs)
+    positions = _centre(positions, r, room, valid)
+    return [positions[p, :size[p]] for p in range(families)]
 
 
-def _relax(positions, radii, allowed, iterations, generator):
+def _project(positions, allowed):
+    """Pull every centre back into its ball |c| ≤ allowed (arrays (…, N, 3) and (…, N))."""
+    norm = np.linalg.norm(positions, axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(norm > allowed, allowed / norm, 1.0)
+    return positions * scale[..., None]
+
+
+def _overlap_matrix(positions, radii, valid=None):
+    """Pair differences, distances and overlaps (≥ 0, none on the diagonal or with padding) of
+    centres (…, N, 3) and radii (…, N)."""
+    difference = positions[..., :, None, :] - positions[..., None, :, :]
+    distance = np.linalg.norm(difference, axis=-1)
+    overlap = radii[..., :, None] + radii[..., None, :] - distance
+    n = radii.shape[-1]
+    overlap[..., np.arange(n), np.arange(n)] = 0.0
+    if valid is not None:
+        overlap = np.where(valid[..., :, None] & valid[..., None, :], overlap, 0.0)
+    return difference, distance, np.maximum(overlap, 0.0)
+
+
+def overlap_energy(positions, radii) -> float:
+    """Σ over pairs of overlap² [m²], the quantity placement minimises."""
+    _, _, overlap = _overlap_matrix(np.asarray(positions, float), _radii_array(radii))
+    return 0.5 * float(np.sum(overlap ** 2))
+
+
+def _relax(positions, radii, allowed, valid, iterations, rngs):
+    """Jacobi sweeps of every family until it has no overlap or stalls; the best sweep of each is kept."""
+    families = positions.shape[0]
     mass = radii ** 3
-    share = mass[None, :] / (mass[:, None] + mass[None, :])   # i moves by m_j/(m_i + m_j)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        share = np.where(valid[:, :, None] & valid[:, None, :],
+                         mass[:, None, :] / (mass[:, :, None] + mass[:, None, :]), 0.0)  # i moves by m_j/(m_i + m_j)
     best = positions.copy()
-    best_energy = math.inf
-    history: list[float] = []
-    for _ in range(iterations + 1):
-        difference, distance, overlap = _overlap_matrix(positions, radii)
-        energy = 0.5 * float(np.sum(overlap ** 2))
-        if energy < best_energy:
-            best, best_energy = positions.copy(), energy
-        history.append(best_energy)
-        if energy == 0.0 or (len(history) > STALL_SWEEPS
-                             and best_energy > (1.0 - STALL_GAIN) * history[-1 - STALL_SWEEPS]):
-            break   # no overlap left, or the last sweeps gained less than STALL_GAIN
-        coincident = (distance == 0.0) & (overlap > 0.0)
-        if coincident.any():        # no line of centres: nudge one of them at random
-            i = np.flatnonzero(coincident.any(axis=1))[0]
-            positions[i] += generator.normal(size=3) * 1e-6 * radii[i]
-            continue
+    best_energy = np.full(families, math.inf)
+    history = np.zeros((families, iterations + 1))
+    active = np.ones(families, dtype=bool)
+    for sweep in range(iterations + 1):
+        a = np.flatnonzero(active)
+        if a.size == 0:
+            break
+        difference, distance, overlap = _overlap_matrix(positions[a], radii[a], valid[a])
+        energy = 0.5 * np.sum(overlap ** 2, axis=(1, 2))
+        better = energy < best_energy[a]
+        best[a[better]], best_energy[a[better]] = positions[a[better]], energy[better]
+        history[a, sweep] = best_energy[a]
+        stalled = (sweep >= STALL_SWEEPS) & (best_energy[a] > (1.0 - STALL_GAIN) * history[a, max(sweep - STALL_SWEEPS, 0)])
+        finished = (energy == 0.0) | stalled     # no overlap left, or the last sweeps gained too little
+        active[a[finished]] = False
+        moving = ~finished
+        coincident = ((distance == 0.0) & (overlap > 0.0)).any(axis=2)
+        for q in np.flatnonzero(moving & coincident.any(axis=1)):   # no line of centres: nudge one at random
+            i = np.flatnonzero(coincident[q])[0]
+            positions[a[q], i] += rngs[a[q]].normal(size=3) * 1e-6 * radii[a[q], i]
+            moving[q] = False
         with np.errstate(invalid="ignore", divide="ignore"):
             normal = np.where(distance[..., None] > 0.0, difference / distance[..., None], 0.0)
         # Jacobi sweep, half the full correction: stable when a fragment has many overlaps
-        step = 0.5 * np.sum((share * overlap)[..., None] * normal, axis=1)
-        positions = _project(positions + step, allowed)
+        step = 0.5 * np.sum((share[a] * overlap)[..., None] * normal, axis=2)
+        m = a[moving]
+        positions[m] = _project(positions[m] + step[moving], allowed[m])
     return best
 
 
-def _centre(positions, radii, allowed):
-    """Shift the family towards the parent centre, as far as containment allows."""
-    mass = radii ** 3
-    offset = (mass[:, None] * positions).sum(axis=0) / mass.sum()
+def _centre(positions, radii, allowed, valid):
+    """Shift each family towards the parent centre, as far as containment allows."""
+    mass = np.where(valid, radii ** 3, 0.0)
+    offset = (mass[..., None] * positions).sum(axis=1) / mass.sum(axis=1)[:, None]
+    out = positions.copy()
+    pending = np.ones(positions.shape[0], dtype=bool)
     for fraction in (1.0, 0.5, 0.25, 0.125):
-        shifted = positions - fraction * offset
-        if np.all(np.linalg.norm(shifted, axis=1) <= allowed):
-            return shifted
-    return positions
+        shifted = positions - fraction * offset[:, None, :]
+        inside = np.all((np.linalg.norm(shifted, axis=2) <= allowed) | ~valid, axis=1) & pending
+        out[inside] = shifted[inside]
+        pending &= ~inside
+    return np.where(valid[..., None], out, 0.0)
 
 
 def sibling_overlaps(positions, radii):

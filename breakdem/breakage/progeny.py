@@ -181,7 +181,7 @@ def _evaluate_distribution(cumulative_passing: CumulativePassing, x: np.ndarray)
     if not np.all(np.isfinite(values)) or np.any(values < 0.0) or np.any(values > 1.0 + 1e-12):
         raise ValueError("cumulative_passing(x) must return fractions in [0, 1] (not %), got "
                          f"{values[(values < 0) | (values > 1) | ~np.isfinite(values)][:3]}")
-    if np.any(np.diff(values[::-1]) < -1e-12):   # x descending: values must not increase
+    if np.any(np.diff(values[..., ::-1], axis=-1) < -1e-12):   # x descending: values must not increase
         raise ValueError("cumulative_passing(x) must not decrease with x (it is a cumulative "
                          "distribution)")
     return np.minimum(values, 1.0)
@@ -306,38 +306,61 @@ def _fill_with_jitter(rng, upper, lower, available, parent_mass, limit):
     return drawn_all, used
 
 
-def _coarsest_layer(masses, amount):
-    """The coarsest ``amount`` [kg] of ``masses`` (ordered coarse to fine), per entry."""
-    before = np.concatenate([[0.0], np.cumsum(masses)[:-1]])
-    return np.clip(amount - before, 0.0, masses)
-
-
 def _removed_layer(masses, smallest_sphere, amount, left):
-    """The part L (total ``amount``) of the finer target that an extra sphere displaces.
+    """The part L (total ``amount``) of the finer target that an extra sphere displaces, per row.
 
-    First, in proportion, what no sphere could take once ``left`` [kg] is
-    all that remains (entries whose smallest sphere outweighs it), then the
-    coarsest of the rest: the finer target left after the extra sphere is
-    its finest part (small fragments follow a big one), and the target added
+    ``masses`` (rows, sizes) the finer target of each row, coarse to fine, ``smallest_sphere``
+    the smallest sphere each size can hold, ``amount`` and ``left`` per row.  First, in
+    proportion, what no sphere could take once ``left`` [kg] is all that remains (entries whose
+    smallest sphere outweighs it), then the coarsest of the rest: the finer target left after
+    the extra sphere is its finest part (small fragments follow a big one), and the target added
     without it (f L/(1 − f)) is spread over the sizes only that case can fill.
     """
-    unaffordable = np.where(smallest_sphere > max(left, 0.0), masses, 0.0)
-    total = math.fsum(unaffordable)
-    if total >= amount:
-        return unaffordable * (amount / total) if total > 0.0 else unaffordable
-    return unaffordable + _coarsest_layer(masses - unaffordable, amount - total)
+    unaffordable = np.where(smallest_sphere > np.maximum(left, 0.0)[:, None], masses, 0.0)
+    total = unaffordable.sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(total > 0.0, amount / total, 1.0)
+    proportional = unaffordable * scale[:, None]
+    rest = masses - unaffordable
+    before = np.cumsum(rest, axis=1) - rest            # what the coarser entries of the row hold
+    coarsest = np.clip((amount - total)[:, None] - before, 0.0, rest)
+    return np.where((total >= amount)[:, None], proportional, unaffordable + coarsest)
 
 
 def unbiased_fragment_sizes(parent_diameter, parent_mass, cumulative_passing: CumulativePassing,
                             min_diameter, max_fragments, rng: np.random.Generator, *,
                             bins_per_decade: int = DEFAULT_BINS_PER_DECADE,
                             largest: float = 1.0) -> FragmentSizes:
-    """Fragment sizes whose *expected* mass passing every aperture is m·B (the batch is unbiased).
+    """Fragment sizes of one parent whose *expected* mass passing every aperture is m·B.
 
-    ``largest``: the largest relative size x a fragment may have (e.g.
-    1 − 2 δ/d, so that it fits inside the parent shrunk by its overlap δ);
-    B's mass above it is given to spheres of exactly that size (only
-    apertures between ``largest`` and 1 see the difference).
+    :func:`unbiased_family_sizes` for one parent (``cumulative_passing`` B(x) of it,
+    ``rng`` its generator); arguments and scheme there.
+    """
+    return unbiased_family_sizes([parent_diameter], [parent_mass],
+                                 lambda x: np.asarray(cumulative_passing(x[0]), dtype=float)[None],
+                                 min_diameter, [max_fragments], [rng], bins_per_decade=bins_per_decade,
+                                 largest=[largest])[0]
+
+
+def unbiased_family_sizes(parent_diameters, parent_masses, cumulative_passing, min_diameter,
+                          max_fragments, rngs, *, bins_per_decade: int = DEFAULT_BINS_PER_DECADE,
+                          largest=None) -> list[FragmentSizes]:
+    """Fragment sizes of a batch of parents, each family's *expected* mass passing every aperture m·B.
+
+    ``parent_diameters`` d [m] and ``parent_masses`` m [kg] (one per parent),
+    ``cumulative_passing(x)``: B of every parent at once, x an array (parents,
+    sizes) of relative sizes, row p those of parent p (e.g.
+    :func:`material_distributions`), ``min_diameter`` d_min [m],
+    ``max_fragments`` the cap per parent (an int or one per parent), ``rngs``
+    one seeded ``numpy.random.Generator`` per parent (e.g.
+    ``numpy.random.default_rng([seed, parent id])``), ``largest`` the largest
+    relative size x a fragment of each parent may have (e.g. 1 − 2 δ/d, so
+    that it fits inside the parent shrunk by its overlap δ; default 1); B's
+    mass above it is given to spheres of exactly that size (only apertures
+    between ``largest`` and 1 see the difference).  A parent's family depends
+    on its own arguments and generator only (the batch shares the arithmetic,
+    not the random numbers); the families come back in the order of the
+    parents.
 
     Same bins, cap and fines as :func:`fragment_sizes`.  Each bin is split
     into ``SUBBINS`` log-spaced sub-intervals, and the scheme keeps a target
@@ -373,110 +396,185 @@ def unbiased_fragment_sizes(parent_diameter, parent_mass, cumulative_passing: Cu
     trades that bound for an unbiased batch mean.  Fines: the fines target
     (distributed as B below the cut) and, where the cap cut the family
     short, the target of the bins turned into fines (at their sub-interval
-    sizes).  ``rng``: e.g. ``numpy.random.default_rng([seed, parent id])``.
-    """
-    d = _check_positive(parent_diameter, "parent_diameter")
-    m = _check_positive(parent_mass, "parent_mass")
-    d_min = _check_positive(min_diameter, "min_diameter")
-    cap = _check_cap(max_fragments)
-    edges = relative_edges(d_min / d, bins_per_decade)
-    bins = edges.size - 1
-    fraction = np.arange(SUBBINS + 1) / SUBBINS
-    sub = edges[:-1, None] * (edges[1:, None] / edges[:-1, None]) ** fraction[None, :] if bins \
-        else np.ones((0, SUBBINS + 1))
-    if bins:
-        sub[:, 0], sub[:, -1] = edges[:-1], edges[1:]
-        passing = _evaluate_distribution(cumulative_passing, sub.ravel()).reshape(sub.shape)
-        passing[0, 0] = 1.0                       # nothing is coarser than the parent
-        passing[1:, 0] = passing[:-1, -1]         # the same edge, the same value
-        rho = m * np.maximum(passing[:, :-1] - passing[:, 1:], 0.0)        # target [kg]
-        fines_target = m * float(passing[-1, -1])
-    else:
-        rho = np.zeros((0, SUBBINS))
-        fines_target = m
-    top = float(largest)
-    if not 0.0 < top <= 1.0:
-        raise ValueError(f"largest must be a relative size in (0, 1], got {largest!r}")
-    hi, lo = np.minimum(sub[:, :-1], top), np.minimum(sub[:, 1:], top)
-    with np.errstate(divide="ignore", invalid="ignore"):     # ⟨m x³⟩, log-uniform (x³ where hi = lo)
-        mean_cube = np.where(hi > lo, m * (hi ** 3 - lo ** 3) / (3.0 * np.log(hi / lo)), m * hi ** 3) \
-            if bins else rho
-    sizes: list[np.ndarray] = []
-    bin_of: list[np.ndarray] = []
-    carry = np.zeros(edges.size)
-    max_sphere = np.zeros(edges.size)
-    remaining = m
-    count = 0
-    cut = bins
-    cap_reached = False
-    for k in range(1, bins + 1):
-        r = k - 1
-        max_sphere[k] = m * edges[r] ** 3
-        mu = math.fsum(rho[r])
-        drawn = np.zeros(0)
-        if mu > 0.0:
-            rest = np.append(rho[r + 1:].ravel(), fines_target)        # coarse → fine
-            rest_sphere = np.append(m * lo[r + 1:].ravel() ** 3, 0.0)   # smallest sphere there
-            allowed = np.ones(SUBBINS, dtype=bool)
-            while True:
-                # the bin's target on its allowed sub-intervals (all, unless n₀ + 1 spheres of
-                # the mean size would outweigh the mass left: then its coarsest ones go)
-                share = np.where(allowed, rho[r], 0.0)
-                share = share * (mu / math.fsum(share)) if share.any() else np.where(allowed, 1.0, 0.0) * mu / allowed.sum()
-                number = share / mean_cube[r]
-                mean_mass = mu / float(np.sum(number))                  # X̄_k
-                expected = mu / mean_mass
-                n0 = math.floor(expected)
-                f = expected - n0
-                if (n0 + 1) * mean_mass <= remaining * (1.0 + 1e-12) or allowed.sum() == 1:
-                    break
-                allowed[np.flatnonzero(allowed)[0]] = False
-            up = rng.random() < f
-            n = n0 + int(up)
-            if count + n > cap:
-                cap_reached, cut = True, r
-                break
-            layer = _removed_layer(rest, rest_sphere, (1.0 - f) * mean_mass,
-                                   remaining - (n0 + 1) * mean_mass)
-            before = rest
-            rest = rest - layer if up else rest + (f / (1.0 - f)) * layer
-            if n:
-                cumulative = np.cumsum(number) / float(np.sum(number))
-                j = np.minimum(np.searchsorted(cumulative, rng.random(n), side="right"), SUBBINS - 1)
-                drawn = hi[r, j] * (lo[r, j] / hi[r, j]) ** rng.random(n)
-                while drawn.size and m * math.fsum(drawn ** 3) > remaining:
-                    drawn = drawn[:-1]          # never more than the mass left (rare: bias)
-            remaining = max(remaining - m * math.fsum(drawn ** 3), 0.0)
-            total = math.fsum(rest)
-            if total <= 0.0:        # the extra sphere took more than the finer target: B's shape
-                rest, total = before, math.fsum(before)
-            rest = rest * (remaining / total) if total > 0.0 else np.append(np.zeros(rest.size - 1), remaining)
-            rho[r + 1:] = rest[:-1].reshape(rho[r + 1:].shape)
-            fines_target = float(rest[-1])
-        rho[r] = 0.0
-        count += drawn.size
-        sizes.append(drawn)
-        bin_of.append(np.full(drawn.size, k))
-        carry[k] = remaining - m * float(passing[r, -1])        # (F(x_k) − B(x_k)) m
+    sizes).
 
-    relative, bin_index, masses, fines = _spheres_largest_first(sizes, bin_of, m)
-    # fines: the target of bins the cap turned into fines at their sub-interval sizes (lumps),
-    # the fines target below the cut distributed as B there
-    lump_masses = rho[cut:].ravel() if bins else np.zeros(0)
-    lump_sizes = np.sqrt(hi[cut:] * lo[cut:]).ravel() * d if bins else np.zeros(0)
-    keep = lump_masses > 0.0
-    lump_masses, lump_sizes = lump_masses[keep], lump_sizes[keep]
-    lump = min(math.fsum(lump_masses), fines)
-    if lump < math.fsum(lump_masses):
-        lump_masses = lump_masses * (lump / math.fsum(lump_masses))
-    # the rest is the fines target below the series' smallest edge (d_min): distributed as B there,
-    # also when the cap cut the family short (the bins between are the lumps)
-    return FragmentSizes(
-        parent_diameter=d, parent_mass=m, diameters=relative * d, masses=masses,
-        bin_index=bin_index, edges=edges[:cut + 1] * d, carry=carry[:cut + 1],
-        fines_mass=fines, fines_lump_diameters=lump_sizes, fines_lump_masses=lump_masses,
-        fines_below_cut=max(fines - lump, 0.0), cut_diameter=float(edges[-1] * d),
-        cap_reached=cap_reached, max_sphere_mass=max_sphere[:cut + 1])
+    The bins run in one loop for the whole batch (each step an array
+    operation over the parents), so a batch costs about what one parent
+    does.  Random numbers, drawn per parent before the loop: one uniform
+    per bin (the rounding of n) and two per sphere (sub-interval and size)
+    for at most ``max_fragments`` spheres.
+    """
+    d = np.array([_check_positive(value, "parent_diameter") for value in np.ravel(parent_diameters)])
+    m = np.array([_check_positive(value, "parent_mass") for value in np.ravel(parent_masses)])
+    families = d.size
+    if m.size != families or len(rngs) != families:
+        raise ValueError(f"one parent mass and one rng per parent diameter ({families}), "
+                         f"got {m.size} and {len(rngs)}")
+    d_min = _check_positive(min_diameter, "min_diameter")
+    cap = np.array([_check_cap(c) for c in np.broadcast_to(np.asarray(max_fragments, dtype=object),
+                                                           (families,))], dtype=np.int64)
+    top = np.ones(families) if largest is None else np.broadcast_to(np.asarray(largest, float),
+                                                                    (families,)).copy()
+    if np.any(~(top > 0.0) | (top > 1.0)):
+        raise ValueError(f"largest must be a relative size in (0, 1], got {largest!r}")
+    if families == 0:
+        return []
+    edges = [relative_edges(d_min / size, bins_per_decade) for size in d]
+    bins = np.array([e.size - 1 for e in edges])
+    K = max(int(bins.max()), 1)
+    rows = np.arange(families)
+    # sub-interval edges (families, bins, SUBBINS + 1), padded past a family's bins with its last edge
+    fraction = np.arange(SUBBINS + 1) / SUBBINS
+    sub = np.empty((families, K, SUBBINS + 1))
+    for p, e in enumerate(edges):
+        b = bins[p]
+        sub[p] = e[-1]
+        if b:
+            sub[p, :b] = e[:-1, None] * (e[1:, None] / e[:-1, None]) ** fraction[None, :]
+            sub[p, :b, 0], sub[p, :b, -1] = e[:-1], e[1:]
+    passing = _evaluate_distribution(cumulative_passing, sub.reshape(families, -1)).reshape(sub.shape)
+    passing[:, 0, 0] = 1.0                                # nothing is coarser than the parent
+    passing[:, 1:, 0] = passing[:, :-1, -1]               # the same edge, the same value
+    rho = m[:, None, None] * np.maximum(passing[..., :-1] - passing[..., 1:], 0.0)    # target [kg]
+    rho[bins == 0] = 0.0
+    fines_target = m * np.where(bins > 0, passing[rows, np.maximum(bins - 1, 0), -1], 1.0)
+    hi = np.minimum(sub[..., :-1], top[:, None, None])
+    lo = np.minimum(sub[..., 1:], top[:, None, None])
+    with np.errstate(divide="ignore", invalid="ignore"):     # ⟨m x³⟩, log-uniform (x³ where hi = lo)
+        mean_cube = m[:, None, None] * np.where(hi > lo, (hi ** 3 - lo ** 3) / (3.0 * np.log(hi / lo)),
+                                                hi ** 3)
+    smallest_sphere = m[:, None, None] * lo ** 3
+    # the random numbers of each parent, from its own generator
+    rounding_draw = np.ones((families, K))
+    sphere_draw = np.zeros((families, max(int(cap.max()), 1), 2))
+    for p, rng in enumerate(rngs):
+        rounding_draw[p, :bins[p]] = rng.random(bins[p])
+        sphere_draw[p, :cap[p]] = rng.random((cap[p], 2))
+    drawn_so_far = np.zeros(families, dtype=np.int64)
+    available = cap.copy()      # spheres whose numbers are drawn (more are drawn where spheres were put back)
+
+    kept_family, kept_size, kept_bin = [], [], []
+    carry = np.zeros((families, K + 1))
+    remaining = m.copy()
+    count = np.zeros(families, dtype=np.int64)
+    cut = bins.copy()
+    running = np.ones(families, dtype=bool)
+    for r in range(K):
+        live = running & (r < bins)
+        if not live.any():
+            break
+        mu = rho[:, r].sum(axis=1)
+        work = np.flatnonzero(live & (mu > 0.0))
+        if work.size:
+            mu_w, target, cube = mu[work], rho[work, r], mean_cube[work, r]
+            allowed = np.ones((work.size, SUBBINS), dtype=bool)
+            while True:
+                # the bin's target on its allowed sub-intervals (all, unless n₀ + 1 spheres of the mean
+                # size would outweigh the mass left: then its coarsest ones go)
+                share = np.where(allowed, target, 0.0)
+                total = share.sum(axis=1)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    share = np.where((total > 0.0)[:, None], share * (mu_w / total)[:, None],
+                                     allowed * (mu_w / allowed.sum(axis=1))[:, None])
+                number = share / cube
+                expected = number.sum(axis=1)
+                mean_mass = mu_w / expected                              # X̄_k
+                n0 = np.floor(expected)
+                f = expected - n0
+                fits = ((n0 + 1.0) * mean_mass <= remaining[work] * (1.0 + 1e-12)) | (allowed.sum(axis=1) == 1)
+                if fits.all():
+                    break
+                narrow = np.flatnonzero(~fits)
+                allowed[narrow, np.argmax(allowed[narrow], axis=1)] = False
+            up = rounding_draw[work, r] < f
+            n = n0.astype(np.int64) + up
+            over = count[work] + n > cap[work]
+            if over.any():                     # the cap: this bin and the finer ones become fines
+                stopped = work[over]
+                running[stopped], cut[stopped] = False, r
+            go = ~over
+            g = work[go]
+            if g.size:
+                f, up, n, mean_mass, number = f[go], up[go], n[go], mean_mass[go], number[go]
+                rest = np.concatenate([rho[g, r + 1:].reshape(g.size, -1), fines_target[g, None]], axis=1)
+                rest_sphere = np.concatenate([smallest_sphere[g, r + 1:].reshape(g.size, -1),
+                                              np.zeros((g.size, 1))], axis=1)
+                layer = _removed_layer(rest, rest_sphere, (1.0 - f) * mean_mass,
+                                       remaining[g] - (n0[go] + 1.0) * mean_mass)
+                before = rest
+                rest = np.where(up[:, None], rest - layer, rest + (f / (1.0 - f))[:, None] * layer)
+                # the spheres: sub-interval j with probability ∝ number_j, log-uniform inside
+                owner = np.repeat(np.arange(g.size), n)
+                need = drawn_so_far[g] + n
+                for q, wanted in zip(g[need > available[g]], need[need > available[g]]):
+                    if wanted > sphere_draw.shape[1]:
+                        sphere_draw = np.concatenate(
+                            [sphere_draw, np.zeros((families, wanted - sphere_draw.shape[1], 2))], axis=1)
+                    sphere_draw[q, available[q]:wanted] = rngs[q].random((wanted - available[q], 2))
+                    available[q] = wanted
+                if owner.size:
+                    start = np.cumsum(n) - n
+                    index = drawn_so_far[g][owner] + np.arange(owner.size) - start[owner]
+                    u = sphere_draw[g[owner], index]
+                    cumulative = np.cumsum(number, axis=1) / number.sum(axis=1)[:, None]
+                    j = np.minimum(np.sum(cumulative[owner] <= u[:, 0:1], axis=1), SUBBINS - 1)
+                    size = hi[g[owner], r, j] * (lo[g[owner], r, j] / hi[g[owner], r, j]) ** u[:, 1]
+                    mass = m[g[owner]] * size ** 3
+                    within = np.cumsum(mass) - (np.cumsum(mass) - mass)[start[owner]]
+                    keep = within <= remaining[g][owner]        # never more than the mass left (rare: bias)
+                    kept_family.append(g[owner[keep]])
+                    kept_size.append(size[keep])
+                    kept_bin.append(np.full(int(keep.sum()), r + 1))
+                    placed = np.bincount(owner[keep], weights=mass[keep], minlength=g.size)
+                    count[g] += np.bincount(owner[keep], minlength=g.size)
+                else:
+                    placed = np.zeros(g.size)
+                drawn_so_far[g] += n
+                remaining[g] = np.maximum(remaining[g] - placed, 0.0)
+                total = rest.sum(axis=1)
+                empty = total <= 0.0     # the extra sphere took more than the finer target: B's shape
+                rest = np.where(empty[:, None], before, rest)
+                total = np.where(empty, before.sum(axis=1), total)
+                last = np.zeros_like(rest)
+                last[:, -1] = 1.0
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    rest = np.where((total > 0.0)[:, None], rest * (remaining[g] / total)[:, None],
+                                    last * remaining[g][:, None])
+                rho[g, r + 1:] = rest[:, :-1].reshape(g.size, K - r - 1, SUBBINS)
+                fines_target[g] = rest[:, -1]
+        done = live & running
+        rho[done, r] = 0.0
+        carry[done, r + 1] = remaining[done] - m[done] * passing[done, r, -1]    # (F(x_k) − B(x_k)) m
+
+    family = np.concatenate(kept_family) if kept_family else np.zeros(0, dtype=np.int64)
+    size = np.concatenate(kept_size) if kept_size else np.zeros(0)
+    bin_of = np.concatenate(kept_bin) if kept_bin else np.zeros(0, dtype=np.int64)
+    out = []
+    for p in range(families):
+        mine = family == p
+        relative, bin_index, masses, fines = _spheres_largest_first([size[mine]], [bin_of[mine]], m[p])
+        c, b = int(cut[p]), int(bins[p])
+        # fines: the target of bins the cap turned into fines at their sub-interval sizes (lumps),
+        # the fines target below the cut distributed as B there
+        lump_masses = rho[p, c:b].ravel()
+        lump_sizes = np.sqrt(hi[p, c:b] * lo[p, c:b]).ravel() * d[p]
+        keep = lump_masses > 0.0
+        lump_masses, lump_sizes = lump_masses[keep], lump_sizes[keep]
+        lump = min(math.fsum(lump_masses), fines)
+        if lump < math.fsum(lump_masses):
+            lump_masses = lump_masses * (lump / math.fsum(lump_masses))
+        e = edges[p]
+        max_sphere = np.zeros(c + 1)
+        max_sphere[1:] = m[p] * e[:c] ** 3
+        # the rest is the fines target below the series' smallest edge (d_min): distributed as B there,
+        # also when the cap cut the family short (the bins between are the lumps)
+        out.append(FragmentSizes(
+            parent_diameter=float(d[p]), parent_mass=float(m[p]), diameters=relative * d[p], masses=masses,
+            bin_index=bin_index, edges=e[:c + 1] * d[p], carry=carry[p, :c + 1],
+            fines_mass=fines, fines_lump_diameters=lump_sizes, fines_lump_masses=lump_masses,
+            fines_below_cut=max(fines - lump, 0.0), cut_diameter=float(e[-1] * d[p]),
+            cap_reached=bool(c < b), max_sphere_mass=max_sphere))
+    return out
 
 
 def material_distribution(material, t10, parent_diameter=None) -> CumulativePassing:
@@ -522,6 +620,24 @@ class DistributionMeasure:
     t10_family: float
     t10_target: float
     t10_bound: float
+
+
+def material_distributions(material, t10, parent_diameters=None) -> CumulativePassing:
+    """B(x; t10) of many parents of one material at once (:func:`material_distribution` for each).
+
+    ``t10`` (fractions) and ``parent_diameters`` [m] one per parent; the
+    callable takes relative sizes x of shape (parents, sizes), row p those of
+    parent p, and returns B there (the batch form :func:`unbiased_family_sizes`
+    and :meth:`breakdem.breakage.fines.FinesAccumulator.family_fines` take).
+    """
+    t = np.asarray(t10, dtype=float).ravel()
+    if np.any(~((t >= 0.0) & (t <= 1.0))):
+        raise ValueError(f"t10 must be fractions in [0, 1] (not %), got {t10!r}")
+    options = {"n": material.tn_n, "alpha": material.tn_alpha, "beta": material.tn_beta}
+    if parent_diameters is not None and material.D_star is not None and material.eta is not None:
+        options.update(parent_size=np.asarray(parent_diameters, dtype=float).reshape(-1, 1),
+                       D_star=material.D_star, eta=material.eta)
+    return lambda x: progeny_cdf(x, t[:, None], **options)
 
 
 def family_passing(sizes: FragmentSizes, sieves) -> np.ndarray:

@@ -67,11 +67,24 @@ def test_parent_is_replaced_with_its_velocity_at_fracture_not_its_impact_velocit
 @cpu_only
 def test_fracture_mode_batch_runs_without_instability_and_progeny_break_again(ti_arch):
     sim, breakage, ids, v0 = _fracture_batch(25)
-    breakage.step(400)          # raised SimulationUnstable (overlap > 0.1 r_min) before 052bd9d
+    initial = _kinetic_energy(sim)
+    for _ in range(4):
+        breakage.step(100)      # raised SimulationUnstable (overlap > 0.1 r_min) before 052bd9d
+        # no energy source (no gravity here): the kinetic energy only falls; replacing fragments at
+        # the impact speed, the defect this guards against, put it back up at every replacement
+        assert _kinetic_energy(sim) <= initial * (1.0 + 1e-12)
     table = breakage.event_table()
     assert np.sum(table["generation"] == 0) >= 15
     assert table["generation"].max() >= 2           # fragments broke again under the same load
-    # no energy source: nobody is replaced faster than the impact speed
-    speed = np.array([np.linalg.norm(e.velocity) for e in breakage.event_log])
+    # a parent only decelerates on the plane: it breaks slower than it hit (its fragments need not:
+    # a small one squeezed out between bigger ones can leave faster than v0, from stored elastic energy)
+    speed = np.array([np.linalg.norm(e.velocity) for e in breakage.event_log if e.generation == 0])
     assert speed.max() < v0, (speed.max(), v0)
     assert abs(breakage.total_mass() - breakage.initial_mass) <= 1e-12 * breakage.initial_mass
+
+
+def _kinetic_energy(sim):
+    """Translational and rotational kinetic energy of every particle [J]."""
+    p = sim.particles()
+    spin = 0.4 * p["mass"] * p["radius"] ** 2 * np.sum(p["angular_velocity"] ** 2, axis=1)
+    return 0.5 * float(np.sum(p["mass"] * np.sum(p["velocity"] ** 2, axis=1)) + np.sum(spin))

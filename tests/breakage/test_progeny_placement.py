@@ -18,8 +18,13 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from breakdem.breakage.kinematics import family_inertia, fragment_velocities
-from breakdem.breakage.placement import (overlap_energy, place_fragments,
-                                         sibling_effective_overlap, sibling_overlaps)
+from breakdem.breakage.placement import (
+    overlap_energy,
+    place_families,
+    place_fragments,
+    sibling_effective_overlap,
+    sibling_overlaps,
+)
 from breakdem.breakage.progeny import fragment_sizes
 from breakdem.model.progeny import progeny_cdf
 
@@ -200,3 +205,22 @@ def test_sibling_ratchet_rule_on_arrays():
     np.testing.assert_array_equal(ended, [False, False, False, True])
     with pytest.raises(ValueError, match="initial_overlap"):
         sibling_effective_overlap(1e-4, -1e-5)
+
+
+def test_families_placed_together_get_the_centres_each_gets_alone():
+    """:func:`place_families` pads families of similar size to one array and places and relaxes
+    them together; each family's centres are those :func:`place_fragments` gives it alone with the
+    same generator (sizes from 1 to 60 fragments, margins, an empty family; equal to round-off,
+    1e-12 of the container radius: measured equal)."""
+    radii = [family(t10, cap=cap).diameters / 2.0 for t10, cap in
+             ((0.1, 1), (0.2, 3), (0.3, 8), (0.15, 20), (0.4, 60), (0.25, 12))] + [np.zeros(0)]
+    margins = [0.0, 0.01, 0.02, 0.0, 0.005, 0.0, 0.0]
+    together = place_families(radii, [0.5] * len(radii), margins=margins,
+                              rngs=[np.random.default_rng([3, p]) for p in range(len(radii))])
+    for p, (r, margin) in enumerate(zip(radii, margins)):
+        alone = place_fragments(r, 0.5, margin=margin, rng=np.random.default_rng([3, p])) if r.size \
+            else np.zeros((0, 3))
+        assert together[p].shape == (r.size, 3)
+        np.testing.assert_allclose(together[p], alone, rtol=0.0, atol=1e-12 * 0.5)
+        if r.size:
+            assert np.all(np.linalg.norm(together[p], axis=1) + r <= 0.5 - margin + 8 * EPS * 0.5)

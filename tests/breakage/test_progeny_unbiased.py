@@ -22,7 +22,10 @@ from breakdem.breakage.progeny import (
     family_passing,
     fragment_sizes,
     material_distribution,
+    material_distributions,
     relative_edges,
+    unbiased_family_sizes,
+    unbiased_fragment_sizes,
 )
 
 Z = 3.29
@@ -126,3 +129,37 @@ def test_same_rng_same_family_and_an_rng_is_required():
         fragment_sizes(D, MASS, B, 0.1 * D, 100, rounding="unbiased")
     with pytest.raises(ValueError, match="rounding"):
         fragment_sizes(D, MASS, B, 0.1 * D, 100, rounding="round")
+
+
+def test_a_batch_gives_each_parent_the_family_it_gets_alone():
+    """:func:`unbiased_family_sizes` runs the bins of many parents in one loop; each parent's family
+    is the one it gets sized alone with the same generator (parents of different sizes, one finer
+    than d_min, caps that bind and caps that do not, a shrunk largest size), and the fines of the
+    batch (:meth:`FinesAccumulator.family_fines`) are those of each family added alone.  The same
+    arithmetic on padded arrays: equal to round-off (1e-12 relative; measured equal)."""
+    material = granulite()
+    d = np.array([D, 0.8 * D, D, 0.3 * D, 0.05 * D, D])
+    mass = MASS * (d / D) ** 3
+    t10 = np.array([0.02, 0.1, 0.3, 0.15, 0.2, 0.05])
+    caps = [20, 100, 5, 40, 20, 1000]
+    largest = np.array([1.0, 0.9, 1.0, 0.75, 1.0, 0.6])
+    d_min = 0.07 * D
+    batch = unbiased_family_sizes(d, mass, material_distributions(material, t10, d), d_min, caps,
+                                  [np.random.default_rng([9, p]) for p in range(d.size)], largest=largest)
+    alone = [unbiased_fragment_sizes(d[p], mass[p], material_distribution(material, t10[p], d[p]), d_min,
+                                     caps[p], np.random.default_rng([9, p]), largest=largest[p])
+             for p in range(d.size)]
+    assert [a.count for a in alone] == [b.count for b in batch]
+    assert any(a.cap_reached for a in alone) and not all(a.cap_reached for a in alone)
+    assert alone[4].count == 0 and alone[4].fines_mass == mass[4]        # finer than d_min: all fines
+    sieves = np.r_[D * (1 + 1e-9), D * 2.0 ** (-0.5 * np.arange(1, 14))]
+    fines = FinesAccumulator(sieves).family_fines(batch, material_distributions(material, t10, d))
+    for p, (a, b) in enumerate(zip(alone, batch)):
+        np.testing.assert_allclose(b.diameters, a.diameters, rtol=1e-12, atol=0.0)
+        np.testing.assert_allclose(b.fines_lump_masses, a.fines_lump_masses, rtol=1e-12, atol=1e-15 * MASS)
+        assert b.fines_mass == pytest.approx(a.fines_mass, rel=1e-12, abs=1e-15 * MASS)
+        assert math.fsum(b.masses) + b.fines_mass == pytest.approx(mass[p], rel=1e-14)
+        single = FinesAccumulator(sieves)
+        single.add_family_fines(a, material_distribution(material, t10[p], d[p]))
+        np.testing.assert_allclose(fines[p], single.masses, rtol=1e-12, atol=1e-15 * MASS)
+        assert math.fsum(fines[p]) == pytest.approx(a.fines_mass, rel=1e-12)
