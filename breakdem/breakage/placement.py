@@ -174,9 +174,9 @@ def _place_padded(radii, allowed, rngs, candidates, iterations):
     for p, (value, ball, generator) in enumerate(zip(radii, allowed, rngs)):
         r[p, :value.size], room[p, :value.size] = value, ball
         order[p, :value.size] = np.argsort(-value, kind="stable")
-        for k in range(value.size):      # per fragment, largest first: candidate directions, then radii
-            direction[p, k] = generator.normal(size=(candidates, 3))
-            radial[p, k] = generator.random(candidates)
+        # per fragment, largest first: candidate directions, then candidate radii
+        direction[p, :value.size] = generator.normal(size=(value.size, candidates, 3))
+        radial[p, :value.size] = generator.random((value.size, candidates))
     valid = np.arange(n)[None, :] < size[:, None]
     direction /= np.where(valid[..., None, None], np.linalg.norm(direction, axis=3, keepdims=True), 1.0)
     radial = radial ** (1.0 / 3.0)                       # uniform in the ball …
@@ -191,9 +191,10 @@ def _place_padded(radii, allowed, rngs, candidates, iterations):
         if k == 0:
             ranked[:, 0] = points[:, 0]
             continue
-        distance = np.linalg.norm(points[:, :, None, :] - ranked[:, None, :k, :], axis=3)
+        apart = points[:, :, None, :] - ranked[:, None, :k, :]
+        distance = np.sqrt(np.einsum("fckx,fckx->fck", apart, apart))
         overlap = np.maximum(ranked_r[:, k, None, None] + ranked_r[:, None, :k] - distance, 0.0)
-        energy = np.sum(overlap ** 2, axis=2)
+        energy = np.einsum("fck,fck->fc", overlap, overlap)
         # least energy; among equal energies the point farthest from the centre (then the first)
         farthest = np.where(energy == energy.min(axis=1, keepdims=True), np.linalg.norm(points, axis=2), -np.inf)
         best = np.argmax(farthest, axis=1)
@@ -218,7 +219,7 @@ def _overlap_matrix(positions, radii, valid=None):
     """Pair differences, distances and overlaps (≥ 0, none on the diagonal or with padding) of
     centres (…, N, 3) and radii (…, N)."""
     difference = positions[..., :, None, :] - positions[..., None, :, :]
-    distance = np.linalg.norm(difference, axis=-1)
+    distance = np.sqrt(np.einsum("...k,...k->...", difference, difference))
     overlap = radii[..., :, None] + radii[..., None, :] - distance
     n = radii.shape[-1]
     overlap[..., np.arange(n), np.arange(n)] = 0.0
@@ -249,7 +250,7 @@ def _relax(positions, radii, allowed, valid, iterations, rngs):
         if a.size == 0:
             break
         difference, distance, overlap = _overlap_matrix(positions[a], radii[a], valid[a])
-        energy = 0.5 * np.sum(overlap ** 2, axis=(1, 2))
+        energy = 0.5 * np.einsum("aij,aij->a", overlap, overlap)
         better = energy < best_energy[a]
         best[a[better]], best_energy[a[better]] = positions[a[better]], energy[better]
         history[a, sweep] = best_energy[a]
@@ -262,10 +263,11 @@ def _relax(positions, radii, allowed, valid, iterations, rngs):
             i = np.flatnonzero(coincident[q])[0]
             positions[a[q], i] += rngs[a[q]].normal(size=3) * 1e-6 * radii[a[q], i]
             moving[q] = False
+        # Jacobi sweep, half the full correction: stable when a fragment has many overlaps; each
+        # overlapping pair pushes along its line of centres (difference / distance)
         with np.errstate(invalid="ignore", divide="ignore"):
-            normal = np.where(distance[..., None] > 0.0, difference / distance[..., None], 0.0)
-        # Jacobi sweep, half the full correction: stable when a fragment has many overlaps
-        step = 0.5 * np.sum((share[a] * overlap)[..., None] * normal, axis=2)
+            push = np.where(distance > 0.0, share[a] * overlap / distance, 0.0)
+        step = 0.5 * np.einsum("aij,aijk->aik", push, difference)
         m = a[moving]
         positions[m] = _project(positions[m] + step[moving], allowed[m])
     return best

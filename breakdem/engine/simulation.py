@@ -61,6 +61,7 @@ from breakdem.engine.views import contact_arrays, energies, particle_arrays
 from breakdem.kernels import bodies as kb
 from breakdem.kernels import integrate
 from breakdem.kernels import neighbors as nb
+from breakdem.kernels import particle_views
 from breakdem.kernels import step as ks
 from breakdem.kernels.bodies import KINEMATICS, PLANE, RIGID, WallSet
 from breakdem.kernels.contact_table import ContactTable
@@ -766,6 +767,14 @@ class Simulation:
         self.setup.cell_planes.append((w, first, cells))
         self.state.setup_pending = True
         return CellPlanes(w, first, cells)
+
+    def particles_per_cell(self, cells: int) -> np.ndarray:
+        """Live particles in each isolation cell 0 .. cells−1 (counted on the device, no copy of the
+        particles)."""
+        counts = np.zeros(int(cells), dtype=np.int32)
+        if counts.size:
+            particle_views.count_per_cell(self.P, counts)
+        return counts
 
     def cell_bodies(self, handle):
         """Position [m] (C, 3), velocity [m/s] (C, 3) and force [N] (C, 3) of the bodies of a

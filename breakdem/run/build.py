@@ -69,9 +69,10 @@ class Strikers:
     def cells(self) -> int:
         return len(self.mass)
 
-    def _tops(self, sim) -> np.ndarray:
-        """The highest particle top of each cell [m] (−inf where a cell has no particle left)."""
-        p = sim.particles()
+    def _tops(self, sim, particles=None) -> np.ndarray:
+        """The highest particle top of each cell [m] (−inf where a cell has no particle left), from
+        ``particles`` (``sim.particles()`` of now; read when not given)."""
+        p = sim.particles() if particles is None else particles
         tops = np.full(self.cells, -np.inf)
         np.maximum.at(tops, p["cell"], p["position"][:, 2] + p["radius"])
         return tops
@@ -92,10 +93,11 @@ class Strikers:
             sim.set_cell_bodies(self.handle, positions=points, velocities=velocity,
                                 free_axes=np.tile([0.0, 0.0, 1.0], (self.cells, 1)))
 
-    def park(self, sim, cells, height_above: float) -> None:
-        """Hold the strikers of ``cells`` still, ``height_above`` [m] over their cells' particles."""
+    def park(self, sim, cells, height_above: float, particles=None) -> None:
+        """Hold the strikers of ``cells`` still, ``height_above`` [m] over their cells' particles
+        (``particles``: ``sim.particles()`` of now, when the caller has it)."""
         cells = np.asarray(cells, dtype=np.int64)
-        tops = self._tops(sim)[cells]
+        tops = self._tops(sim, particles)[cells]
         face = np.where(np.isfinite(tops), tops, 0.0) + height_above
         sim.set_cell_bodies(self.handle, positions=np.c_[self.centre[cells], face],
                             velocities=np.zeros((len(cells), 3)), free_axes=np.zeros((len(cells), 3)),
@@ -165,9 +167,10 @@ class BuiltScene:
                         size=striker.size,
                         material=self.material_ids[striker.material])
 
-    def park_striker(self, cells, height_above: float) -> None:
-        """Hold the strikers of ``cells`` at rest ``height_above`` [m] above their cells' particles."""
-        self.strikers.park(self.sim, cells, height_above)
+    def park_striker(self, cells, height_above: float, particles=None) -> None:
+        """Hold the strikers of ``cells`` at rest ``height_above`` [m] above their cells' particles
+        (``particles``: ``sim.particles()`` of now, when the caller has it)."""
+        self.strikers.park(self.sim, cells, height_above, particles)
 
     def surfaces(self) -> dict[str, list]:
         """The walls for a VTK snapshot: {"walls": [...], "striker": [...]} (Surface objects)."""

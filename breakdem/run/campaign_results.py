@@ -46,6 +46,7 @@ def product_rows(built, tests) -> tuple[np.ndarray, list[dict], np.ndarray]:
     grid = built.grid
     breakage = built.breakage
     masses = breakage.product_masses_by_cell(len(grid))
+    feed_mass = built.feed_mass
     rows = []
     for size_class in np.unique(grid.size_class):
         for energy_index in np.unique(grid.energy_index):
@@ -54,6 +55,6 @@ def product_rows(built, tests) -> tuple[np.ndarray, list[dict], np.ndarray]:
                              sieve_lower_mm=grid.sieves[cells[0], 1] * 1e3,
                              specific_energy_J_kg=float(grid.specific_energy[cells[0]]), tests=len(cells),
                              broken=sum(tests[c]["outcome"] == "body_breakage" for c in cells),
-                             feed_mass_kg=math.fsum(built.feed_mass[c] for c in cells),
+                             feed_mass_kg=math.fsum(feed_mass[cells]),
                              passing=list(passing_of(masses[cells].sum(axis=0))[0])))
     return breakage.fines.sieves, rows, passing_of(masses)

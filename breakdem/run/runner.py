@@ -364,8 +364,7 @@ class Runner:
             return None
         state = self.built.strikers.state(self.sim)
         cells = self.built.strikers.cells
-        occupied = np.zeros(cells, dtype=bool)
-        occupied[self.sim.particles()["cell"]] = True
+        occupied = self.sim.particles_per_cell(cells) > 0
         rebounded = []
         for c in range(cells):
             if st.cell_parked[c]:
@@ -387,8 +386,9 @@ class Runner:
             st.cell_parked[c] = True
         if st.impacts_done >= impacts and stop.until_striker_rebound and all(st.cell_parked):
             return f"every striker rebounded ({st.impacts_done} impact(s) per test)"
-        diameter = float(np.min(2 * self.sim.particles()["radius"]))
-        self.built.park_striker(rebounded, PARK_DIAMETERS * diameter)
+        particles = self.sim.particles()
+        diameter = float(np.min(2 * particles["radius"]))
+        self.built.park_striker(rebounded, PARK_DIAMETERS * diameter, particles)
         return None
 
     # -- loop ----------------------------------------------------------------

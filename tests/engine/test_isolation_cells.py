@@ -102,3 +102,18 @@ def test_a_parked_striker_holds_still_and_a_cell_without_its_body_is_refused(ti_
         other.step(1)
     with pytest.raises(ValueError, match="at most 16 bodies"):
         other.add_cell_planes(np.zeros((20, 3)), (0, 0, -1), steel2, 2.0)
+
+
+def test_particles_per_cell_counts_the_live_particles_of_each_cell(ti_arch):
+    """The device count (kernels/particle_views.py) against the host copy of every particle,
+    before and after a removal and a set-up (removed particles move behind the live ones)."""
+    sim, rock, _ = _simulation(ti_arch)
+    cells = [0, 2, 2, 5, 2, 0]
+    ids = sim.add_particles(np.c_[np.arange(6) * 3 * R, np.zeros(6), np.full(6, 2 * R)], R, rock, cell=cells)
+    np.testing.assert_array_equal(sim.particles_per_cell(7), np.bincount(cells, minlength=7))
+    sim.remove_particles(ids[[1, 3]])
+    sim.step(1)
+    expected = np.bincount(sim.particles()["cell"], minlength=7)
+    np.testing.assert_array_equal(expected, [2, 0, 2, 0, 0, 0, 0])
+    np.testing.assert_array_equal(sim.particles_per_cell(7), expected)
+    np.testing.assert_array_equal(sim.particles_per_cell(2), [2, 0])     # cells past the array: not counted

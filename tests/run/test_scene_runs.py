@@ -325,10 +325,12 @@ def _scripted_runner(scene, cells, impacts):
     sim = SimpleNamespace(time=0.0, step_count=1, dt=1e-5, particle_speed=1.0)
     sim.particles = lambda: {"velocity": np.tile([0.0, 0.0, sim.particle_speed], (cells, 1)),
                              "radius": np.full(cells, 0.01), "cell": np.arange(cells)}
+    sim.particles_per_cell = lambda count: np.bincount(sim.particles()["cell"], minlength=count)[:count]
     strikers = _ScriptedStrikers(cells)
     built = SimpleNamespace(sim=sim, scene=scene, strikers=strikers, striker_handle="strikers", impacts=impacts,
                             launch_striker=lambda: calls.append(("launch", sim.time)),
-                            park_striker=lambda which, height: calls.append(("park", sim.time, list(which))))
+                            park_striker=lambda which, height, particles=None: calls.append(
+                                ("park", sim.time, list(which))))
     runner = Runner(built, output=None, state=LoopState(phase="main"))
     runner._launch_strikers()
     return runner, sim, strikers, calls
