@@ -466,6 +466,42 @@ class Simulation:
         self.state.setup_pending = True
         return ids
 
+    def place_particles(self, ids, position, velocity=None, angular_velocity=None):
+        """Between steps, put the particles ``ids`` at ``position`` (N, 3) [m] with ``velocity`` and
+        ``angular_velocity`` (N, 3) (default: at rest), as an operator puts a test particle back on
+        the anvil (a campaign's survivor before its next impact).
+
+        Their wall-contact histories (tangential spring, last overlap, force and work) start
+        afresh; meant for particles without neighbours (one per isolation cell): a pair contact
+        a moved particle still has keeps its history.  Mass, damage and breakage state stay.
+        Raises ``ValueError`` for an id that is not live."""
+        ids = np.asarray(ids, dtype=np.int64).reshape(-1)
+        position = np.asarray(position, dtype=float).reshape(ids.size, 3)
+        if not np.all(np.isfinite(position)):
+            raise ValueError("position must be finite (N, 3) in m")
+        velocity = np.zeros((ids.size, 3)) if velocity is None else np.asarray(velocity, float).reshape(ids.size, 3)
+        angular_velocity = (np.zeros((ids.size, 3)) if angular_velocity is None
+                            else np.asarray(angular_velocity, float).reshape(ids.size, 3))
+        if ids.size == 0:
+            return
+        n = self.P.n_live[None]
+        arrays = read(self.P, "id", "alive", "x", "v", "w", "vh", "wh")
+        live = np.flatnonzero(arrays["alive"][:n] == 1)
+        slot_of = dict(zip(arrays["id"][live].tolist(), live.tolist()))
+        missing = [int(i) for i in ids if int(i) not in slot_of]
+        if missing:
+            raise ValueError(f"place_particles: no live particle with id {missing[:5]}")
+        slots = np.array([slot_of[int(i)] for i in ids])
+        arrays["x"][:, slots] = position        # both parity slots: the next step starts from here
+        arrays["v"][slots], arrays["vh"][:, slots] = velocity, velocity
+        arrays["w"][slots], arrays["wh"][:, slots] = angular_velocity, angular_velocity
+        write(self.P, {k: arrays[k] for k in ("x", "v", "w", "vh", "wh")})
+        history = read(self.H, "xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force")
+        for a in history.values():
+            a[:, slots] = 0.0
+        write(self.H, history)
+        self.state.setup_pending = True
+
     def remove_particles(self, ids):
         """Remove the particles with these ids (they vanish at the next set-up; ids are never reused)."""
         ids = np.asarray(ids, dtype=np.int64).reshape(-1)

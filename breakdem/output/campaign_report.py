@@ -21,7 +21,9 @@ series (checks 1-3 of the first impact):
    (:func:`breakdem.model.per_particle_product`), z = (F − F₂₃)/SE at every
    sieve with SE = sd(F_i)/√N of the tests' own products; |z| ≤ 3.29 at
    every sieve (two-sided 0.1 % per sieve; Student's t with N − 1 degrees of
-   freedom for a few tests).
+   freedom for a few tests).  With repeated impacts, the products as the
+   first impact left them (``test_products_first_impact.csv``, written when
+   the survivors are put back for the second).
 4. **Repeated impacts** (``impacts`` > 1): the cumulative proportion
    broken after each impact against Eqs. 13-14 (damage by Eq. 12 with the
    material's γ) at the series' eEk, in the Eq. 4 interval at 99 % at every
@@ -114,7 +116,9 @@ def load_series(directory, scene):
     """The campaign's series (first impact) from tests.csv and test_products.csv."""
     directory = pathlib.Path(directory)
     tests = read_table(directory / "tests.csv")
-    products = read_table(directory / "test_products.csv")
+    # with repeated impacts, the products as the first impact left them
+    first_impact = directory / "test_products_first_impact.csv"
+    products = read_table(first_impact if first_impact.is_file() else directory / "test_products.csv")
     sieves = np.array([float(n[len("passing_"):-len("_mm")]) * 1e-3 for n in products if n.startswith("passing_")])
     per_test = np.column_stack([products[n] for n in products if n.startswith("passing_")])
     mode = scene.breakage.replace_at

@@ -45,6 +45,7 @@ FEED_OUTCOMES = "feed_outcomes.csv"   # rewritten whole at every checkpoint and 
 CAMPAIGN_TESTS = "tests.csv"            # a campaign's, likewise
 CAMPAIGN_PRODUCTS = "campaign_products.csv"
 TEST_PRODUCTS = "test_products.csv"
+TEST_PRODUCTS_FIRST_IMPACT = "test_products_first_impact.csv"   # with repeated impacts
 
 
 class RunOutput:
@@ -197,8 +198,16 @@ class RunOutput:
         rows = [{c: row[c] for c in tables.PRODUCT_COLUMNS} | dict(zip(sieve_names, row["passing"]))
                 for row in products]
         tables.write_whole(self.directory / CAMPAIGN_PRODUCTS, tables.PRODUCT_COLUMNS + sieve_names, rows)
+        self.write_test_products(sieves_m, test_passing)
+
+    def write_test_products(self, sieves_m, test_passing, first_impact=False) -> None:
+        """``test_products.csv`` (or, ``first_impact``, ``test_products_first_impact.csv``: as the
+        tests stood when the first impact of a repeated-impact campaign ended): test, then each
+        test's own product passing each of ``sieves_m`` (``test_passing`` (tests, sieves))."""
+        sieve_names = tables.sieve_columns(sieves_m)[1:]
         rows = [{"test": c} | dict(zip(sieve_names, passing)) for c, passing in enumerate(test_passing)]
-        tables.write_whole(self.directory / TEST_PRODUCTS, ("test",) + sieve_names, rows)
+        name = TEST_PRODUCTS_FIRST_IMPACT if first_impact else TEST_PRODUCTS
+        tables.write_whole(self.directory / name, ("test",) + sieve_names, rows)
 
     def flush(self) -> None:
         """Rewrite every ``.pvd`` that has entries its file does not list yet."""

@@ -77,21 +77,25 @@ class Strikers:
         np.maximum.at(tops, p["cell"], p["position"][:, 2] + p["radius"])
         return tops
 
-    def launch(self, sim, g: float) -> None:
-        """Every striker just above its cell's particles, with the start speed that makes it reach
-        them at sqrt(2 g h) after falling the gap (the first call adds the bodies)."""
-        tops = self._tops(sim)
-        gap = np.minimum(self.gap, self.drop_height)     # never start above the drop height
+    def launch(self, sim, g: float, cells=None) -> None:
+        """The strikers of ``cells`` (default all) just above their cells' particles, with the start
+        speed that makes each reach them at sqrt(2 g h) after falling its gap (the first call
+        adds the bodies, of every cell)."""
+        cells = np.arange(self.cells) if cells is None else np.asarray(cells, dtype=np.int64).reshape(-1)
+        tops = self._tops(sim)[cells]
+        gap = np.minimum(self.gap, self.drop_height)[cells]     # never start above the drop height
         face = np.where(np.isfinite(tops), tops, 0.0) + gap
-        start = np.sqrt(np.maximum(2.0 * g * (self.drop_height - gap), 0.0))
-        points = np.c_[self.centre, face]
-        velocity = np.c_[np.zeros((self.cells, 2)), -start]
+        start = np.sqrt(np.maximum(2.0 * g * (self.drop_height[cells] - gap), 0.0))
+        points = np.c_[self.centre[cells], face]
+        velocity = np.c_[np.zeros((cells.size, 2)), -start]
         if self.handle is None:
+            if cells.size != self.cells:
+                raise ValueError("the first launch starts every striker")
             self.handle = sim.add_cell_planes(points, (0.0, 0.0, -1.0), self.material, self.mass,
                                               free_axes=(0, 0, 1), velocities=velocity)
         else:
             sim.set_cell_bodies(self.handle, positions=points, velocities=velocity,
-                                free_axes=np.tile([0.0, 0.0, 1.0], (self.cells, 1)))
+                                free_axes=np.tile([0.0, 0.0, 1.0], (cells.size, 1)), cells=cells)
 
     def park(self, sim, cells, height_above: float, particles=None) -> None:
         """Hold the strikers of ``cells`` still, ``height_above`` [m] over their cells' particles
@@ -143,13 +147,21 @@ class BuiltScene:
         striker = self.scene.striker()
         return 1 if striker is None else striker.impacts
 
-    def launch_striker(self) -> None:
-        """Put every striker just above its cell's particles with its impact speed (add them the
-        first time; later calls, repeated impacts, move them back to the start)."""
+    def launch_striker(self, cells=None) -> None:
+        """Put the strikers of ``cells`` (default every one) just above their cells' particles with
+        their impact speed (add them the first time; later calls, repeated impacts, move them back
+        to the start)."""
         g = -float(self.scene.simulation.gravity[2])
         if self.strikers is None:
             self.strikers = self._strikers(g)
-        self.strikers.launch(self.sim, g)
+        self.strikers.launch(self.sim, g, cells)
+
+    def place_survivors(self, cells) -> None:
+        """Put the test particle of each campaign cell in ``cells`` back where it started, at rest
+        (an unbroken particle before its next impact, as the operator puts it back on the anvil)."""
+        cells = np.asarray(cells, dtype=np.int64).reshape(-1)
+        if cells.size:
+            self.sim.place_particles(self.feed_ids[cells], self.placed.position[cells])
 
     def _strikers(self, g: float) -> Strikers:
         scene = self.scene

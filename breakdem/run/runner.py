@@ -101,6 +101,7 @@ class LoopState:
     cell_impacts: list = field(default_factory=list)    # per cell: impacts completed
     cell_in_impact: list = field(default_factory=list)  # per cell: its striker is being pushed up
     cell_parked: list = field(default_factory=list)     # per cell: its striker is held still
+    cell_broken: list = field(default_factory=list)     # per cell of a campaign: its particle broke (no more impacts)
     launch_times: list = field(default_factory=list)    # simulated times [s] the strikers were launched
     rest_since: float | None = None   # time from which everything has been slower than rest_speed
     events: int = 0
@@ -329,16 +330,50 @@ class Runner:
         window = max(4.0 * 2.0 * stop.rest_speed / g if g > 0 else 0.0, 5.0 * check_interval)
         return self.sim.time - st.rest_since >= window
 
-    def _launch_strikers(self):
-        """Start (or restart) every striker and note the time (the impacts of tests.csv)."""
-        self.built.launch_striker()
-        cells = self.built.strikers.cells
+    def _launch_strikers(self, cells=None):
+        """Start (or restart) the strikers of ``cells`` (default every one; the others stay parked)
+        and note the time (the impacts of tests.csv)."""
+        self.built.launch_striker(cells)
+        count = self.built.strikers.cells
         st = self.state
         if not st.cell_impacts:
-            st.cell_impacts = [0] * cells
-        st.cell_in_impact, st.cell_parked = [False] * cells, [False] * cells
+            st.cell_impacts = [0] * count
+        if not st.cell_parked:
+            st.cell_parked = [True] * count
+        if not st.cell_broken:
+            st.cell_broken = [False] * count
+        st.cell_in_impact = [False] * count
+        for c in range(count) if cells is None else cells:
+            st.cell_parked[c] = False
         st.launch_times.append(self.sim.time)
         st.rest_since = None
+
+    def _next_campaign_impact(self) -> bool:
+        """Between the impacts of a campaign: every striker has rebounded; the tests whose particle
+        broke are done, each survivor is put back where it started, at rest (as the operator does:
+        no waiting for the cells to come to rest) and its striker launched again.  False when no
+        test has an impact left."""
+        st, impacts = self.state, self.built.impacts
+        alive = np.zeros(self.built.strikers.cells, dtype=bool)
+        alive[np.isin(self.built.feed_ids, self.sim.particles()["id"])] = True
+        st.cell_broken = [bool(b) or not a for b, a in zip(st.cell_broken, alive)]
+        survivors = [c for c in range(len(alive)) if not st.cell_broken[c] and st.cell_impacts[c] < impacts]
+        if not survivors:
+            return False
+        if len(st.launch_times) == 1:      # the products as the first impact left them (the report's check)
+            masses = self.built.breakage.product_masses_by_cell(len(alive))
+            self.output.write_test_products(self.built.breakage.fines.sieves, campaign_results.passing_of(masses),
+                                            first_impact=True)
+        self.built.place_survivors(survivors)
+        self._launch_strikers(survivors)
+        return True
+
+    def _impacts_done(self) -> int:
+        """Impacts completed by every test still being tested (a campaign's broken tests are done)."""
+        st = self.state
+        going = [n for n, broken in zip(st.cell_impacts, st.cell_broken or [False] * len(st.cell_impacts))
+                 if not broken]
+        return min(going) if going else self.built.impacts
 
     def _watch_striker(self) -> str | None:
         """Follow each striker's impact and rebound; return a stop reason or None.
@@ -357,6 +392,11 @@ class Runner:
             return None
         impacts = self.built.impacts
         if st.striker_parked:
+            if self.built.grid is not None:
+                if st.impacts_done < impacts and not self._next_campaign_impact():
+                    st.impacts_done = impacts
+                    return f"every striker rebounded ({impacts} impact(s) per test, or until broken)"
+                return None
             if st.impacts_done < impacts and self._particles_at_rest():
                 self._launch_strikers()
             elif st.impacts_done >= impacts and stop.until_rest and self._particles_at_rest():
@@ -379,7 +419,7 @@ class Runner:
                 rebounded.append(c)
         if not rebounded:
             return None
-        st.impacts_done = min(st.cell_impacts)
+        st.impacts_done = self._impacts_done()
         if st.impacts_done >= impacts and stop.until_striker_rebound and len(st.cell_impacts) == 1:
             return f"striker rebounded ({st.impacts_done} impact(s))"
         for c in rebounded:

@@ -117,3 +117,33 @@ def test_particles_per_cell_counts_the_live_particles_of_each_cell(ti_arch):
     np.testing.assert_array_equal(expected, [2, 0, 2, 0, 0, 0, 0])
     np.testing.assert_array_equal(sim.particles_per_cell(7), expected)
     np.testing.assert_array_equal(sim.particles_per_cell(2), [2, 0])     # cells past the array: not counted
+
+
+def test_place_particles_puts_a_particle_back_at_rest_with_a_fresh_wall_history(ti_arch):
+    """A campaign's survivor is put back on its anvil before its next impact: position and both
+    velocities as given, its wall contact starting afresh (no tangential spring, no remembered
+    overlap): it then rests like a particle just placed there; an id that is not live is refused."""
+    sim, rock, _ = _simulation(ti_arch)
+    a, _ = sim.add_particles([[0.0, 0.0, R], [0.1, 0.0, R]], R, rock, cell=[0, 1])
+    # sliding on the anvil at its resting overlap under gravity (4.4e-8 m): a tangential spring
+    sim.place_particles([a], [[0.0, 0.0, R - 4.4e-8]], velocity=[[0.3, 0.0, 0.0]])
+    sim.step(200)
+    # pressed 1e-6 m into the anvil, so that the contact goes on: its history must restart
+    sim.place_particles([a], [[0.02, 0.01, R - 1e-6]])
+    c = sim.add_particles([[0.2, 0.0, R - 1e-6]], R, rock, cell=[2])[0]     # just placed, for comparison
+    p = sim.particles()
+    k = int(np.flatnonzero(p["id"] == a)[0])
+    np.testing.assert_array_equal(p["position"][k], [0.02, 0.01, R - 1e-6])
+    np.testing.assert_array_equal(p["velocity"][k], 0.0)
+    np.testing.assert_array_equal(p["angular_velocity"][k], 0.0)
+    sim.step(50)
+    p = sim.particles()
+    moved, fresh = (int(np.flatnonzero(p["id"] == i)[0]) for i in (a, c))
+    # both settle on the anvil alike: no force left from the earlier sliding contact (round-off:
+    # the positions differ in x and y)
+    np.testing.assert_allclose(p["velocity"][moved], p["velocity"][fresh], rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(p["angular_velocity"][moved], p["angular_velocity"][fresh], rtol=0.0, atol=1e-9)
+    np.testing.assert_allclose(p["position"][moved] - [0.02, 0.01, 0.0], p["position"][fresh] - [0.2, 0.0, 0.0],
+                               rtol=0.0, atol=1e-12)
+    with pytest.raises(ValueError, match="no live particle"):
+        sim.place_particles([a + 100], [[0.0, 0.0, R]])

@@ -98,3 +98,48 @@ def test_the_report_of_a_campaign_has_a_verdict_per_check(campaign, tmp_path):
     assert (tmp_path / "campaign_proportion_broken.png").is_file()
     assert (tmp_path / "campaign_test_view.png").stat().st_size > 10_000     # the rendered before/after view
     assert math.isfinite(float(proportion[0]["eEk_J_kg"]))
+
+
+@pytest.fixture(scope="module")
+def repeated(tmp_path_factory, ti_arch):
+    from breakdem.run.runner import run_scene
+
+    if ti_arch != "cpu":
+        pytest.skip("a whole campaign run: cpu only (its kernels are the engine's, tested on every backend)")
+    out = tmp_path_factory.mktemp("repeated")
+    result = run_scene(SCENE, out=out, arch=ti_arch, small=True, progress=False,
+                       overrides=["campaign.impacts = 2", "stop.max_duration_s = 4e-3"])
+    return out, result
+
+
+def test_repeated_impacts_strike_the_survivors_again_and_keep_the_first_impact_products(repeated):
+    """impacts = 2: after the first impact the broken tests are done and every survivor is put
+    back on its anvil and struck again (no wait for the cells to come to rest); the products as
+    the first impact left them are kept for the report's product check."""
+    out, result = repeated
+    assert result.stop_reason.startswith("every striker rebounded (2 impact(s) per test")
+    tests = _rows(out / "tests.csv")
+    at = [r["broken_at_impact"] for r in tests]
+    assert set(at) <= {"", "1", "2"} and "1" in at
+    for r in tests:
+        if r["broken_at_impact"] != "1":         # survived the first: a second impact, or broken by it
+            assert r["broken_at_impact"] == "2" or int(r["stressing_events"]) >= 2, r
+    first = _rows(out / "test_products_first_impact.csv")
+    final = _rows(out / "test_products.csv")
+    assert [int(r["test"]) for r in first] == list(range(len(tests)))
+    for r, f, t in zip(first, final, tests):
+        passing = np.array([float(v) for k, v in r.items() if k != "test"])
+        assert np.all(np.diff(passing) <= 1e-12) and passing[0] == pytest.approx(1.0)
+        if t["broken_at_impact"] == "2":         # whole after the first impact, broken by the second
+            assert float(list(r.values())[2]) < float(list(f.values())[2])
+
+
+def test_the_report_of_repeated_impacts_checks_them(repeated, tmp_path):
+    from breakdem.output.campaign_report import make_campaign_report
+
+    out, _ = repeated
+    report = make_campaign_report(out, tmp_path / "report")
+    assert report.verdicts["repeated_impacts"] != "NOT APPLICABLE: one impact per test"
+    rows = _rows(tmp_path / "report" / "campaign_checks.csv")
+    impacts = {r["impact"] for r in rows if r["check"] == "repeated_impacts"}
+    assert impacts == {"1", "2"}

@@ -328,7 +328,8 @@ def _scripted_runner(scene, cells, impacts):
     sim.particles_per_cell = lambda count: np.bincount(sim.particles()["cell"], minlength=count)[:count]
     strikers = _ScriptedStrikers(cells)
     built = SimpleNamespace(sim=sim, scene=scene, strikers=strikers, striker_handle="strikers", impacts=impacts,
-                            launch_striker=lambda: calls.append(("launch", sim.time)),
+                            grid=None,
+                            launch_striker=lambda cells=None: calls.append(("launch", sim.time)),
                             park_striker=lambda which, height, particles=None: calls.append(
                                 ("park", sim.time, list(which))))
     runner = Runner(built, output=None, state=LoopState(phase="main"))
