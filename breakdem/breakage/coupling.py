@@ -469,21 +469,13 @@ class DemBreakage:
         total = arrays["radius"].size
         new_ids = np.zeros(0, dtype=np.int64)
         if total:
-            first_slot = int(P.n_live[None])
             new_ids = sim.add_particles(arrays["position"].reshape(-1, 3), arrays["radius"],
                                         arrays["material"].astype(np.int64),
                                         arrays["velocity"].reshape(-1, 3),
                                         arrays["angular_velocity"].reshape(-1, 3),
-                                        cell=arrays["cell"].astype(np.int64))
-            P = sim.P   # add_particles may have grown the buffers
-            sl = slice(first_slot, first_slot + total)
-            values = {"mass": arrays["mass"], "inertia": 0.4 * arrays["mass"] * arrays["radius"] ** 2,
-                      "generation": arrays["generation"], "parent_id": arrays["parent_id"],
-                      "family": arrays["parent_id"]}
-            fields = read(P, *values)
-            for name, value in values.items():
-                fields[name][sl] = value
-            write(P, fields)
+                                        cell=arrays["cell"].astype(np.int64),
+                                        lineage={"mass": arrays["mass"], "generation": arrays["generation"],
+                                                 "parent_id": arrays["parent_id"], "family": arrays["parent_id"]})
         start = 0
         siblings = []      # (ids a, ids b, δ0) of every family, registered at once
         for family, i, pid, k, kin in zip(families, parent, ids[order], order, kinematics):

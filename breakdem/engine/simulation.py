@@ -410,13 +410,16 @@ class Simulation:
     # ------------------------------------------------------------------
     # particles
     # ------------------------------------------------------------------
-    def add_particles(self, position, radius, material, velocity=None, angular_velocity=None, cell=None):
+    def add_particles(self, position, radius, material, velocity=None, angular_velocity=None, cell=None,
+                      lineage=None):
         """Add spheres: position (N,3) [m], radius (N,) [m], material id or (N,) ids; returns their ids.
 
         ``cell`` (int or (N,) ints >= 0, default 0): the isolation cell of each
         (:mod:`breakdem.kernels.particles`): particles of different cells never
         touch; a per-cell wall (:meth:`add_cell_planes`) acts on each through its
-        own cell's body."""
+        own cell's body.  ``lineage``: for fragments, a dict of (N,) arrays written
+        with them, ``mass`` [kg] (the family's own, default density × volume),
+        ``generation``, ``parent_id`` and ``family``."""
         position = np.atleast_2d(np.asarray(position, dtype=float))
         n_new = position.shape[0]
         if position.shape != (n_new, 3) or not np.all(np.isfinite(position)):
@@ -450,6 +453,12 @@ class Simulation:
                   "pending_surface_loss": 0.0, "generation": 0, "parent_id": -1, "family": 0, "cell": cell,
                   "x_build": position,
                   "overlap_step": NO_EVENT, "nonfinite_step": NO_EVENT, "outside_step": NO_EVENT}
+        if lineage:
+            unknown = set(lineage) - {"mass", "generation", "parent_id", "family"}
+            if unknown:
+                raise ValueError(f"lineage: unknown fields {sorted(unknown)}")
+            values.update({k: np.broadcast_to(np.asarray(v), (n_new,)) for k, v in lineage.items()})
+            values["inertia"] = 0.4 * values["mass"] * radius ** 2
         slotted = {"x": position, "vh": velocity, "wh": angular_velocity}  # (parity slot, particle)
         arrays = read(P, *values, *slotted)
         for name, value in values.items():
