@@ -43,8 +43,14 @@ def validate_command(args) -> int:
             print(f"  {problem}", file=sys.stderr)
         return EXIT_SCENE_ERROR
     scene = found.scene
-    print(f"{args.scene}: OK: scene {scene.name!r}, {found.particle_count} particles, "
-          f"{len(scene.geometry)} geometry bodies, {len(scene.materials)} materials")
+    if scene.campaign is not None:
+        c = scene.campaign
+        held = (f"a {c.test.replace('_', '-')} campaign of {found.particle_count} tests "
+                f"({len(c.size_classes)} size class(es) x {len(c.specific_energies)} energies x {c.replicates}, "
+                f"{c.impacts} impact(s) each)")
+    else:
+        held = f"{found.particle_count} particles, {len(scene.geometry)} geometry bodies"
+    print(f"{args.scene}: OK: scene {scene.name!r}, {held}, {len(scene.materials)} materials")
     return 0
 
 

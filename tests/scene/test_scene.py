@@ -288,6 +288,9 @@ def _validate_cli(argv, capsys):
 def test_validate_command_exit_status_and_messages(tmp_path, capsys):
     code, out = _validate_cli([str(BASE)], capsys)
     assert code == 0 and "OK" in out.out and "1 particles" in out.out
+    code, out = _validate_cli([str(ROOT / "scenes" / "repeated_impact_campaign.toml")], capsys)
+    assert code == 0 and ("a drop-weight campaign of 400 tests (1 size class(es) x 2 energies x 200, "
+                          "4 impact(s) each)") in out.out
     raw = _base()
     raw["particles"][0]["radius_m"] = -1.0
     raw["simulation"]["backend"] = "cuda"
