@@ -135,10 +135,13 @@ def _linear_index(I, shape: ti.template()):
 
 
 @ti.kernel
-def _transfer(group: ti.template(), packed: ti.types.ndarray(dtype=ti.f64, ndim=1), to_packed: ti.template()):
+def _transfer(group: ti.template(), packed: ti.types.ndarray(dtype=ti.f64, ndim=1), to_packed: ti.template(),
+              rows: ti.i32):
     """Copy every field of ``group`` (a FieldGroup, keyed by identity: no per-field work to find the
-    compiled kernel) into ``packed`` (``to_packed``) or back.  The accesses are written out here, not
-    in a ``ti.func``: Taichi re-parses a function's source at every call site it inlines."""
+    compiled kernel) into ``packed`` (``to_packed``) or back, the entries below ``rows`` along each
+    field's capacity axis (its last index axis), at their places in the whole layout.  The accesses
+    are written out here, not in a ``ti.func``: Taichi re-parses a function's source at every call
+    site it inlines."""
     for g in ti.static(range(len(_layout(group.field_tuple)[0]))):
         shape, members = ti.static(_layout(group.field_tuple)[0][g])
         if ti.static(len(shape) == 0):
@@ -156,8 +159,9 @@ def _transfer(group: ti.template(), packed: ti.types.ndarray(dtype=ti.f64, ndim=
                         else:
                             f[None][c] = ti.cast(packed[m[1] + c], f.dtype)
         else:
+            lead, extent = ti.static(shape[:-1], shape[-1])
             ti.loop_config(serialize=ti.static(_serial(shape)))
-            for I in ti.grouped(ti.ndrange(*shape)):
+            for I in ti.grouped(ti.ndrange(*lead, ti.min(rows, extent))):
                 entry = _linear_index(I, shape)
                 for m in ti.static(members):
                     f = ti.static(group.field_tuple[m[0]])
@@ -246,9 +250,24 @@ def reading():
             _read_cache = None
 
 
-def read(owner, *names):
+ALL_ROWS = 2 ** 31 - 1   # ``rows`` of a whole transfer
+
+
+def _leading(shape, rows):
+    """Index of the first ``rows`` entries along the capacity axis (the last index axis) of an array of a
+    field of index ``shape`` (components last): ``(:, …, :rows)``; everything for a 0-d field."""
+    if rows is None or len(shape) == 0:
+        return Ellipsis     # (the array itself; a 0-d one stays an array)
+    return (slice(None),) * (len(shape) - 1) + (slice(0, int(rows)),)
+
+
+def read(owner, *names, rows=None):
     """Fields ``names`` of container ``owner`` as numpy arrays (shapes and dtypes as
     ``Field.to_numpy()`` gives them): a dict name -> array.
+
+    ``rows``: only the first ``rows`` entries along each field's capacity axis (its last index
+    axis: the particles in use, ``n_live``), so the copy costs what is in use, not the capacity:
+    the arrays are then that much shorter along it.
 
     One kernel launch copies the container's whole group, whatever is asked for, so that each
     container compiles one such kernel (reading a few fields of a small container costs no more
@@ -259,44 +278,55 @@ def read(owner, *names):
     group, where, length = _packed_layout(owner)
     cached = _read_cache is not None
     packed = _read_cache.get(id(group)) if cached else None
+    from_cache = packed is not None
     if packed is None:
         packed = np.empty(length, dtype=np.float64)
-        _launch(_transfer, group, packed, True)
-        if cached:
+        _launch(_transfer, group, packed, True, ALL_ROWS if rows is None else int(rows))
+        if cached and rows is None:
             _read_cache[id(group)] = packed
     out = {}
     for name in names:
         offset, size, shape, dtype = where[name]
-        out[name] = packed[offset : offset + size].reshape(shape).astype(dtype, copy=cached)
+        field_shape = tuple(getattr(owner, name).shape)
+        whole = packed[offset : offset + size].reshape(shape)
+        out[name] = whole[_leading(field_shape, rows)].astype(dtype, copy=from_cache or rows is not None)
     return out
 
 
-def read_one(owner, name):
+def read_one(owner, name, rows=None):
     """One field of ``owner`` as a numpy array (:func:`read`)."""
-    return read(owner, name)[name]
+    return read(owner, name, rows=rows)[name]
 
 
-def write(owner, values):
+def write(owner, values, rows=None):
     """Write whole fields of container ``owner`` from numpy arrays (``values``: name -> array of the
     field's shape, as :func:`read` gives it); the others keep their values.  One kernel launch
-    writes the whole group (after one that reads it, unless ``values`` has every field)."""
+    writes the whole group (after one that reads it, unless ``values`` has every field).
+
+    ``rows``: only the first ``rows`` entries along each field's capacity axis, from arrays that
+    hold just those (as ``read(..., rows=rows)`` gives them); the entries past them, in every field,
+    stay as they are."""
     if not values:
         return
     if _read_cache:
         _read_cache.clear()
     group, where, length = _packed_layout(owner)
+    limit = ALL_ROWS if rows is None else int(rows)
     for name, value in values.items():
         expected = where[name][2]
+        if rows is not None:
+            field_shape = tuple(getattr(owner, name).shape)
+            expected = np.empty(expected, dtype=np.bool_)[_leading(field_shape, rows)].shape
         if np.shape(value) != expected:
             raise ValueError(f"field {name!r}: expected shape {expected}, got {np.shape(value)}")
     packed = np.empty(length, dtype=np.float64)
     if len(values) < len(where):
-        _launch(_transfer, group, packed, True)
+        _launch(_transfer, group, packed, True, limit)
     for name, value in values.items():
-        offset = where[name][0]
-        a = np.asarray(value)
-        packed[offset : offset + a.size] = a.reshape(-1)
-    _launch(_transfer, group, packed, False)
+        offset, size, shape, _ = where[name]
+        field_shape = tuple(getattr(owner, name).shape)
+        packed[offset : offset + size].reshape(shape)[_leading(field_shape, rows)] = np.asarray(value)
+    _launch(_transfer, group, packed, False, limit)
 
 
 def fill(owner, value, *names):

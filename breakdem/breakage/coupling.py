@@ -418,7 +418,7 @@ class DemBreakage:
         # padding entry that a 64-bit one lacks (kernels/field_group.py), so whole copies differ in length
         n_slots = int(P.n_live[None])
         parts = read(P, "id", "x", "v", "w", "mass", "material", "generation", "parent_id", "max_overlap_ratio",
-                     "damage", "cell")
+                     "damage", "cell", rows=n_slots)
         ids = parts["id"][:n_slots][slots].astype(np.int64)
         order = np.argsort(ids, kind="stable")
         released = self._elastic_energy_of_contacts(slots)

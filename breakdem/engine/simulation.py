@@ -460,16 +460,18 @@ class Simulation:
             values.update({k: np.broadcast_to(np.asarray(v), (n_new,)) for k, v in lineage.items()})
             values["inertia"] = 0.4 * values["mass"] * radius ** 2
         slotted = {"x": position, "vh": velocity, "wh": angular_velocity}  # (parity slot, particle)
-        arrays = read(P, *values, *slotted)
+        rows = n + n_new          # the slots in use from now: only they travel
+        arrays = read(P, *values, *slotted, rows=rows)
         for name, value in values.items():
             arrays[name][n:n + n_new] = value
         for name, value in slotted.items():
             arrays[name][:, n:n + n_new] = value
-        write(P, arrays)
-        history = read(self.H, "xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force")
+        write(P, arrays, rows=rows)
+        history = read(self.H, "xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force",
+                       rows=rows)
         for a in history.values():
             a[:, n:n + n_new] = 0.0
-        write(self.H, history)
+        write(self.H, history, rows=rows)
         P.n_live[None] = n + n_new
         P.next_id[None] = first_id + n_new
         self.state.setup_pending = True
@@ -494,7 +496,7 @@ class Simulation:
         if ids.size == 0:
             return
         n = self.P.n_live[None]
-        arrays = read(self.P, "id", "alive", "x", "v", "w", "vh", "wh")
+        arrays = read(self.P, "id", "alive", "x", "v", "w", "vh", "wh", rows=n)
         live = np.flatnonzero(arrays["alive"][:n] == 1)
         slot_of = dict(zip(arrays["id"][live].tolist(), live.tolist()))
         missing = [int(i) for i in ids if int(i) not in slot_of]
@@ -504,29 +506,30 @@ class Simulation:
         arrays["x"][:, slots] = position        # both parity slots: the next step starts from here
         arrays["v"][slots], arrays["vh"][:, slots] = velocity, velocity
         arrays["w"][slots], arrays["wh"][:, slots] = angular_velocity, angular_velocity
-        write(self.P, {k: arrays[k] for k in ("x", "v", "w", "vh", "wh")})
-        history = read(self.H, "xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force")
+        write(self.P, {k: arrays[k] for k in ("x", "v", "w", "vh", "wh")}, rows=n)
+        history = read(self.H, "xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force",
+                       rows=n)
         for a in history.values():
             a[:, slots] = 0.0
-        write(self.H, history)
+        write(self.H, history, rows=n)
         self.state.setup_pending = True
 
     def remove_particles(self, ids):
         """Remove the particles with these ids (they vanish at the next set-up; ids are never reused)."""
         ids = np.asarray(ids, dtype=np.int64).reshape(-1)
         n = self.P.n_live[None]
-        arrays = read(self.P, "id", "alive")
-        live_ids, alive = arrays["id"][:n], arrays["alive"]
-        known = np.isin(ids, live_ids[alive[:n] == 1])
+        arrays = read(self.P, "id", "alive", rows=n)
+        live_ids, alive = arrays["id"], arrays["alive"]
+        known = np.isin(ids, live_ids[alive == 1])
         if not np.all(known):
             raise ValueError(f"remove_particles: no live particle with id(s) {ids[~known][:10].tolist()}")
-        alive[:n][np.isin(live_ids, ids)] = 0
-        write(self.P, {"alive": alive})
+        alive[np.isin(live_ids, ids)] = 0
+        write(self.P, {"alive": alive}, rows=n)
         self.state.setup_pending = True
 
     def _live_ids(self):
         n = self.P.n_live[None]
-        arrays = read(self.P, "id", "alive")
+        arrays = read(self.P, "id", "alive", rows=n)
         return arrays["id"][:n][arrays["alive"][:n] == 1]
 
     def add_sibling_overlaps(self, ids_a, ids_b, overlaps):
@@ -598,7 +601,7 @@ class Simulation:
         shielded = self.state.shielded_ids
         if shielded:
             n = self.P.n_live[None]
-            arrays = read(self.P, "id", "alive")
+            arrays = read(self.P, "id", "alive", rows=n)
             flagged = np.isin(arrays["id"][:n], np.array(sorted(shielded), dtype=np.int64))
             flagged &= arrays["alive"][:n] == 1
             shield_current_overlaps(self.P, self.G, self.L, self.state.parity,
@@ -614,7 +617,7 @@ class Simulation:
         pairs = np.array(sorted(records), dtype=np.int64).reshape(-1, 2)
         values = np.array([records[tuple(p)] for p in pairs.tolist()])
         n = self.P.n_live[None]
-        arrays = read(self.P, "id", "alive")
+        arrays = read(self.P, "id", "alive", rows=n)
         ids = arrays["id"][:n].astype(np.int64)
         alive = arrays["alive"][:n] == 1
         order = np.argsort(ids, kind="stable")
@@ -680,7 +683,7 @@ class Simulation:
         """Number of live particles."""
         n = self.P.n_live[None]
         if self.state.setup_pending:
-            return int(np.count_nonzero(read_one(self.P, "alive")[:n]))
+            return int(np.count_nonzero(read_one(self.P, "alive", rows=n)))
         return int(n)
 
     # ------------------------------------------------------------------
@@ -916,7 +919,7 @@ class Simulation:
     # ------------------------------------------------------------------
     def _host_particles(self):
         n = self.P.n_live[None]
-        arrays = read(self.P, "alive", "radius", "material", "x")
+        arrays = read(self.P, "alive", "radius", "material", "x", rows=n)
         alive = arrays["alive"][:n] == 1
         return (arrays["radius"][:n][alive], arrays["material"][:n][alive],
                 arrays["x"][self.state.parity, :n][alive])
@@ -925,7 +928,7 @@ class Simulation:
         radius, material, position = self._host_particles()
         if self.setup.cell_planes:
             n = self.P.n_live[None]
-            arrays = read(self.P, "alive", "cell")
+            arrays = read(self.P, "alive", "cell", rows=n)
             cells = arrays["cell"][:n][arrays["alive"][:n] == 1]
             fewest = min(count for _, _, count in self.setup.cell_planes)
             if cells.size and cells.max() >= fewest:
@@ -1212,7 +1215,7 @@ class Simulation:
         if not C.event_flag[None]:
             return
         n = self.P.n_live[None]
-        arrays = read(self.P, "id", *(event + "_step" for event, _, _ in checks))
+        arrays = read(self.P, "id", *(event + "_step" for event, _, _ in checks), rows=n)
         ids = arrays["id"][:n]
         for event, what, advice in checks:
             steps = arrays[event + "_step"][:n]

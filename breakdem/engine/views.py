@@ -31,7 +31,7 @@ def _live(sim, *names):
     """``(n, alive, arrays)``: the slots in use, which of them are live, and the particle fields
     ``names`` (copied in one transfer, :func:`breakdem.kernels.field_group.read`)."""
     n = sim.P.n_live[None]
-    arrays = read(sim.P, "alive", *names)
+    arrays = read(sim.P, "alive", *names, rows=n)
     return n, arrays["alive"][:n] == 1, arrays
 
 
@@ -67,7 +67,7 @@ def contact_arrays(sim):
 
     P, G, L, S = sim.P, sim.G, sim.L, sim.S
     n = P.n_live[None]
-    particles = read(P, "material", "alive")
+    particles = read(P, "material", "alive", rows=n)
     mat = particles["material"][:n]
     share = sim.setup.host_tables["energy_share"]
     # pairs: found and copied out on the device (kernels/contact_views.py), only the active slots travel

@@ -116,3 +116,33 @@ def test_a_new_container_starts_zeroed_where_a_destroyed_one_held_values(ti_arch
         fill(box, 7.0, *names)
         box.group.destroy()
     assert nonzero == 0
+
+
+def test_rows_read_and_write_the_leading_entries_only(ti_arch):
+    """``rows = k``: a read gives the first k entries along each field's capacity axis (the last
+    index axis: ``position[:, :k]``, ``index[:k]``) and the 0-d fields whole; a write of such arrays
+    changes exactly those entries and leaves every entry past them, in every field, as it was."""
+    import taichi as ti
+
+    from breakdem.kernels.field_group import read, write
+
+    capacity, k = 8, 3
+    box = _container(ti, capacity)
+    rng = np.random.default_rng(5)
+    before = _values(capacity, rng)
+    write(box, before)
+    part = read(box, *before, rows=k)
+    np.testing.assert_array_equal(part["index"], before["index"][:k])
+    np.testing.assert_array_equal(part["position"], before["position"][:, :k])
+    np.testing.assert_array_equal(part["weight"], before["weight"][:k])
+    assert part["seed"] == before["seed"] and part["count"] == before["count"]
+    new = _values(capacity, rng)
+    write(box, {"position": new["position"][:, :k], "index": new["index"][:k]}, rows=k)
+    after = read(box, *before)
+    np.testing.assert_array_equal(after["position"][:, :k], new["position"][:, :k])
+    np.testing.assert_array_equal(after["position"][:, k:], before["position"][:, k:])
+    np.testing.assert_array_equal(after["index"], np.r_[new["index"][:k], before["index"][k:]])
+    for name in ("weight", "seed", "offset", "count"):     # not written: unchanged, past k and before
+        np.testing.assert_array_equal(after[name], before[name], err_msg=name)
+    with pytest.raises(ValueError, match="expected shape"):
+        write(box, {"index": new["index"]}, rows=k)       # a whole array where k entries are written
