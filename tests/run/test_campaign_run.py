@@ -31,16 +31,19 @@ def _rows(path):
         return list(csv.DictReader(handle))
 
 
-@pytest.fixture(scope="module")
-def campaign(tmp_path_factory, ti_arch):
+def _small_campaign(tmp_path_factory, ti_arch, name, overrides):
+    """The bundled campaign's small form with ``overrides``, run in a folder of its own: (folder, RunResult)."""
     from breakdem.run.runner import run_scene
 
     if ti_arch != "cpu":
         pytest.skip("a whole campaign run: cpu only (its kernels are the engine's, tested on every backend)")
-    out = tmp_path_factory.mktemp("campaign")
-    result = run_scene(SCENE, out=out, arch=ti_arch, small=True, progress=False,
-                       overrides=["stop.max_duration_s = 1.5e-3"])
-    return out, result
+    out = tmp_path_factory.mktemp(name)
+    return out, run_scene(SCENE, out=out, arch=ti_arch, small=True, progress=False, overrides=overrides)
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory, ti_arch):
+    return _small_campaign(tmp_path_factory, ti_arch, "campaign", ["stop.max_duration_s = 1.5e-3"])
 
 
 def test_every_test_ends_and_has_its_row(campaign):
@@ -102,14 +105,7 @@ def test_the_report_of_a_campaign_has_a_verdict_per_check(campaign, tmp_path):
 
 @pytest.fixture(scope="module")
 def repeated(tmp_path_factory, ti_arch):
-    from breakdem.run.runner import run_scene
-
-    if ti_arch != "cpu":
-        pytest.skip("a whole campaign run: cpu only (its kernels are the engine's, tested on every backend)")
-    out = tmp_path_factory.mktemp("repeated")
-    result = run_scene(SCENE, out=out, arch=ti_arch, small=True, progress=False,
-                       overrides=["campaign.impacts = 2", "stop.max_duration_s = 4e-3"])
-    return out, result
+    return _small_campaign(tmp_path_factory, ti_arch, "repeated", ["campaign.impacts = 2", "stop.max_duration_s = 4e-3"])
 
 
 def test_repeated_impacts_strike_the_survivors_again_and_keep_the_first_impact_products(repeated):
