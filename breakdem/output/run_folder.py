@@ -95,7 +95,9 @@ def describe(directory) -> str:
 # --overwrite clears.  run.json goes last, so a clear cut short still shows a run folder.
 RUN_FOLDERS = ("particles", "walls", "striker", "checkpoints", "report")
 RUN_FILES = ("particles.pvd", "walls.pvd", "striker.pvd", "striker.csv", "energy.csv",
-             "size_distribution.csv", "mass.csv", "breakage_events.csv", STATUS, "run.json")
+             "size_distribution.csv", "mass.csv", "breakage_events.csv", "feed_outcomes.csv",
+             "tests.csv", "campaign_products.csv", "test_products.csv", "test_products_first_impact.csv",
+             STATUS, "run.json")
 
 
 def holds_a_run(directory) -> bool:

@@ -139,3 +139,20 @@ def test_the_report_of_repeated_impacts_checks_them(repeated, tmp_path):
     rows = _rows(tmp_path / "report" / "campaign_checks.csv")
     impacts = {r["impact"] for r in rows if r["check"] == "repeated_impacts"}
     assert impacts == {"1", "2"}
+
+
+def test_overwrite_clears_everything_a_campaign_run_wrote(repeated, tmp_path):
+    """``--overwrite`` deletes what a run wrote: a campaign's tables too (a stale tests.csv would make
+    ``breakdem report`` read the next run in the folder as a campaign)."""
+    import shutil
+
+    from breakdem.output import run_folder
+
+    out, _ = repeated
+    copy = tmp_path / "run"
+    shutil.copytree(out, copy)
+    (copy / "my_notes.txt").write_text("kept")
+    assert (copy / "tests.csv").is_file() and (copy / "test_products_first_impact.csv").is_file()
+    run_folder.prepare_new_run_folder(copy, overwrite=True)
+    # (the folder's lock file stays: a lock, not output)
+    assert sorted(p.name for p in copy.iterdir() if p.name != ".lock") == ["my_notes.txt"]
