@@ -380,10 +380,11 @@ class Runner:
 
         An impact of a cell begins when its particles push its striker up
         (F_z > 0) and ends with its rebound (v_z > 0).  A rebounded striker is
-        parked (held still above its cell); once every striker is parked and
-        every particle at rest, all are launched again until each test has
-        had its impacts.  One cell in an ordinary scene, one per test in a
-        campaign.
+        parked (held still above its cell); once every striker is parked, the
+        next impact starts: in an ordinary scene (one cell) when every particle
+        is at rest, in a campaign (one cell per test) at once, on the survivors
+        put back where they started (:meth:`_next_campaign_impact`), until each
+        test has had its impacts or broken.
         """
         st, stop = self.state, self.scene.stop
         if self.built.striker_handle is None:

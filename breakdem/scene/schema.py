@@ -397,9 +397,9 @@ CAMPAIGN = TableSpec(
             "series (each size class is tested at each)", unit="J/kg", required=True, minimum=0.0,
             exclusive_minimum=True),
         Key("replicates", INT, "tests per (size class, energy)", required=True, minimum=1),
-        Key("impacts", INT, "impacts per test (drop weight): after each rebound, once everything is "
-            "at rest, every striker starts again just above its cell's particles (repeated impacts "
-            "on the survivors and the fragments)", default=1, minimum=1),
+        Key("impacts", INT, "impacts per test (drop weight): once every striker has rebounded, the tests "
+            "whose particle broke are done and each survivor is put back where it started, at rest, and "
+            "struck again from the same height (repeated impacts on the survivors)", default=1, minimum=1),
         Key("striker_mass_kg", FLOAT, "mass of each drop weight (test = 'drop_weight')", unit="kg",
             minimum=0.0, exclusive_minimum=True),
         Key("gap_m", FLOAT, "start gap between the particle and the striker face or target; when "
