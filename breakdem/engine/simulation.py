@@ -84,6 +84,7 @@ from breakdem.kernels.particles import ParticleState
 from breakdem.kernels.run_control import EVENTS, NO_EVENT, RunControl
 from breakdem.kernels.step import NO_BREAKAGE
 from breakdem.kernels.wall_contacts import (
+    HISTORY_NAMES,
     WallContactHistory,
     mark_far_walls,
     sort_wall_history,
@@ -255,7 +256,7 @@ class Simulation:
             copy_into(oG, G, ("row_start", "old_row_start", "own_count", "reverse_count", "evaluated_end"))
             for name in ("old_n_live", "built_n_live", "total_entries", "pair_blocks", "pair_block_size"):
                 getattr(G, name)[None] = getattr(oG, name)[None]
-            copy_into(oH, H, ("xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force"))
+            copy_into(oH, H, HISTORY_NAMES)
             L = oL
             for container in (oP, oG, oH):
                 self._give(container)
@@ -314,7 +315,7 @@ class Simulation:
         write(S, new)
         S.n_walls[None], S.n_bodies[None] = oS.n_walls[None], oS.n_bodies[None]
         H = self._take(WallContactHistory, self.capacity, S.max_walls)
-        names = ("xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force")
+        names = HISTORY_NAMES
         old, new = read(oH, *names), read(H, *names)
         for name in names:
             # (walls × particles) without padding: in f32 an odd-sized old field has one more
@@ -467,11 +468,7 @@ class Simulation:
         for name, value in slotted.items():
             arrays[name][:, n:n + n_new] = value
         write(P, arrays, rows=rows)
-        history = read(self.H, "xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force",
-                       rows=rows)
-        for a in history.values():
-            a[:, n:n + n_new] = 0.0
-        write(self.H, history, rows=rows)
+        self._clear_wall_history(np.arange(n, n + n_new), rows)
         P.n_live[None] = n + n_new
         P.next_id[None] = first_id + n_new
         self.state.setup_pending = True
@@ -507,12 +504,15 @@ class Simulation:
         arrays["v"][slots], arrays["vh"][:, slots] = velocity, velocity
         arrays["w"][slots], arrays["wh"][:, slots] = angular_velocity, angular_velocity
         write(self.P, {k: arrays[k] for k in ("x", "v", "w", "vh", "wh")}, rows=n)
-        history = read(self.H, "xi", "delta_prev", "normal_force_prev", "work", "tangential_force", "force",
-                       rows=n)
+        self._clear_wall_history(slots, n)
+        self.state.setup_pending = True
+
+    def _clear_wall_history(self, slots, rows):
+        """Zero the wall-contact history of particle ``slots`` (all below ``rows``): a fresh start."""
+        history = read(self.H, *HISTORY_NAMES, rows=rows)
         for a in history.values():
             a[:, slots] = 0.0
-        write(self.H, history, rows=n)
-        self.state.setup_pending = True
+        write(self.H, history, rows=rows)
 
     def remove_particles(self, ids):
         """Remove the particles with these ids (they vanish at the next set-up; ids are never reused)."""
